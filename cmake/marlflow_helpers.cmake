@@ -1,0 +1,18 @@
+# mf_add_test(NAME SOURCES ... LIBS ...): one GoogleTest binary, its tests discovered by CTest.
+# Tests run from the source root so that they can read pipelines/ and ../shared/.
+function(mf_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    MF_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MF_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}"
+    DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# mf_add_bench(NAME SOURCES ... LIBS ...): one Google Benchmark binary in bench/.
+function(mf_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} benchmark::benchmark benchmark::benchmark_main)
+endfunction()

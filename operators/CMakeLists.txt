@@ -1,0 +1,6 @@
+# Numeric libraries (no dependency on graph/) and their thin operator wrappers.
+foreach(domain random env nn rl curriculum metrics policy)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${domain}/CMakeLists.txt")
+    add_subdirectory(${domain})
+  endif()
+endforeach()

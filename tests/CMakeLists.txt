@@ -1,0 +1,6 @@
+# Tests mirror the source tree; each folder is added when it exists.
+foreach(part graph operators plugins pipelines learning tools)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt")
+    add_subdirectory(${part})
+  endif()
+endforeach()

@@ -1,0 +1,5 @@
+foreach(domain random env nn rl curriculum metrics policy)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${domain}/CMakeLists.txt")
+    add_subdirectory(${domain})
+  endif()
+endforeach()
