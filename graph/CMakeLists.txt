@@ -1,0 +1,32 @@
+# mf_graph: the framework core (values, contracts, registry, pipeline, validation, executors).
+# SHARED so that the host and every plugin share one registry.
+add_library(mf_graph SHARED
+  value.cc
+  state_dict.cc
+  contract.cc
+  operator.cc
+  resource.cc
+  registry.cc
+)
+target_include_directories(mf_graph PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/..> $<INSTALL_INTERFACE:include/marlflow>)
+target_link_libraries(mf_graph PUBLIC TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_features(mf_graph PUBLIC cxx_std_20)
+set_target_properties(mf_graph PROPERTIES OUTPUT_NAME marlflow_graph)
+add_library(marlflow::graph ALIAS mf_graph)
+
+# The plugin loader (graph/plugin*) is written separately; it adds itself here when present.
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/plugin_loader.cmake")
+  include("${CMAKE_CURRENT_SOURCE_DIR}/plugin_loader.cmake")
+endif()
+
+# ---- install -------------------------------------------------------------------------------
+include(GNUInstallDirs)
+install(TARGETS mf_graph EXPORT marlflowTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+  INCLUDES DESTINATION include/marlflow)
+install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/"
+  DESTINATION include/marlflow/graph
+  FILES_MATCHING PATTERN "*.h")

@@ -1,0 +1,176 @@
+#include "graph/registry.h"
+
+#include <algorithm>
+#include <exception>
+
+namespace mf {
+
+Registry& Registry::global() {
+  static Registry* r = new Registry();  // never destroyed: plugins may outlive static teardown
+  return *r;
+}
+
+Status Registry::add_operator(OperatorContract contract, OperatorFactory factory,
+                              const PluginOwner* owner) {
+  MF_RETURN_IF_ERROR(check_contract(contract));
+  if (!factory) return Status::error("operator '" + contract.name + "' has no factory");
+  std::lock_guard<std::mutex> lock(mu_);
+  if (ops_.count(contract.name)) {
+    const auto& prev = ops_.find(contract.name)->second;
+    return Status::error("operator '" + contract.name + "' is already registered" +
+                         (prev->owner ? " by plugin '" + prev->owner->name + "'" : ""));
+  }
+  auto e = std::make_shared<OperatorEntry>();
+  std::string name = contract.name;
+  e->contract = std::move(contract);
+  e->factory = std::move(factory);
+  e->owner = owner;
+  ops_.emplace(std::move(name), std::move(e));
+  return Status();
+}
+
+Status Registry::add_resource(ResourceContract contract, ResourceFactory factory,
+                              const PluginOwner* owner) {
+  if (contract.type_key.empty() || contract.type_key.find('.') == std::string::npos)
+    return Status::error("resource type '" + contract.type_key + "' must be domain.snake_name");
+  if (!factory) return Status::error("resource '" + contract.type_key + "' has no factory");
+  for (const auto& p : contract.params) {
+    if (p.default_value) {
+      std::string m = check_param_value(p, *p.default_value);
+      if (!m.empty())
+        return Status::error(contract.type_key + ": default of parameter '" + p.name + "': " + m);
+    }
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  if (resources_.count(contract.type_key))
+    return Status::error("resource type '" + contract.type_key + "' is already registered");
+  auto e = std::make_shared<ResourceEntry>();
+  std::string key = contract.type_key;
+  e->contract = std::move(contract);
+  e->factory = std::move(factory);
+  e->owner = owner;
+  resources_.emplace(std::move(key), std::move(e));
+  return Status();
+}
+
+const OperatorEntry* Registry::find_operator(std::string_view name) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = ops_.find(name);
+  return it == ops_.end() ? nullptr : it->second.get();
+}
+
+const ResourceEntry* Registry::find_resource(std::string_view type_key) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = resources_.find(type_key);
+  return it == resources_.end() ? nullptr : it->second.get();
+}
+
+std::shared_ptr<const OperatorEntry> Registry::acquire_operator(std::string_view name) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = ops_.find(name);
+  return it == ops_.end() ? nullptr : it->second;
+}
+
+std::shared_ptr<const ResourceEntry> Registry::acquire_resource(std::string_view type_key) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = resources_.find(type_key);
+  return it == resources_.end() ? nullptr : it->second;
+}
+
+namespace {
+size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      size_t sub = prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1);
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
+    }
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+template <class Map>
+std::vector<std::string> nearest(const Map& m, std::string_view name, int k) {
+  std::vector<std::pair<std::pair<size_t, size_t>, std::string>> scored;
+  for (const auto& [n, e] : m) {
+    size_t common = 0;
+    while (common < n.size() && common < name.size() && n[common] == name[common]) ++common;
+    scored.push_back({{edit_distance(name, n), n.size() - common}, n});
+  }
+  std::sort(scored.begin(), scored.end());
+  std::vector<std::string> out;
+  for (const auto& s : scored) {
+    if (static_cast<int>(out.size()) >= k) break;
+    out.push_back(s.second);
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<std::string> Registry::nearest_operator_names(std::string_view name, int k) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return nearest(ops_, name, k);
+}
+
+std::vector<std::string> Registry::nearest_resource_names(std::string_view name, int k) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return nearest(resources_, name, k);
+}
+
+std::vector<std::string> Registry::operator_names() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<std::string> out;
+  for (const auto& [n, e] : ops_) out.push_back(n);
+  return out;
+}
+
+std::vector<std::string> Registry::resource_names() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<std::string> out;
+  for (const auto& [n, e] : resources_) out.push_back(n);
+  return out;
+}
+
+int Registry::retire(const PluginOwner* owner) {
+  if (owner == nullptr) return 0;
+  std::lock_guard<std::mutex> lock(mu_);
+  int n = 0;
+  for (auto it = ops_.begin(); it != ops_.end();) {
+    if (it->second->owner == owner) {
+      retired_ops_.push_back(it->second);
+      it = ops_.erase(it);
+      ++n;
+    } else {
+      ++it;
+    }
+  }
+  for (auto it = resources_.begin(); it != resources_.end();) {
+    if (it->second->owner == owner) {
+      retired_resources_.push_back(it->second);
+      it = resources_.erase(it);
+      ++n;
+    } else {
+      ++it;
+    }
+  }
+  return n;
+}
+
+long Registry::live_uses(const PluginOwner* owner) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  long n = 0;
+  for (const auto& [k, e] : ops_)
+    if (e->owner == owner) n += e.use_count() - 1;
+  for (const auto& [k, e] : resources_)
+    if (e->owner == owner) n += e.use_count() - 1;
+  for (const auto& w : retired_ops_)
+    if (auto e = w.lock(); e && e->owner == owner) n += e.use_count() - 1;
+  for (const auto& w : retired_resources_)
+    if (auto e = w.lock(); e && e->owner == owner) n += e.use_count() - 1;
+  return n;
+}
+
+}  // namespace mf

@@ -1,0 +1,89 @@
+#include "graph/state_dict.h"
+
+#include <cstring>
+
+namespace mf {
+
+void StateDict::merge_prefixed(const std::string& prefix, const StateDict& other) {
+  const std::string p = prefix.empty() ? "" : prefix + ".";
+  for (const auto& [k, v] : other.tensors) tensors[p + k] = v;
+  for (const auto& [k, v] : other.scalars) scalars[p + k] = v;
+  for (const auto& [k, v] : other.ints) ints[p + k] = v;
+  for (const auto& [k, v] : other.strings) strings[p + k] = v;
+}
+
+StateDict StateDict::sub(const std::string& prefix) const {
+  StateDict out;
+  const std::string p = prefix + ".";
+  auto take = [&](const auto& from, auto& to) {
+    for (const auto& [k, v] : from)
+      if (k.compare(0, p.size(), p) == 0) to[k.substr(p.size())] = v;
+  };
+  take(tensors, out.tensors);
+  take(scalars, out.scalars);
+  take(ints, out.ints);
+  take(strings, out.strings);
+  return out;
+}
+
+nlohmann::json StateDict::to_json() const {
+  nlohmann::json j = nlohmann::json::object();
+  nlohmann::json jt = nlohmann::json::object();
+  for (const auto& [k, t] : tensors) {
+    nlohmann::json e;
+    e["dtype"] = t.dtype() == DType::kF32 ? "f32" : "i32";
+    e["shape"] = t.shape().to_vector();
+    nlohmann::json data = nlohmann::json::array();
+    if (t.dtype() == DType::kF32) {
+      // Bit patterns keep every float exactly (NaN payloads and signed zeros included).
+      for (int64_t i = 0; i < t.numel(); ++i) {
+        uint32_t bits;
+        std::memcpy(&bits, t.f32() + i, 4);
+        data.push_back(bits);
+      }
+    } else {
+      for (int64_t i = 0; i < t.numel(); ++i) data.push_back(t.i32()[i]);
+    }
+    e["data"] = std::move(data);
+    jt[k] = std::move(e);
+  }
+  j["tensors"] = std::move(jt);
+  j["scalars"] = scalars;
+  j["ints"] = ints;
+  j["strings"] = strings;
+  return j;
+}
+
+Result<StateDict> StateDict::from_json(const nlohmann::json& j) {
+  StateDict d;
+  try {
+    if (j.contains("tensors")) {
+      for (const auto& [k, e] : j.at("tensors").items()) {
+        const std::string dt = e.at("dtype").get<std::string>();
+        Shape shape = Shape::from(e.at("shape").get<std::vector<int64_t>>());
+        Tensor t(dt == "f32" ? DType::kF32 : DType::kI32, shape);
+        const auto& data = e.at("data");
+        if (static_cast<int64_t>(data.size()) != t.numel())
+          return Status::error("state tensor '" + k + "': data size does not match shape");
+        for (int64_t i = 0; i < t.numel(); ++i) {
+          if (t.dtype() == DType::kF32) {
+            uint32_t bits = data[static_cast<size_t>(i)].get<uint32_t>();
+            std::memcpy(t.f32() + i, &bits, 4);
+          } else {
+            t.i32()[i] = data[static_cast<size_t>(i)].get<int32_t>();
+          }
+        }
+        d.tensors[k] = std::move(t);
+      }
+    }
+    if (j.contains("scalars")) d.scalars = j.at("scalars").get<std::map<std::string, double>>();
+    if (j.contains("ints")) d.ints = j.at("ints").get<std::map<std::string, int64_t>>();
+    if (j.contains("strings"))
+      d.strings = j.at("strings").get<std::map<std::string, std::string>>();
+  } catch (const std::exception& e) {
+    return Status::error(std::string("malformed state dict: ") + e.what());
+  }
+  return d;
+}
+
+}  // namespace mf
