@@ -16,6 +16,9 @@ namespace {
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+// GCC's -Wmismatched-new-delete misfires on a replaced global operator new/delete pair.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 void* operator new(std::size_t n) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
@@ -27,6 +30,7 @@ void operator delete(void* p) noexcept {
 void operator delete(void* p, std::size_t) noexcept {
   std::free(p);
 }
+#pragma GCC diagnostic pop
 
 namespace mf::rl {
 namespace {
