@@ -1,0 +1,102 @@
+#include "operators/env/env_bench.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <sstream>
+#include <vector>
+
+#include "operators/env/simple_spread.h"
+#include "operators/random/counter_rng.h"
+
+namespace mf::env {
+
+void draw_random_actions(int agents, int begin, int end, uint64_t seed, uint64_t episode,
+                         uint64_t step, int32_t* actions) {
+  static const uint64_t kStream = rng::stream_id("bench.actions");
+  const rng::StreamKey key = rng::StreamKey::make(seed, kStream, episode, step);
+  for (int e = begin; e < end; ++e) {
+    int32_t* a = actions + static_cast<size_t>(e) * agents;
+    for (int i = 0; i < agents; ++i) a[i] = static_cast<int32_t>(key.below(kActions, e, i, 0));
+  }
+}
+
+EnvBenchResult run_env_bench(int agents, int envs, int threads, double seconds) {
+  SpreadConfig cfg;
+  cfg.agents = agents;
+  cfg.envs = envs;
+  cfg.max_cycles = 25;
+  SimpleSpread env(cfg);
+  const size_t en = static_cast<size_t>(envs) * agents;
+  std::vector<int32_t> actions(en, 0);
+  std::vector<float> obs(en * env.obs_dim(), 0.0f);
+  const uint64_t seed = 1;
+  const int blocks = (envs + kBenchBlockEnvs - 1) / kBenchBlockEnvs;
+
+  tbb::task_arena arena(threads);
+  uint64_t episode = 0;
+  int t = 0;
+  // One env-step for every env; all envs run in lockstep, so they truncate together.
+  auto one_step = [&] {
+    if (t == cfg.max_cycles) {
+      ++episode;
+      t = 0;
+    }
+    const bool fresh = t == 0;
+    const uint64_t ep = episode, st = static_cast<uint64_t>(t);
+    tbb::parallel_for(
+        tbb::blocked_range<int>(0, blocks, 1),
+        [&](const tbb::blocked_range<int>& r) {
+          for (int b = r.begin(); b < r.end(); ++b) {
+            const int lo = b * kBenchBlockEnvs, hi = std::min(envs, lo + kBenchBlockEnvs);
+            if (fresh) env.reset_rows(lo, hi, seed, ep);
+            draw_random_actions(agents, lo, hi, seed, ep, st, actions.data());
+            env.step_rows(lo, hi, actions.data());
+            env.observe_rows(lo, hi, obs.data());
+          }
+        },
+        tbb::simple_partitioner());
+    ++t;
+  };
+
+  EnvBenchResult res;
+  res.agents = agents;
+  res.envs = envs;
+  res.threads = threads;
+  arena.execute([&] {
+    using Clock = std::chrono::steady_clock;
+    const auto warm_end = Clock::now() + std::chrono::duration<double>(std::min(0.2, seconds));
+    while (Clock::now() < warm_end) one_step();
+    int64_t iters = 0;
+    const auto start = Clock::now();
+    double elapsed = 0.0;
+    // Check the clock every few iterations so small E does not measure the clock.
+    const int64_t stride = std::max<int64_t>(1, 4096 / envs);
+    do {
+      for (int64_t k = 0; k < stride; ++k) one_step();
+      iters += stride;
+      elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    } while (elapsed < seconds || iters < cfg.max_cycles);
+    res.seconds = elapsed;
+    res.env_steps = iters * envs;
+  });
+  res.env_steps_per_s = static_cast<double>(res.env_steps) / res.seconds;
+  res.ns_per_env_step = 1e9 * res.seconds / static_cast<double>(res.env_steps);
+  for (size_t q = 0; q < en; ++q) res.checksum += env.rewards()[q];
+  return res;
+}
+
+std::string env_bench_json(const EnvBenchResult& r) {
+  std::ostringstream s;
+  s.precision(6);
+  s << "{\"bench\": \"env\", \"agents\": " << r.agents << ", \"envs\": " << r.envs
+    << ", \"threads\": " << r.threads << ", \"env_steps_per_s\": " << std::fixed
+    << r.env_steps_per_s << "}";
+  return s.str();
+}
+
+}  // namespace mf::env

@@ -1,0 +1,38 @@
+// Multi-threaded simple_spread_v3 throughput: the loop `marlflow bench env` and bench/env_bench.cc
+// time. Per iteration every fixed-size env block (independent of the thread count) draws random
+// discrete actions from the counter-based stream "bench.actions", steps and observes; truncated
+// envs are reset (counter-based) as part of the loop.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace mf::env {
+
+class SimpleSpread;
+
+inline constexpr int kBenchBlockEnvs = 256;
+
+struct EnvBenchResult {
+  int agents = 0;
+  int envs = 0;
+  int threads = 0;
+  double seconds = 0.0;   // measured wall time
+  int64_t env_steps = 0;  // env-steps done in that time (one = all N agents act once)
+  double env_steps_per_s = 0.0;
+  double ns_per_env_step = 0.0;  // wall time per env-step (not per core)
+  double checksum = 0.0;         // sum of rewards of the last step (keeps the work observable)
+};
+
+// Counter-based random discrete actions for env rows [begin, end): actions[e*N + i] =
+// StreamKey::make(seed, stream_id("bench.actions"), episode, step).below(5, e, i, 0).
+void draw_random_actions(int agents, int begin, int end, uint64_t seed, uint64_t episode,
+                         uint64_t step, int32_t* actions);
+
+// Runs for about `seconds` (at least one full episode of 25 steps) after a short warm-up.
+EnvBenchResult run_env_bench(int agents, int envs, int threads, double seconds);
+
+// The last line `marlflow bench env --json` prints.
+std::string env_bench_json(const EnvBenchResult& r);
+
+}  // namespace mf::env

@@ -1,0 +1,629 @@
+#include "operators/env/simple_spread.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <type_traits>
+
+#include "operators/env/pettingzoo_rng.h"
+#include "operators/random/counter_rng.h"
+
+namespace mf::env {
+namespace {
+
+// Envs processed together by the step kernel: agent-major scratch of kChunk lanes, so every
+// inner loop runs over contiguous envs and vectorises.
+constexpr int kChunk = 32;
+// exp(v) == +0.0 exactly for every v below this (the smallest subnormal is exp(-744.44)).
+constexpr double kExpUnderflow = -746.0;
+// glibc log1p(x) == x for exp(v) with v below this (x < 2^-57); checked by the tests.
+constexpr double kLog1pIdentity = -40.0;
+
+// Per-thread scratch for the step kernel, grown on first use (no allocation afterwards).
+struct Scratch {
+  std::vector<double> buf;
+  std::vector<int32_t> idx;
+  int n = -1;
+  double *qx, *qy, *wx, *wy, *fx, *fy, *lqx, *lqy, *loc;
+  double *dist, *vv, *pen, *glob;
+  int32_t* pc;
+
+  void ensure(int agents) {
+    if (n == agents) return;
+    n = agents;
+    const size_t pairs = static_cast<size_t>(agents) * (agents - 1) / 2;
+    const size_t per_agent = static_cast<size_t>(agents) * kChunk;
+    // Pair rows also hold the N nearest-landmark distances after the contact phase.
+    const size_t per_pair = std::max(pairs, static_cast<size_t>(agents)) * kChunk;
+    buf.assign(9 * per_agent + 3 * per_pair + kChunk, 0.0);
+    idx.assign(pairs * kChunk + kChunk, 0);
+    double* p = buf.data();
+    for (double** a : {&qx, &qy, &wx, &wy, &fx, &fy, &lqx, &lqy, &loc}) {
+      *a = p;
+      p += per_agent;
+    }
+    dist = p;
+    p += per_pair;
+    vv = p;
+    p += per_pair;
+    pen = p;
+    p += per_pair;
+    glob = p;
+    pc = idx.data() + pairs * kChunk;
+  }
+};
+
+Scratch& thread_scratch(int agents) {
+  thread_local Scratch s;
+  s.ensure(agents);
+  return s;
+}
+
+std::string env_agent(int e, int i) {
+  return "env " + std::to_string(e) + " agent " + std::to_string(i);
+}
+
+}  // namespace
+
+double contact_penetration(double v) {
+  if (v < kExpUnderflow) return kContactMargin * 0.0;
+  if (v < kLog1pIdentity) return kContactMargin * (0.0 + std::exp(v));
+  return kContactMargin * (std::max(v, 0.0) + std::log1p(std::exp(-std::abs(v))));
+}
+
+SimpleSpread::SimpleSpread(const SpreadConfig& config)
+    : n_(config.agents),
+      e_(config.envs),
+      max_cycles_(config.max_cycles),
+      local_ratio_(config.local_ratio),
+      continuous_(config.continuous) {
+  const size_t en = static_cast<size_t>(e_) * n_;
+  for (std::vector<double>* v : {&px_, &py_, &vx_, &vy_, &lx_, &ly_, &rewards_, &local_, &nearest_})
+    v->assign(en, 0.0);
+  global_.assign(e_, 0.0);
+  colliding_.assign(e_, 0);
+  step_count_.assign(e_, 0);
+  truncated_.assign(e_, 0);
+  ready_.assign(e_, 0);
+}
+
+std::string SimpleSpread::validate(const SpreadConfig& c) {
+  if (c.agents < 1) return "agents must be >= 1 (got " + std::to_string(c.agents) + ")";
+  if (c.envs < 1) return "envs must be >= 1 (got " + std::to_string(c.envs) + ")";
+  if (c.max_cycles < 1) return "max_cycles must be >= 1 (got " + std::to_string(c.max_cycles) + ")";
+  if (std::string m = check_local_ratio(c.local_ratio); !m.empty()) return m;
+  return "";
+}
+
+std::string SimpleSpread::check_local_ratio(double r) {
+  if (!(r >= 0.0 && r <= 1.0)) {
+    std::ostringstream s;
+    s << "local_ratio must satisfy 0 <= local_ratio <= 1 (got " << r << ")";
+    return s.str();
+  }
+  return "";
+}
+
+std::string SimpleSpread::check_rows(int begin, int end) const {
+  if (begin < 0 || end > e_ || begin > end) {
+    return "env rows [" + std::to_string(begin) + ", " + std::to_string(end) +
+           ") are outside [0, " + std::to_string(e_) + ")";
+  }
+  return "";
+}
+
+void SimpleSpread::clear_outputs(int begin, int end) {
+  const size_t b = static_cast<size_t>(begin) * n_, f = static_cast<size_t>(end) * n_;
+  std::fill(rewards_.begin() + b, rewards_.begin() + f, 0.0);
+  std::fill(local_.begin() + b, local_.begin() + f, 0.0);
+  std::fill(nearest_.begin() + b, nearest_.begin() + f, 0.0);
+  std::fill(global_.begin() + begin, global_.begin() + end, 0.0);
+  std::fill(colliding_.begin() + begin, colliding_.begin() + end, 0);
+  std::fill(step_count_.begin() + begin, step_count_.begin() + end, 0);
+  std::fill(truncated_.begin() + begin, truncated_.begin() + end, uint8_t{0});
+  std::fill(ready_.begin() + begin, ready_.begin() + end, uint8_t{1});
+}
+
+void SimpleSpread::reset(uint64_t seed, uint64_t episode) {
+  reset_rows(0, e_, seed, episode);
+}
+
+void SimpleSpread::reset_rows(int begin, int end, uint64_t seed, uint64_t episode) {
+  const rng::StreamKey key = rng::StreamKey::make(seed, rng::stream_id("env.reset"), episode, 0);
+  const int n = n_;
+  for (int e = begin; e < end; ++e) {
+    for (int i = 0; i < n; ++i) {
+      const size_t q = static_cast<size_t>(e) * n + i;
+      px_[q] = -1.0 + 2.0 * key.uniform(e, i, 0);
+      py_[q] = -1.0 + 2.0 * key.uniform(e, i, 1);
+      vx_[q] = 0.0;
+      vy_[q] = 0.0;
+    }
+    for (int k = 0; k < n; ++k) {
+      const size_t q = static_cast<size_t>(e) * n + k;
+      lx_[q] = -1.0 + 2.0 * key.uniform(e, n + k, 0);
+      ly_[q] = -1.0 + 2.0 * key.uniform(e, n + k, 1);
+    }
+  }
+  clear_outputs(begin, end);
+}
+
+void SimpleSpread::reset_pettingzoo(int env, uint64_t seed) {
+  Pcg64 gen(seed);
+  const size_t o = static_cast<size_t>(env) * n_;
+  for (int i = 0; i < n_; ++i) {
+    px_[o + i] = gen.uniform_pm1();
+    py_[o + i] = gen.uniform_pm1();
+    vx_[o + i] = 0.0;
+    vy_[o + i] = 0.0;
+  }
+  for (int k = 0; k < n_; ++k) {
+    lx_[o + k] = gen.uniform_pm1();
+    ly_[o + k] = gen.uniform_pm1();
+  }
+  clear_outputs(env, env + 1);
+}
+
+void SimpleSpread::set_state(int env, const double* agent_pos, const double* agent_vel,
+                             const double* landmark_pos) {
+  const size_t o = static_cast<size_t>(env) * n_;
+  for (int i = 0; i < n_; ++i) {
+    px_[o + i] = agent_pos[2 * i];
+    py_[o + i] = agent_pos[2 * i + 1];
+    vx_[o + i] = agent_vel[2 * i];
+    vy_[o + i] = agent_vel[2 * i + 1];
+    lx_[o + i] = landmark_pos[2 * i];
+    ly_[o + i] = landmark_pos[2 * i + 1];
+  }
+  clear_outputs(env, env + 1);
+}
+
+void SimpleSpread::get_state(int env, double* agent_pos, double* agent_vel,
+                             double* landmark_pos) const {
+  const size_t o = static_cast<size_t>(env) * n_;
+  for (int i = 0; i < n_; ++i) {
+    if (agent_pos) agent_pos[2 * i] = px_[o + i], agent_pos[2 * i + 1] = py_[o + i];
+    if (agent_vel) agent_vel[2 * i] = vx_[o + i], agent_vel[2 * i + 1] = vy_[o + i];
+    if (landmark_pos) landmark_pos[2 * i] = lx_[o + i], landmark_pos[2 * i + 1] = ly_[o + i];
+  }
+}
+
+// One physics step (spec section 4) plus rewards (section 6) for env rows [begin, end).
+// kN > 0 fixes the agent count at compile time (unrolled agent and pair loops); kN == 0 is the
+// general path. Envs are processed in chunks of kChunk, transposed into agent-major scratch.
+template <int kN, bool kContinuous>
+void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
+  const int n = kN > 0 ? kN : n_;
+  const int np = n * (n - 1) / 2;
+  constexpr int C = kChunk;
+  Scratch& s = thread_scratch(n);
+  double* __restrict qx = s.qx;
+  double* __restrict qy = s.qy;
+  double* __restrict wx = s.wx;
+  double* __restrict wy = s.wy;
+  double* __restrict fx = s.fx;
+  double* __restrict fy = s.fy;
+  double* __restrict lqx = s.lqx;
+  double* __restrict lqy = s.lqy;
+  double* __restrict loc = s.loc;
+  double* __restrict dist = s.dist;
+  double* __restrict vv = s.vv;
+  double* __restrict pen = s.pen;
+  double* __restrict glob = s.glob;
+  int32_t* __restrict idx = s.idx.data();
+  int32_t* __restrict pc = s.pc;
+  double* __restrict px = px_.data();
+  double* __restrict py = py_.data();
+  double* __restrict vx = vx_.data();
+  double* __restrict vy = vy_.data();
+  const double* __restrict lx = lx_.data();
+  const double* __restrict ly = ly_.data();
+  const double lr = local_ratio_;
+  const double glr = 1.0 - lr;
+
+  for (int c0 = begin; c0 < end; c0 += C) {
+    const int m = std::min(C, end - c0);
+    const size_t base = static_cast<size_t>(c0) * n;
+
+    // State into agent-major scratch; control forces F = u (+ 0.0 noise).
+    for (int l = 0; l < m; ++l) {
+      for (int i = 0; i < n; ++i) {
+        const size_t q = base + static_cast<size_t>(l) * n + i;
+        qx[i * C + l] = px[q];
+        qy[i * C + l] = py[q];
+        wx[i * C + l] = vx[q];
+        wy[i * C + l] = vy[q];
+        lqx[i * C + l] = lx[q];
+        lqy[i * C + l] = ly[q];
+      }
+    }
+    if constexpr (kContinuous) {
+      const float* __restrict a = static_cast<const float*>(actions) + base * kActions;
+      for (int l = 0; l < m; ++l) {
+        for (int i = 0; i < n; ++i) {
+          const float* ai = a + (static_cast<size_t>(l) * n + i) * kActions;
+          float c[kActions];
+          for (int j = 0; j < kActions; ++j) c[j] = std::min(std::max(ai[j], 0.0f), 1.0f);
+          const float dxf = c[2] - c[1];
+          const float dyf = c[4] - c[3];
+          fx[i * C + l] = kSensitivity * static_cast<double>(dxf) + 0.0;
+          fy[i * C + l] = kSensitivity * static_cast<double>(dyf) + 0.0;
+        }
+      }
+    } else {
+      const int32_t* __restrict a = static_cast<const int32_t*>(actions) + base;
+      for (int l = 0; l < m; ++l) {
+        for (int i = 0; i < n; ++i) {
+          const int32_t act = a[static_cast<size_t>(l) * n + i];
+          fx[i * C + l] = act == 1 ? -kSensitivity : (act == 2 ? kSensitivity : 0.0);
+          fy[i * C + l] = act == 3 ? -kSensitivity : (act == 4 ? kSensitivity : 0.0);
+        }
+      }
+    }
+
+    // Contact geometry per agent pair (a < b), pre-step positions.
+    {
+      int p = 0;
+      for (int a = 0; a < n; ++a) {
+        for (int b = a + 1; b < n; ++b, ++p) {
+          const double* __restrict ax = qx + a * C;
+          const double* __restrict ay = qy + a * C;
+          const double* __restrict bx = qx + b * C;
+          const double* __restrict by = qy + b * C;
+          double* __restrict dp = dist + p * C;
+          double* __restrict vp = vv + p * C;
+          double* __restrict pp = pen + p * C;
+          for (int l = 0; l < C; ++l) {
+            const double dx = ax[l] - bx[l];
+            const double dy = ay[l] - by[l];
+            const double d = std::sqrt(dx * dx + dy * dy);
+            dp[l] = d;
+            vp[l] = -(d - kDistMin) / kContactMargin;
+            pp[l] = 0.0;  // = k * softplus(v) whenever exp(v) underflows (v < -746)
+          }
+        }
+      }
+    }
+    // Transcendentals only where exp(v) does not underflow (compacted, scalar glibc calls).
+    {
+      int cnt = 0;
+      for (int p = 0; p < np; ++p) {
+        for (int l = 0; l < m; ++l) {
+          const int q = p * C + l;
+          idx[cnt] = q;
+          cnt += vv[q] >= kExpUnderflow ? 1 : 0;
+        }
+      }
+      for (int r = 0; r < cnt; ++r) pen[idx[r]] = contact_penetration(vv[idx[r]]);
+    }
+    // Contact forces, accumulated in pair order: F_a = f + F_a, F_b = (-f) + F_b.
+    {
+      int p = 0;
+      for (int a = 0; a < n; ++a) {
+        for (int b = a + 1; b < n; ++b, ++p) {
+          const double* __restrict ax = qx + a * C;
+          const double* __restrict ay = qy + a * C;
+          const double* __restrict bx = qx + b * C;
+          const double* __restrict by = qy + b * C;
+          const double* __restrict dp = dist + p * C;
+          const double* __restrict pp = pen + p * C;
+          double* __restrict fax = fx + a * C;
+          double* __restrict fay = fy + a * C;
+          double* __restrict fbx = fx + b * C;
+          double* __restrict fby = fy + b * C;
+          for (int l = 0; l < C; ++l) {
+            const double dx = ax[l] - bx[l];
+            const double dy = ay[l] - by[l];
+            const double gx = ((kContactForce * dx) / dp[l]) * pp[l];
+            const double gy = ((kContactForce * dy) / dp[l]) * pp[l];
+            fax[l] = gx + fax[l];
+            fay[l] = gy + fay[l];
+            fbx[l] = (-gx) + fbx[l];
+            fby[l] = (-gy) + fby[l];
+          }
+        }
+      }
+    }
+    // Integration: p += v*dt (old v); v *= 0.75; v += (F/m)*dt.
+    for (int i = 0; i < n * C; ++i) {
+      qx[i] = qx[i] + wx[i] * kDt;
+      qy[i] = qy[i] + wy[i] * kDt;
+      wx[i] = wx[i] * kVelocityKeep;
+      wy[i] = wy[i] * kVelocityKeep;
+      wx[i] = wx[i] + fx[i] * kDt;
+      wy[i] = wy[i] + fy[i] * kDt;
+    }
+    for (int l = 0; l < m; ++l) {
+      for (int i = 0; i < n; ++i) {
+        const size_t q = base + static_cast<size_t>(l) * n + i;
+        px[q] = qx[i * C + l];
+        py[q] = qy[i * C + l];
+        vx[q] = wx[i * C + l];
+        vy[q] = wy[i * C + l];
+      }
+    }
+
+    // Rewards from the post-step positions. Collision term: pairs strictly closer than 0.3.
+    for (int i = 0; i < n * C; ++i) loc[i] = 0.0;
+    for (int l = 0; l < C; ++l) pc[l] = 0;
+    {
+      for (int a = 0; a < n; ++a) {
+        for (int b = a + 1; b < n; ++b) {
+          const double* __restrict ax = qx + a * C;
+          const double* __restrict ay = qy + a * C;
+          const double* __restrict bx = qx + b * C;
+          const double* __restrict by = qy + b * C;
+          double* __restrict la = loc + a * C;
+          double* __restrict lb = loc + b * C;
+          for (int l = 0; l < C; ++l) {
+            const double dx = ax[l] - bx[l];
+            const double dy = ay[l] - by[l];
+            const bool hit = std::sqrt(dx * dx + dy * dy) < kDistMin;
+            la[l] -= hit ? 1.0 : 0.0;
+            lb[l] -= hit ? 1.0 : 0.0;
+            pc[l] += hit ? 1 : 0;
+          }
+        }
+      }
+    }
+    // Global term: G = ((0 - D_0) - D_1) - ..., D_k = min_j |p_j - L_k|. D_k kept in dist[].
+    for (int l = 0; l < C; ++l) glob[l] = 0.0;
+    for (int k = 0; k < n; ++k) {
+      double* __restrict dk = dist + k * C;  // pairs scratch is free now; holds D_k
+      for (int l = 0; l < C; ++l) dk[l] = std::numeric_limits<double>::infinity();
+      for (int j = 0; j < n; ++j) {
+        const double* __restrict ax = qx + j * C;
+        const double* __restrict ay = qy + j * C;
+        const double* __restrict kx = lqx + k * C;
+        const double* __restrict ky = lqy + k * C;
+        for (int l = 0; l < C; ++l) {
+          const double dx = ax[l] - kx[l];
+          const double dy = ay[l] - ky[l];
+          const double d = std::sqrt(dx * dx + dy * dy);
+          dk[l] = d < dk[l] ? d : dk[l];
+        }
+      }
+      for (int l = 0; l < C; ++l) glob[l] = glob[l] - dk[l];
+    }
+    double* __restrict rew = rewards_.data();
+    double* __restrict lo = local_.data();
+    double* __restrict ne = nearest_.data();
+    for (int l = 0; l < m; ++l) {
+      for (int i = 0; i < n; ++i) {
+        const size_t q = base + static_cast<size_t>(l) * n + i;
+        const double ci = loc[i * C + l];
+        lo[q] = ci;
+        rew[q] = glob[l] * glr + ci * lr;
+        ne[q] = dist[i * C + l];
+      }
+    }
+    for (int l = 0; l < m; ++l) {
+      const int e = c0 + l;
+      global_[e] = glob[l];
+      colliding_[e] = pc[l];
+      const int t = step_count_[e] + 1;
+      step_count_[e] = t;
+      truncated_[e] = t >= max_cycles_ ? 1 : 0;
+    }
+  }
+}
+
+namespace {
+template <typename Fn>
+void dispatch_agents(int n, Fn&& fn) {
+  switch (n) {
+    case 1:
+      fn(std::integral_constant<int, 1>{});
+      break;
+    case 2:
+      fn(std::integral_constant<int, 2>{});
+      break;
+    case 3:
+      fn(std::integral_constant<int, 3>{});
+      break;
+    case 4:
+      fn(std::integral_constant<int, 4>{});
+      break;
+    case 5:
+      fn(std::integral_constant<int, 5>{});
+      break;
+    case 6:
+      fn(std::integral_constant<int, 6>{});
+      break;
+    case 7:
+      fn(std::integral_constant<int, 7>{});
+      break;
+    case 8:
+      fn(std::integral_constant<int, 8>{});
+      break;
+    default:
+      fn(std::integral_constant<int, 0>{});
+      break;
+  }
+}
+}  // namespace
+
+void SimpleSpread::step_rows(int begin, int end, const int32_t* actions) {
+  dispatch_agents(n_,
+                  [&](auto kn) { step_kernel<decltype(kn)::value, false>(begin, end, actions); });
+}
+
+void SimpleSpread::step_continuous_rows(int begin, int end, const float* actions) {
+  dispatch_agents(n_,
+                  [&](auto kn) { step_kernel<decltype(kn)::value, true>(begin, end, actions); });
+}
+
+std::string SimpleSpread::check_actions(const int32_t* actions, int begin, int end) const {
+  if (std::string m = check_rows(begin, end); !m.empty()) return m;
+  for (int e = begin; e < end; ++e) {
+    for (int i = 0; i < n_; ++i) {
+      const int32_t a = actions[static_cast<size_t>(e) * n_ + i];
+      if (a < 0 || a >= kActions) {
+        return "action of " + env_agent(e, i) + " is " + std::to_string(a) +
+               ", outside the discrete range 0..4";
+      }
+    }
+  }
+  return "";
+}
+
+std::string SimpleSpread::check_continuous_actions(const float* actions, int begin, int end) const {
+  if (std::string m = check_rows(begin, end); !m.empty()) return m;
+  for (int e = begin; e < end; ++e) {
+    for (int i = 0; i < n_; ++i) {
+      for (int j = 0; j < kActions; ++j) {
+        const float a = actions[(static_cast<size_t>(e) * n_ + i) * kActions + j];
+        if (!std::isfinite(a)) {
+          std::ostringstream s;
+          s << "continuous action of " << env_agent(e, i) << " component " << j << " is " << a
+            << " (must be finite; finite values are clipped to [0, 1])";
+          return s.str();
+        }
+      }
+    }
+  }
+  return "";
+}
+
+std::string SimpleSpread::check_can_step(int begin, int end) const {
+  if (std::string m = check_rows(begin, end); !m.empty()) return m;
+  for (int e = begin; e < end; ++e) {
+    if (!ready_[e]) return "env " + std::to_string(e) + " has not been reset; call reset first";
+    if (step_count_[e] >= max_cycles_) {
+      return "env " + std::to_string(e) + " episode is truncated (step " +
+             std::to_string(step_count_[e]) + " of max_cycles " + std::to_string(max_cycles_) +
+             "); call reset before stepping again";
+    }
+  }
+  return "";
+}
+
+// Observation of agent i (spec section 5): v_i, p_i, L_k - p_i, p_j - p_i (j != i), zeros.
+template <int kN, typename T>
+void SimpleSpread::observe_kernel(int begin, int end, T* obs) const {
+  const int n = kN > 0 ? kN : n_;
+  const int od = 6 * n;
+  for (int e = begin; e < end; ++e) {
+    const size_t o = static_cast<size_t>(e) * n;
+    const double* __restrict x = px_.data() + o;
+    const double* __restrict y = py_.data() + o;
+    const double* __restrict u = vx_.data() + o;
+    const double* __restrict w = vy_.data() + o;
+    const double* __restrict kx = lx_.data() + o;
+    const double* __restrict ky = ly_.data() + o;
+    T* __restrict out = obs + o * od;
+    for (int i = 0; i < n; ++i) {
+      T* __restrict r = out + i * od;
+      const double xi = x[i], yi = y[i];
+      r[0] = static_cast<T>(u[i]);
+      r[1] = static_cast<T>(w[i]);
+      r[2] = static_cast<T>(xi);
+      r[3] = static_cast<T>(yi);
+      for (int k = 0; k < n; ++k) {
+        r[4 + 2 * k] = static_cast<T>(kx[k] - xi);
+        r[5 + 2 * k] = static_cast<T>(ky[k] - yi);
+      }
+      T* __restrict ro = r + 4 + 2 * n;
+      for (int j = 0; j < i; ++j) {
+        ro[2 * j] = static_cast<T>(x[j] - xi);
+        ro[2 * j + 1] = static_cast<T>(y[j] - yi);
+      }
+      for (int j = i + 1; j < n; ++j) {
+        ro[2 * j - 2] = static_cast<T>(x[j] - xi);
+        ro[2 * j - 1] = static_cast<T>(y[j] - yi);
+      }
+      T* __restrict rc = r + 4 * n + 2;
+      for (int j = 0; j < 2 * (n - 1); ++j) rc[j] = T(0);
+    }
+  }
+}
+
+void SimpleSpread::observe_rows(int begin, int end, float* obs) const {
+  dispatch_agents(n_,
+                  [&](auto kn) { observe_kernel<decltype(kn)::value, float>(begin, end, obs); });
+}
+
+void SimpleSpread::observe_f64_rows(int begin, int end, double* obs) const {
+  dispatch_agents(n_,
+                  [&](auto kn) { observe_kernel<decltype(kn)::value, double>(begin, end, obs); });
+}
+
+namespace {
+void interleave_rows(const double* x, const double* y, size_t b, size_t f, float* out) {
+  for (size_t q = b; q < f; ++q) {
+    out[2 * q] = static_cast<float>(x[q]);
+    out[2 * q + 1] = static_cast<float>(y[q]);
+  }
+}
+}  // namespace
+
+void SimpleSpread::positions_rows(int begin, int end, float* pos) const {
+  interleave_rows(px_.data(), py_.data(), static_cast<size_t>(begin) * n_,
+                  static_cast<size_t>(end) * n_, pos);
+}
+void SimpleSpread::velocities_rows(int begin, int end, float* vel) const {
+  interleave_rows(vx_.data(), vy_.data(), static_cast<size_t>(begin) * n_,
+                  static_cast<size_t>(end) * n_, vel);
+}
+void SimpleSpread::landmarks_rows(int begin, int end, float* lm) const {
+  interleave_rows(lx_.data(), ly_.data(), static_cast<size_t>(begin) * n_,
+                  static_cast<size_t>(end) * n_, lm);
+}
+
+SpreadState SimpleSpread::save_state() const {
+  SpreadState s;
+  s.agents = n_;
+  s.envs = e_;
+  s.max_cycles = max_cycles_;
+  s.local_ratio = local_ratio_;
+  s.continuous = continuous_;
+  const size_t en = static_cast<size_t>(e_) * n_;
+  s.agent_pos.resize(2 * en);
+  s.agent_vel.resize(2 * en);
+  s.landmark_pos.resize(2 * en);
+  for (size_t q = 0; q < en; ++q) {
+    s.agent_pos[2 * q] = px_[q];
+    s.agent_pos[2 * q + 1] = py_[q];
+    s.agent_vel[2 * q] = vx_[q];
+    s.agent_vel[2 * q + 1] = vy_[q];
+    s.landmark_pos[2 * q] = lx_[q];
+    s.landmark_pos[2 * q + 1] = ly_[q];
+  }
+  s.step_count = step_count_;
+  s.ready = ready_;
+  return s;
+}
+
+std::string SimpleSpread::load_state(const SpreadState& s) {
+  const size_t en = static_cast<size_t>(e_) * n_;
+  if (s.agents != n_ || s.envs != e_) {
+    return "saved state has agents=" + std::to_string(s.agents) +
+           " envs=" + std::to_string(s.envs) + ", this env has agents=" + std::to_string(n_) +
+           " envs=" + std::to_string(e_);
+  }
+  if (s.agent_pos.size() != 2 * en || s.agent_vel.size() != 2 * en ||
+      s.landmark_pos.size() != 2 * en || s.step_count.size() != static_cast<size_t>(e_) ||
+      s.ready.size() != static_cast<size_t>(e_)) {
+    return "saved state arrays do not have the sizes of agents=" + std::to_string(n_) +
+           " envs=" + std::to_string(e_);
+  }
+  if (std::string m = check_local_ratio(s.local_ratio); !m.empty()) return "saved state: " + m;
+  max_cycles_ = s.max_cycles;
+  local_ratio_ = s.local_ratio;
+  for (size_t q = 0; q < en; ++q) {
+    px_[q] = s.agent_pos[2 * q];
+    py_[q] = s.agent_pos[2 * q + 1];
+    vx_[q] = s.agent_vel[2 * q];
+    vy_[q] = s.agent_vel[2 * q + 1];
+    lx_[q] = s.landmark_pos[2 * q];
+    ly_[q] = s.landmark_pos[2 * q + 1];
+  }
+  clear_outputs(0, e_);
+  step_count_ = s.step_count;
+  ready_ = s.ready;
+  for (int e = 0; e < e_; ++e) truncated_[e] = step_count_[e] >= max_cycles_ ? 1 : 0;
+  return "";
+}
+
+}  // namespace mf::env
