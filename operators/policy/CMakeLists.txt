@@ -1,0 +1,9 @@
+# Reference policies: uniform random and the assignment oracle (no dependency on graph/).
+add_library(mf_policy
+  random_policy.cc
+  assignment.cc
+  oracle_policy.cc)
+target_include_directories(mf_policy PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
+target_link_libraries(mf_policy PUBLIC mf_random mf_env)
+add_library(marlflow::policy ALIAS mf_policy)
