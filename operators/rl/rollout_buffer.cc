@@ -6,6 +6,7 @@
 
 #include "operators/rl/advantage_norm.h"
 #include "operators/rl/gae.h"
+#include "operators/rl/minibatch.h"
 #include "operators/rl/running_norm.h"
 
 namespace mf::rl {
@@ -188,6 +189,10 @@ void RolloutBuffer::gather(std::span<const int32_t> idx, RolloutMinibatch& mb) c
     mb.returns[static_cast<Eigen::Index>(k)] = returns_[s];
   }
   mb.rows = static_cast<int64_t>(idx.size());
+}
+
+void RolloutBuffer::gather_env_states(std::span<const int32_t> idx, float* dst) const {
+  gather_rows(state_.data(), config_.state_dim, idx, dst);
 }
 
 }  // namespace mf::rl

@@ -71,6 +71,8 @@ class RolloutBuffer {
   int steps_stored() const { return count_; }
   bool full() const { return count_ == config_.steps; }
   int64_t samples() const { return static_cast<int64_t>(count_) * config_.rows(); }
+  // Env samples (shared-state critic rows) s = t*E + e.
+  int64_t env_samples() const { return static_cast<int64_t>(count_) * config_.envs; }
   void clear() { count_ = 0; }
 
   // Copies one step into slot steps_stored(); the buffer must not be full.
@@ -120,6 +122,9 @@ class RolloutBuffer {
   // Gathers agent samples s in [0, samples()), s = t*E*N + e*N + i, into mb (the env state row of
   // each sample goes to mb.state). idx.size() must not exceed the minibatch's max rows.
   void gather(std::span<const int32_t> idx, RolloutMinibatch& mb) const;
+  // Gathers global-state rows of env samples s in [0, env_samples()), s = t*E + e, into dst
+  // [idx.size(), state_dim] (for critics sampled over T*E). Requires state_dim > 0.
+  void gather_env_states(std::span<const int32_t> idx, float* dst) const;
 
  private:
   size_t off(int t) const { return static_cast<size_t>(t) * rows_; }

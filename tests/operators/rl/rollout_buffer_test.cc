@@ -115,6 +115,21 @@ TEST(RolloutBuffer, GatherPicksSampleRowsAndTheirEnvStateRow) {
   }
 }
 
+TEST(RolloutBuffer, GatherEnvStatesIndexesEnvSamples) {
+  RolloutBuffer b(small_config());
+  fill(b);
+  EXPECT_EQ(b.env_samples(), 10);
+  MinibatchSampler sampler(b.env_samples(), 2);
+  sampler.shuffle(4, 1, 0);
+  const auto idx = sampler.minibatch(1);
+  std::vector<float> dst(idx.size() * 6);
+  b.gather_env_states(idx, dst.data());
+  for (size_t k = 0; k < idx.size(); ++k) {
+    const int t = idx[k] / 2, e = idx[k] % 2;
+    for (int d = 0; d < 6; ++d) EXPECT_EQ(dst[k * 6 + d], tag(t, e, d) + 0.25f);
+  }
+}
+
 TEST(RolloutBuffer, AdvantagesMatchGaeOnStoredArraysWithPerEnvFlags) {
   RolloutBuffer b(small_config());
   fill(b);
