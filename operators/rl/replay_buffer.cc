@@ -72,6 +72,11 @@ void ReplayBuffer::sample(uint64_t seed, uint64_t update, int batch, ReplayBatch
   static constexpr uint64_t kStream = rng::stream_id("rl.replay");
   const rng::StreamKey key = rng::StreamKey::make(seed, kStream, update, 0);
   const uint32_t n = static_cast<uint32_t>(size_);
+  if (n == 0) {
+    out.rows = 0;
+    return;
+  }
+  if (batch > static_cast<int>(out.slots.size())) batch = static_cast<int>(out.slots.size());
   for (int b = 0; b < batch; ++b) {
     out.slots[static_cast<size_t>(b)] =
         static_cast<int32_t>(key.below(n, 0, 0, static_cast<uint64_t>(b)));

@@ -53,9 +53,9 @@ class ReplayBuffer {
             const uint8_t* terminated);
 
   // Draws batch transitions uniformly (with replacement) from the valid ones into out.
-  // Requires size() > 0 and batch <= out's max batch.
+  // batch is clamped to out's max batch; an empty buffer yields out.rows = 0.
   void sample(uint64_t seed, uint64_t update, int batch, ReplayBatch& out) const;
-  // Gathers the given ring slots (each < size()) into out.
+  // Gathers the given ring slots (each < size(); batch <= out's max batch) into out.
   void gather(const int32_t* slots, int batch, ReplayBatch& out) const;
 
   // Read access to a stored slot.

@@ -73,7 +73,8 @@ void copy_n(const T* src, size_t n, T* dst) {
 }
 }  // namespace
 
-void RolloutBuffer::store(const RolloutStep& s) {
+bool RolloutBuffer::store(const RolloutStep& s) {
+  if (full()) return false;
   const int t = count_;
   const size_t E = static_cast<size_t>(config_.envs);
   copy_n(s.obs, obs_stride_, obs(t));
@@ -93,6 +94,7 @@ void RolloutBuffer::store(const RolloutStep& s) {
     std::fill_n(truncation_values(t), rows_, 0.0f);
   }
   ++count_;
+  return true;
 }
 
 ConstMatrixMapF RolloutBuffer::advantages_matrix() const {

@@ -75,8 +75,8 @@ class RolloutBuffer {
   int64_t env_samples() const { return static_cast<int64_t>(count_) * config_.envs; }
   void clear() { count_ = 0; }
 
-  // Copies one step into slot steps_stored(); the buffer must not be full.
-  void store(const RolloutStep& step);
+  // Copies one step into slot steps_stored(); returns false (and stores nothing) when full.
+  bool store(const RolloutStep& step);
   // Marks slot steps_stored() (written through the pointers below) as filled.
   void commit_step() { ++count_; }
 

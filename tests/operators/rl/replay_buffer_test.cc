@@ -123,6 +123,17 @@ TEST(ReplayBuffer, SamplingIsUniformOverStoredTransitions) {
   EXPECT_LT(chi2, 43.82);  // p = 0.001 for 19 degrees of freedom
 }
 
+TEST(ReplayBuffer, SamplingEmptyBufferYieldsNoRowsAndBatchIsClamped) {
+  ReplayBuffer b(config(10));
+  ReplayBatch batch(b.config(), 8);
+  batch.rows = 5;
+  b.sample(1, 0, 8, batch);
+  EXPECT_EQ(batch.rows, 0);
+  push_tagged(b, 3, 0);
+  b.sample(1, 0, 100, batch);
+  EXPECT_EQ(batch.rows, 8);
+}
+
 TEST(ReplayConfig, RejectsBadSizes) {
   ReplayConfig c = config(0);
   EXPECT_FALSE(c.check().empty());

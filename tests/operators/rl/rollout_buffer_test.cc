@@ -67,7 +67,7 @@ void fill(RolloutBuffer& b, int steps = -1) {
     s.terminated = term.data();
     s.truncated = trunc.data();
     s.truncation_values = tv.data();
-    b.store(s);
+    ASSERT_TRUE(b.store(s));
   }
   for (int r = 0; r < R; ++r) b.last_values()[r] = 0.7f;
 }
@@ -90,6 +90,9 @@ TEST(RolloutBuffer, StoreFillsStepsInOrderUntilFull) {
   EXPECT_EQ(b.truncated(2)[1], 1);
   EXPECT_EQ(b.truncated(2)[0], 0);
   EXPECT_EQ(b.critic_hidden(0), nullptr);  // not configured
+  RolloutStep extra;
+  EXPECT_FALSE(b.store(extra));  // full: refused, nothing read
+  EXPECT_EQ(b.steps_stored(), 5);
   b.clear();
   EXPECT_EQ(b.steps_stored(), 0);
 }
