@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -22,48 +23,60 @@ namespace mf::policy {
 namespace {
 
 constexpr int kAgents = 3;
-constexpr int kEpisodes = 1000;
+// 1000 by default; MF_REFERENCE_EPISODES=<n> runs a larger sample (the tolerances scale with it).
+int episodes() {
+  static const int n = [] {
+    const char* v = std::getenv("MF_REFERENCE_EPISODES");
+    const int parsed = v != nullptr ? std::atoi(v) : 0;
+    return parsed > 0 ? parsed : 1000;
+  }();
+  return n;
+}
 constexpr uint64_t kSeed = 1;
 
-// kEpisodes episodes as one batch of envs; shaped rewards use the final curriculum tau = 0.15.
+// episodes() episodes as one batch of envs; shaped rewards use the final curriculum tau = 0.15.
 std::vector<metrics::EpisodeMetrics> evaluate(bool oracle, int steps) {
+  const int n_episodes = episodes();
   env::SpreadConfig c;
   c.agents = kAgents;
-  c.envs = kEpisodes;
+  c.envs = n_episodes;
   c.max_cycles = steps;
   c.local_ratio = 0.5;
   env::SimpleSpread sim(c);
-  AssignmentOracle o(kEpisodes, kAgents);
+  AssignmentOracle o(n_episodes, kAgents);
   RandomPolicy r(kSeed, kAgents);
-  metrics::EpisodeAccumulator acc(kEpisodes, kAgents);
-  std::vector<int32_t> actions(kEpisodes * kAgents);
-  std::vector<double> shaped(kEpisodes * kAgents);
+  metrics::EpisodeAccumulator acc(n_episodes, kAgents);
+  std::vector<int32_t> actions(n_episodes * kAgents);
+  std::vector<double> shaped(n_episodes * kAgents);
   sim.reset(kSeed, 0);
   acc.reset();
-  if (oracle) o.assign_rows(sim, 0, kEpisodes);
+  if (oracle) o.assign_rows(sim, 0, n_episodes);
   for (int t = 0; t < steps; ++t) {
     if (oracle) {
-      o.act_rows(sim, 0, kEpisodes, actions.data());
+      o.act_rows(sim, 0, n_episodes, actions.data());
     } else {
-      r.act_rows(0, t, 0, kEpisodes, actions.data());
+      r.act_rows(0, t, 0, n_episodes, actions.data());
     }
     sim.step(actions.data());
-    curriculum::shape_rewards_rows(kAgents, 0, kEpisodes, sim.landmark_nearest_distance(),
+    curriculum::shape_rewards_rows(kAgents, 0, n_episodes, sim.landmark_nearest_distance(),
                                    sim.rewards(), 0.15, {}, shaped.data());
     acc.add_step({sim.global_reward(), sim.local_reward(), sim.colliding_pairs(),
                   sim.landmark_nearest_distance(), shaped.data()});
   }
-  std::vector<metrics::EpisodeMetrics> out(kEpisodes);
-  acc.results_rows(0, kEpisodes, out.data());
+  std::vector<metrics::EpisodeMetrics> out(n_episodes);
+  acc.results_rows(0, n_episodes, out.data());
   return out;
 }
 
-// |mean - reference| within 4 standard errors of a 1000-episode mean (both sides sampled).
+// |mean - reference| within 4 combined standard errors: ours over episodes(), the reference's
+// over 1000 episodes (both sampled, similar spread).
 void expect_agrees(const std::vector<metrics::EpisodeMetrics>& eps, metrics::Metric m,
                    double reference) {
   const metrics::Summary s = metrics::summarize(metrics::metric_values(eps, m));
   const double se = s.std / std::sqrt(static_cast<double>(s.n));
-  EXPECT_NEAR(s.mean, reference, 4.0 * std::sqrt(2.0) * se) << metrics::metric_name(m);
+  const double se_reference = s.std / std::sqrt(1000.0);
+  EXPECT_NEAR(s.mean, reference, 4.0 * std::sqrt(se * se + se_reference * se_reference))
+      << metrics::metric_name(m);
 }
 
 double mean_of(const std::vector<metrics::EpisodeMetrics>& eps, metrics::Metric m) {
@@ -81,7 +94,7 @@ TEST(ReferencePolicies, PrintsMetricTablesAndRandomMatchesTargets) {
     doc += "\n";
     doc += std::to_string(steps);
     doc += " steps, N = 3, local_ratio 0.5, ";
-    doc += std::to_string(kEpisodes);
+    doc += std::to_string(episodes());
     doc += " episodes (env seed 1), mean ± sample std (n − 1):\n\n";
     doc += metrics::format_metric_matrix({a, b});
     if (steps == 25) {
