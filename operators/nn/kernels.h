@@ -1,0 +1,77 @@
+// Small fused kernels shared by the tape and the forward-only module paths (internal).
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+
+#include "operators/nn/tape.h"
+
+namespace mf::nn::kernels {
+
+template <class T>
+using Arr = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
+
+template <class T>
+inline void apply_act(T* y, size_t n, Act act, T alpha) {
+  Arr<T> a(y, static_cast<Eigen::Index>(n));
+  switch (act) {
+    case Act::kNone:
+      break;
+    case Act::kRelu:
+      a = a.max(T(0));
+      break;
+    case Act::kTanh:
+      a = a.tanh();
+      break;
+    case Act::kSigmoid:
+      a = T(1) / (T(1) + (-a).exp());
+      break;
+    case Act::kElu:
+      a = (a > T(0)).select(a, alpha * (a.exp() - T(1)));
+      break;
+  }
+}
+
+// g *= act'(x), written through the output y.
+template <class T>
+inline void act_backward(T* g, const T* y, size_t n, Act act, T alpha) {
+  Arr<T> ga(g, static_cast<Eigen::Index>(n));
+  Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>> ya(y, static_cast<Eigen::Index>(n));
+  switch (act) {
+    case Act::kNone:
+      break;
+    case Act::kRelu:
+      for (size_t i = 0; i < n; ++i) g[i] = y[i] > T(0) ? g[i] : T(0);
+      break;
+    case Act::kTanh:
+      ga = ga * (T(1) - ya * ya);
+      break;
+    case Act::kSigmoid:
+      ga = ga * ya * (T(1) - ya);
+      break;
+    case Act::kElu:
+      ga = (ya > T(0)).select(ga, ga * (ya + alpha));
+      break;
+  }
+}
+
+// y = act(y + b) row by row (b may be null).
+template <class T>
+inline void bias_act(T* y, int rows, int cols, const T* b, Act act, T alpha) {
+  if (b && act == Act::kRelu) {
+    for (int r = 0; r < rows; ++r) {
+      T* yr = y + static_cast<size_t>(r) * cols;
+      for (int c = 0; c < cols; ++c) yr[c] = std::max(yr[c] + b[c], T(0));
+    }
+    return;
+  }
+  if (b) {
+    for (int r = 0; r < rows; ++r) {
+      T* yr = y + static_cast<size_t>(r) * cols;
+      for (int c = 0; c < cols; ++c) yr[c] += b[c];
+    }
+  }
+  apply_act(y, static_cast<size_t>(rows) * cols, act, alpha);
+}
+
+}  // namespace mf::nn::kernels

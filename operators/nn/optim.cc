@@ -1,0 +1,219 @@
+#include "operators/nn/optim.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+namespace mf::nn {
+
+namespace {
+template <class T>
+void save_flat(StateDict& dict, const ParamStore<T>& store, const T* flat, const std::string& p) {
+  for (const auto& e : store.entries()) dict.put(p + e.name, e.rows, e.cols, flat + e.offset);
+}
+template <class T>
+Status load_flat(const StateDict& dict, const ParamStore<T>& store, T* flat,
+                 const std::string& p) {
+  std::vector<std::string> names;
+  for (const auto& e : store.entries()) {
+    names.push_back(p + e.name);
+    Status s = dict.get(names.back(), e.rows, e.cols, flat + e.offset);
+    if (!s.ok()) return s;
+  }
+  return dict.check_no_extra_under(p, names);
+}
+}  // namespace
+
+// ---------------------------------------------------------------- Adam
+
+template <class T>
+Adam<T>::Adam(ParamStore<T>& store, AdamConfig cfg)
+    : store_(&store), cfg_(cfg), m_(store.size(), T(0)), v_(store.size(), T(0)) {}
+
+template <class T>
+void Adam<T>::step(T grad_scale) {
+  MF_NN_CHECK(m_.size() == store_->size(), "Adam: parameters were added after construction");
+  ++t_;
+  const double bc1 = 1.0 - std::pow(cfg_.beta1, static_cast<double>(t_));
+  const double bc2 = 1.0 - std::pow(cfg_.beta2, static_cast<double>(t_));
+  const T step_size = static_cast<T>(cfg_.lr / bc1);
+  const T inv_sqrt_bc2 = static_cast<T>(1.0 / std::sqrt(bc2));
+  const T b1 = static_cast<T>(cfg_.beta1), b2 = static_cast<T>(cfg_.beta2);
+  const T one_b1 = static_cast<T>(1.0 - cfg_.beta1), one_b2 = static_cast<T>(1.0 - cfg_.beta2);
+  const T eps = static_cast<T>(cfg_.eps);
+  const T wd = static_cast<T>(cfg_.weight_decay);
+  const T decay = static_cast<T>(1.0 - cfg_.lr * cfg_.weight_decay);
+  const size_t n = store_->size();
+  T* __restrict p = store_->values();
+  T* __restrict g = store_->grads();
+  T* __restrict m = m_.data();
+  T* __restrict v = v_.data();
+  const bool l2 = cfg_.weight_decay != 0.0 && !cfg_.decoupled_weight_decay;
+  const bool decoupled = cfg_.weight_decay != 0.0 && cfg_.decoupled_weight_decay;
+  for (size_t i = 0; i < n; ++i) {
+    T gi = g[i] * grad_scale;
+    if (l2) gi += wd * p[i];
+    T pi = decoupled ? p[i] * decay : p[i];
+    T mi = b1 * m[i] + one_b1 * gi;
+    T vi = b2 * v[i] + one_b2 * gi * gi;
+    m[i] = mi;
+    v[i] = vi;
+    p[i] = pi - step_size * mi / (std::sqrt(vi) * inv_sqrt_bc2 + eps);
+  }
+  if (cfg_.zero_grad) std::memset(g, 0, n * sizeof(T));
+}
+
+template <class T>
+void Adam<T>::save(StateDict& dict, std::string_view prefix) const {
+  std::string p(prefix);
+  save_flat(dict, *store_, m_.data(), p + "m/");
+  save_flat(dict, *store_, v_.data(), p + "v/");
+  dict.integers[p + "step"] = t_;
+}
+
+template <class T>
+Status Adam<T>::load(const StateDict& dict, std::string_view prefix) {
+  std::string p(prefix);
+  Status s = load_flat(dict, *store_, m_.data(), p + "m/");
+  if (s.ok()) s = load_flat(dict, *store_, v_.data(), p + "v/");
+  if (s.ok()) s = dict.get_integer(p + "step", t_);
+  return s;
+}
+
+// ---------------------------------------------------------------- RMSprop
+
+template <class T>
+Rmsprop<T>::Rmsprop(ParamStore<T>& store, RmspropConfig cfg)
+    : store_(&store),
+      cfg_(cfg),
+      v_(store.size(), T(0)),
+      ga_(cfg.centered ? store.size() : 0, T(0)),
+      buf_(cfg.momentum > 0 ? store.size() : 0, T(0)) {}
+
+template <class T>
+void Rmsprop<T>::step(T grad_scale) {
+  MF_NN_CHECK(v_.size() == store_->size(), "Rmsprop: parameters were added after construction");
+  ++t_;
+  const T a = static_cast<T>(cfg_.alpha), one_a = static_cast<T>(1.0 - cfg_.alpha);
+  const T eps = static_cast<T>(cfg_.eps), lr = static_cast<T>(cfg_.lr);
+  const T wd = static_cast<T>(cfg_.weight_decay), mu = static_cast<T>(cfg_.momentum);
+  const size_t n = store_->size();
+  T* p = store_->values();
+  T* g = store_->grads();
+  for (size_t i = 0; i < n; ++i) {
+    T gi = g[i] * grad_scale + wd * p[i];
+    T vi = a * v_[i] + one_a * gi * gi;
+    v_[i] = vi;
+    T avg;
+    if (cfg_.centered) {
+      T gai = a * ga_[i] + one_a * gi;
+      ga_[i] = gai;
+      avg = std::sqrt(vi - gai * gai) + eps;
+    } else {
+      avg = std::sqrt(vi) + eps;
+    }
+    if (cfg_.momentum > 0) {
+      T b = mu * buf_[i] + gi / avg;
+      buf_[i] = b;
+      p[i] -= lr * b;
+    } else {
+      p[i] -= lr * gi / avg;
+    }
+  }
+  if (cfg_.zero_grad) std::memset(g, 0, n * sizeof(T));
+}
+
+template <class T>
+void Rmsprop<T>::save(StateDict& dict, std::string_view prefix) const {
+  std::string p(prefix);
+  save_flat(dict, *store_, v_.data(), p + "v/");
+  if (cfg_.centered) save_flat(dict, *store_, ga_.data(), p + "g/");
+  if (cfg_.momentum > 0) save_flat(dict, *store_, buf_.data(), p + "b/");
+  dict.integers[p + "step"] = t_;
+}
+
+template <class T>
+Status Rmsprop<T>::load(const StateDict& dict, std::string_view prefix) {
+  std::string p(prefix);
+  Status s = load_flat(dict, *store_, v_.data(), p + "v/");
+  if (s.ok() && cfg_.centered) s = load_flat(dict, *store_, ga_.data(), p + "g/");
+  if (s.ok() && cfg_.momentum > 0) s = load_flat(dict, *store_, buf_.data(), p + "b/");
+  if (s.ok()) s = dict.get_integer(p + "step", t_);
+  return s;
+}
+
+// ---------------------------------------------------------------- clipping
+
+template <class T>
+static double sum_sq(const ParamStore<T>& store) {
+  const T* g = store.grads();
+  double s = 0;
+  for (size_t i = 0; i < store.size(); ++i) s += static_cast<double>(g[i]) * g[i];
+  return s;
+}
+
+template <class T>
+double grad_norm(const ParamStore<T>& store) {
+  return std::sqrt(sum_sq(store));
+}
+
+template <class T>
+double grad_norm(std::span<ParamStore<T>* const> stores) {
+  double s = 0;
+  for (const ParamStore<T>* st : stores) s += sum_sq(*st);
+  return std::sqrt(s);
+}
+
+double clip_coefficient(double norm, double max_norm) {
+  return std::min(1.0, max_norm / (norm + 1e-6));
+}
+
+template <class T>
+static void scale_grads(ParamStore<T>& store, T c) {
+  T* g = store.grads();
+  for (size_t i = 0; i < store.size(); ++i) g[i] *= c;
+}
+
+template <class T>
+double clip_grad_norm(ParamStore<T>& store, double max_norm) {
+  double n = grad_norm(store);
+  double c = clip_coefficient(n, max_norm);
+  if (c < 1.0) scale_grads(store, static_cast<T>(c));
+  return n;
+}
+
+template <class T>
+double clip_grad_norm(std::span<ParamStore<T>* const> stores, double max_norm) {
+  double n = grad_norm(stores);
+  double c = clip_coefficient(n, max_norm);
+  if (c < 1.0)
+    for (ParamStore<T>* st : stores) scale_grads(*st, static_cast<T>(c));
+  return n;
+}
+
+// ---------------------------------------------------------------- schedules
+
+double LrSchedule::at(int64_t step) const {
+  if (step < warmup_steps) return base * static_cast<double>(step + 1) / warmup_steps;
+  if (kind == Kind::kConstant) return base;
+  const int64_t span = std::max<int64_t>(total_steps - warmup_steps, 1);
+  const double f = std::min(1.0, static_cast<double>(step - warmup_steps) / span);
+  if (kind == Kind::kLinear) return base + (final_lr - base) * f;
+  return final_lr + 0.5 * (base - final_lr) * (1.0 + std::cos(3.14159265358979323846 * f));
+}
+
+template class Adam<float>;
+template class Adam<double>;
+template class Rmsprop<float>;
+template class Rmsprop<double>;
+template double grad_norm<float>(const ParamStore<float>&);
+template double grad_norm<double>(const ParamStore<double>&);
+template double grad_norm<float>(std::span<ParamStore<float>* const>);
+template double grad_norm<double>(std::span<ParamStore<double>* const>);
+template double clip_grad_norm<float>(ParamStore<float>&, double);
+template double clip_grad_norm<double>(ParamStore<double>&, double);
+template double clip_grad_norm<float>(std::span<ParamStore<float>* const>, double);
+template double clip_grad_norm<double>(std::span<ParamStore<double>* const>, double);
+
+}  // namespace mf::nn

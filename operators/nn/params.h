@@ -1,0 +1,116 @@
+// Parameters live in one contiguous value buffer and one same-shaped gradient buffer per
+// ParamStore, so optimisers and gradient clipping are single passes over flat arrays.
+// Each tensor starts on a 64-byte boundary; the padding between tensors stays zero.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "operators/nn/state_dict.h"
+#include "operators/nn/tensor.h"
+
+namespace mf::nn {
+
+template <class T>
+class ParamStore;
+
+// Handle to one parameter tensor of a store. Cheap to copy.
+template <class T>
+struct Param {
+  ParamStore<T>* store = nullptr;
+  int32_t id = -1;
+
+  bool valid() const { return store != nullptr && id >= 0; }
+  MatMap<T> value() const;
+  MatMap<T> grad() const;
+  int rows() const;
+  int cols() const;
+  size_t offset() const;
+};
+
+// Gradient storage with the same flat layout as a store's; one per row shard when gradients
+// are computed by several threads, summed afterwards in a fixed order (see reduce_grads).
+template <class T>
+class GradBuffer {
+ public:
+  explicit GradBuffer(const ParamStore<T>& store);
+  T* data() { return data_.data(); }
+  const T* data() const { return data_.data(); }
+  size_t size() const { return data_.size(); }
+  void zero();
+
+ private:
+  std::vector<T, Eigen::aligned_allocator<T>> data_;
+};
+
+template <class T>
+class ParamStore {
+ public:
+  struct Entry {
+    std::string name;
+    int rows = 0;
+    int cols = 0;
+    size_t offset = 0;
+  };
+  static constexpr size_t kAlign = 64 / sizeof(T);
+
+  ParamStore() = default;
+  // Params hold a pointer to their store: it must neither be copied nor moved.
+  ParamStore(const ParamStore&) = delete;
+  ParamStore& operator=(const ParamStore&) = delete;
+
+  // Registers a zero-initialised tensor. Names must be unique in the store.
+  Param<T> add(std::string name, int rows, int cols);
+
+  MatMap<T> value(int32_t id);
+  MatMap<T> grad(int32_t id);
+  const Entry& entry(int32_t id) const { return entries_[static_cast<size_t>(id)]; }
+  const std::vector<Entry>& entries() const { return entries_; }
+  int32_t find(std::string_view name) const;  // -1 if absent
+
+  // Flat buffers (size() elements, padding included).
+  T* values() { return values_.data(); }
+  const T* values() const { return values_.data(); }
+  T* grads() { return grads_.data(); }
+  const T* grads() const { return grads_.data(); }
+  size_t size() const { return values_.size(); }
+  size_t num_scalars() const;  // without padding
+
+  void zero_grad();
+  // grads = sum of shards in the given order (the order, not the thread count, fixes the bits).
+  void reduce_grads(const std::vector<const GradBuffer<T>*>& shards);
+
+  // Saves every tensor as prefix + name; load() requires exactly that set under prefix.
+  void save(StateDict& dict, std::string_view prefix) const;
+  Status load(const StateDict& dict, std::string_view prefix);
+
+ private:
+  std::vector<Entry> entries_;
+  std::vector<T, Eigen::aligned_allocator<T>> values_;
+  std::vector<T, Eigen::aligned_allocator<T>> grads_;
+};
+
+template <class T>
+MatMap<T> Param<T>::value() const {
+  return store->value(id);
+}
+template <class T>
+MatMap<T> Param<T>::grad() const {
+  return store->grad(id);
+}
+template <class T>
+int Param<T>::rows() const {
+  return store->entry(id).rows;
+}
+template <class T>
+int Param<T>::cols() const {
+  return store->entry(id).cols;
+}
+template <class T>
+size_t Param<T>::offset() const {
+  return store->entry(id).offset;
+}
+
+}  // namespace mf::nn
