@@ -1,0 +1,86 @@
+// Shared-parameter PPO actor: one MLP applied to every agent row (own observation, optionally
+// plus a one-hot agent id), a categorical policy over the actions, and its own Adam optimiser.
+// The actor and the critic are separate objects with separate ParamStores, optimisers, tapes and
+// scratch, so their updates may run concurrently on two threads.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string_view>
+
+#include "operators/nn/modules.h"
+#include "operators/nn/optim.h"
+#include "operators/nn/state_dict.h"
+#include "operators/ppo/config.h"
+#include "operators/random/counter_rng.h"
+#include "operators/rl/minibatch.h"
+#include "operators/rl/rollout_buffer.h"
+
+namespace mf::ppo {
+
+struct ActorStats {
+  double policy_loss = 0.0;  // -mean(min(r A, clip(r) A))
+  double entropy = 0.0;      // mean policy entropy
+  double approx_kl = 0.0;    // mean(old_logp - logp)
+  double clip_fraction = 0.0;
+  double grad_norm = 0.0;   // before clipping
+  int64_t minibatches = 0;  // number of gradient steps these stats average over
+};
+
+class PpoActor {
+ public:
+  // Parameters initialised from counter streams keyed by (seed, "ppo.actor.init").
+  PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
+  PpoActor(const PpoActor&) = delete;
+  PpoActor& operator=(const PpoActor&) = delete;
+
+  int input_dim() const { return in_dim_; }
+  const TaskShape& shape() const { return shape_; }
+  const PpoConfig& config() const { return config_; }
+
+  // Acting on agent rows [begin, end) of `input` (full-batch base pointer, row r = e*N + i).
+  // Stochastic: row r samples with u = key.uniform(e, i, 0) (inverse CDF). greedy: argmax.
+  // log_probs (may be null) receives log pi(a | o). Reads parameters only; uses ws as scratch,
+  // so concurrent calls on disjoint rows with distinct workspaces are safe. No allocation once
+  // ws has seen the block size.
+  void act_rows(int begin, int end, const float* input, rng::StreamKey key, bool greedy,
+                int32_t* actions, float* log_probs, nn::Workspace<float>& ws) const;
+  // Logits of rows [begin, end) (for tests and diagnostics); valid until ws is reused.
+  nn::CMatMap<float> logits_rows(int begin, int end, const float* input,
+                                 nn::Workspace<float>& ws) const;
+
+  // One minibatch: loss and gradients (into params().grads(); they are zeroed first).
+  ActorStats compute_gradients(const float* input, int rows, const int32_t* actions,
+                               const float* old_log_probs, const float* advantages);
+  // Gradient-norm clipping (max_grad_norm) and one Adam step; returns the norm before clipping.
+  double apply_gradients();
+  // PPO epochs over a filled rollout buffer whose obs slots hold actor inputs and whose
+  // advantages are computed. Minibatch permutations come from (seed, "rl.minibatch", update,
+  // epoch), identical to the critic's. Reads the buffer only.
+  ActorStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update);
+
+  void set_lr(double lr) { opt_.set_lr(lr); }
+  nn::ParamStore<float>& params() { return store_; }
+  const nn::ParamStore<float>& params() const { return store_; }
+  nn::Adam<float>& optimizer() { return opt_; }
+
+  // Parameters under prefix + "params/", optimiser under prefix + "opt/".
+  void save_state(nn::StateDict& dict, std::string_view prefix) const;
+  nn::Status load_state(const nn::StateDict& dict, std::string_view prefix);
+
+ private:
+  PpoConfig config_;
+  TaskShape shape_;
+  int in_dim_;
+  nn::ParamStore<float> store_;
+  nn::Mlp<float> net_;
+  nn::Adam<float> opt_;
+  nn::Tape<float> tape_;
+  // Minibatch scratch (grow-only).
+  nn::Buffer<float> mb_input_, mb_logp_, mb_adv_;
+  nn::Buffer<int32_t> mb_actions_;
+  std::optional<rl::MinibatchSampler> sampler_;  // sized at the first train()
+};
+
+}  // namespace mf::ppo

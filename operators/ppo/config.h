@@ -1,0 +1,67 @@
+// Hyper-parameters of the shared PPO machinery (MAPPO and IPPO). Defaults follow the MAPPO
+// paper's MPE settings (Yu et al. 2022) where this library implements the same piece.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace mf::ppo {
+
+// Where the two algorithms differ: the critic's input.
+enum class CriticKind : uint8_t {
+  kCentralised,  // MAPPO: global state (all agents' observations) + agent-id one-hot, per agent row
+  kIndependent,  // IPPO: the agent's own observation (+ optional agent-id one-hot)
+};
+
+struct NetConfig {
+  int hidden = 64;
+  int layers = 2;  // hidden layers
+};
+
+struct PpoConfig {
+  CriticKind critic = CriticKind::kCentralised;
+  NetConfig actor_net;
+  NetConfig critic_net;
+  bool actor_agent_id = false;    // append a one-hot agent id to the actor's observation
+  bool critic_agent_id = false;   // IPPO only (MAPPO's centralised critic always has it)
+  double policy_out_gain = 0.01;  // orthogonal gain of the policy logits layer
+
+  double lr_actor = 7e-4;
+  double lr_critic = 7e-4;
+  double adam_eps = 1e-5;
+  double clip = 0.2;        // surrogate ratio clip
+  double value_clip = 0.2;  // value clipping around the rollout's values (normalised scale)
+  bool use_value_clip = true;
+  double huber_delta = 10.0;
+  bool use_value_norm = true;
+  double entropy_coef = 0.01;
+  double value_coef = 1.0;
+  double max_grad_norm = 10.0;  // <= 0 disables clipping
+  int epochs = 10;
+  int minibatches = 1;
+  double gamma = 0.99;
+  double gae_lambda = 0.95;
+  bool normalize_advantages = true;
+
+  // "" or the first invalid field.
+  std::string check() const;
+};
+
+// Shapes of one task: N agents, observation and state widths.
+struct TaskShape {
+  int agents = 3;
+  int obs_dim = 18;    // per agent
+  int state_dim = 54;  // per env (MAPPO critic); all agents' observations concatenated
+  int actions = 5;
+};
+
+inline int actor_input_dim(const PpoConfig& c, const TaskShape& s) {
+  return s.obs_dim + (c.actor_agent_id ? s.agents : 0);
+}
+inline int critic_input_dim(const PpoConfig& c, const TaskShape& s) {
+  int base = c.critic == CriticKind::kCentralised ? s.state_dim : s.obs_dim;
+  bool id = c.critic == CriticKind::kCentralised || c.critic_agent_id;
+  return base + (id ? s.agents : 0);
+}
+
+}  // namespace mf::ppo

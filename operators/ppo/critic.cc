@@ -1,0 +1,163 @@
+#include "operators/ppo/critic.h"
+
+#include <cstdio>
+#include <string>
+
+namespace mf::ppo {
+
+namespace {
+
+nn::MlpConfig critic_mlp(const PpoConfig& c, int in) {
+  nn::MlpConfig m;
+  m.in = in;
+  m.hidden.assign(static_cast<size_t>(c.critic_net.layers), c.critic_net.hidden);
+  m.out = 1;
+  m.act = nn::Act::kRelu;
+  m.out_act = nn::Act::kNone;
+  m.hidden_init = {nn::InitKind::kOrthogonal, 0.0};
+  m.out_init = {nn::InitKind::kOrthogonal, 1.0};
+  return m;
+}
+
+nn::AdamConfig adam(double lr, double eps) {
+  nn::AdamConfig a;
+  a.lr = lr;
+  a.eps = eps;
+  return a;
+}
+
+// Elementwise Huber loss of err with threshold d, written as a * (err - a / 2) with
+// a = clamp(err, -d, d): 0.5 err^2 inside, d (|err| - d/2) outside, derivative a.
+nn::Var huber_elementwise(nn::Tape<float>& t, nn::Var err, float d) {
+  nn::Var a = t.clamp(err, -d, d);
+  return t.mul(a, t.sub(err, t.scale(a, 0.5f)));
+}
+
+}  // namespace
+
+PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed)
+    : config_(config),
+      shape_(shape),
+      in_dim_(critic_input_dim(config, shape)),
+      net_(store_, "critic", critic_mlp(config, in_dim_),
+           rng::StreamKey::make(seed, rng::stream_id("ppo.critic.init"), 0, 0)),
+      opt_(store_, adam(config.lr_critic, config.adam_eps)),
+      norm_(1, rl::RunningNormOptions::value_norm()) {}
+
+void PpoCritic::values_rows(int begin, int end, const float* input, float* values,
+                            nn::Workspace<float>& ws) const {
+  if (end <= begin) return;
+  nn::CMatMap<float> x(input + static_cast<size_t>(begin) * in_dim_, end - begin, in_dim_);
+  nn::CMatMap<float> v = net_.infer(x, ws);
+  for (int k = 0; k < end - begin; ++k) values[begin + k] = v(k, 0);
+}
+
+CriticStats PpoCritic::compute_gradients(const float* input, int rows, const float* returns,
+                                         const float* old_values) {
+  store_.zero_grad();
+  tape_.reset();
+  nn::Tape<float>& t = tape_;
+  float* targets = mb_targets_.ensure(static_cast<size_t>(rows));
+  if (config_.use_value_norm)
+    norm_.normalize(returns, targets, rows);
+  else
+    std::copy(returns, returns + rows, targets);
+  const auto d = static_cast<float>(config_.huber_delta);
+  nn::Var x = t.input(nn::CMatMap<float>(input, rows, in_dim_));
+  nn::Var v = net_.forward(t, x);
+  nn::Var target = t.input(nn::CMatMap<float>(targets, rows, 1));
+  nn::Var h = huber_elementwise(t, t.sub(target, v), d);
+  nn::Var h_clipped{};
+  if (config_.use_value_clip) {
+    const auto c = static_cast<float>(config_.value_clip);
+    nn::Var old = t.input(nn::CMatMap<float>(old_values, rows, 1));
+    nn::Var vc = t.add(old, t.clamp(t.sub(v, old), -c, c));
+    h_clipped = huber_elementwise(t, t.sub(target, vc), d);
+    h = t.maximum(h, h_clipped);
+  }
+  nn::Var loss = t.scale(t.mean(h), static_cast<float>(config_.value_coef));
+  t.backward(loss);
+  CriticStats st;
+  st.value_loss = t.scalar(loss);
+  if (config_.use_value_clip) {
+    auto hv = t.value(h);
+    auto hc = t.value(h_clipped);
+    double n_clip = 0.0;
+    for (int r = 0; r < rows; ++r) n_clip += hc(r, 0) == hv(r, 0) && hc(r, 0) > 0.0f ? 1.0 : 0.0;
+    st.clip_fraction = rows ? n_clip / rows : 0.0;
+  }
+  st.minibatches = 1;
+  return st;
+}
+
+double PpoCritic::apply_gradients() {
+  const double norm = nn::grad_norm(store_);
+  const double coef =
+      config_.max_grad_norm > 0 ? nn::clip_coefficient(norm, config_.max_grad_norm) : 1.0;
+  opt_.step(static_cast<float>(coef));
+  return norm;
+}
+
+CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update) {
+  const int64_t samples = buffer.samples();
+  CriticStats total;
+  if (samples == 0) return total;
+  if (config_.use_value_norm) norm_.update(buffer.returns(), samples);
+  if (!sampler_ || sampler_->samples() != samples ||
+      sampler_->minibatch_count() != config_.minibatches)
+    sampler_.emplace(samples, config_.minibatches);
+  const size_t max_rows = static_cast<size_t>(sampler_->max_minibatch_size());
+  float* in = mb_input_.ensure(max_rows * in_dim_);
+  float* ret = mb_returns_.ensure(max_rows);
+  float* val = mb_values_.ensure(max_rows);
+  for (int epoch = 0; epoch < config_.epochs; ++epoch) {
+    sampler_->shuffle(seed, update, static_cast<uint64_t>(epoch));
+    for (int m = 0; m < sampler_->minibatch_count(); ++m) {
+      std::span<const int32_t> idx = sampler_->minibatch(m);
+      rl::gather_rows(buffer.critic_input(0), in_dim_, idx, in);
+      rl::gather_rows(buffer.returns(), 1, idx, ret);
+      rl::gather_rows(buffer.values(0), 1, idx, val);
+      CriticStats st = compute_gradients(in, static_cast<int>(idx.size()), ret, val);
+      st.grad_norm = apply_gradients();
+      total.value_loss += st.value_loss;
+      total.grad_norm += st.grad_norm;
+      total.clip_fraction += st.clip_fraction;
+      total.minibatches += 1;
+    }
+  }
+  if (total.minibatches > 0) {
+    const double k = static_cast<double>(total.minibatches);
+    total.value_loss /= k;
+    total.grad_norm /= k;
+    total.clip_fraction /= k;
+  }
+  return total;
+}
+
+void PpoCritic::save_state(nn::StateDict& dict, std::string_view prefix) const {
+  const std::string p(prefix);
+  store_.save(dict, p + "params/");
+  opt_.save(dict, p + "opt/");
+  for (const auto& [key, vec] : norm_.save_state())
+    for (size_t j = 0; j < vec.size(); ++j)
+      dict.scalars[p + "value_norm/" + key + "/" + std::to_string(j)] = vec[j];
+}
+
+nn::Status PpoCritic::load_state(const nn::StateDict& dict, std::string_view prefix) {
+  const std::string p(prefix);
+  rl::NamedVectors nv = norm_.save_state();  // keys and sizes
+  for (auto& [key, vec] : nv)
+    for (size_t j = 0; j < vec.size(); ++j) {
+      nn::Status s = dict.get_scalar(p + "value_norm/" + key + "/" + std::to_string(j), vec[j]);
+      if (!s.ok()) return s;
+    }
+  nn::Status s = store_.load(dict, p + "params/");
+  if (!s.ok()) return s;
+  s = opt_.load(dict, p + "opt/");
+  if (!s.ok()) return s;
+  std::string err;
+  if (!norm_.load_state(nv, "", &err)) return nn::Status::error(dict.source + ": " + err);
+  return nn::Status();
+}
+
+}  // namespace mf::ppo

@@ -1,0 +1,78 @@
+// PPO critic: one MLP value per agent row. MAPPO feeds it the env's global state plus a one-hot
+// agent id (centralised), IPPO the agent's own observation; the class is the same, only the
+// input width differs (see inputs.h). Outputs are in the value normaliser's normalised scale
+// when use_value_norm (MAPPO's ValueNorm: rl::RunningNorm::value_norm()), else return scale.
+// Loss: Huber(delta) on the normalised return, optionally maxed with the clipped-value loss
+// (max(L(v), L(v_old + clip(v - v_old, -c, c))), MAPPO's value clipping).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+#include "operators/nn/modules.h"
+#include "operators/nn/optim.h"
+#include "operators/nn/state_dict.h"
+#include "operators/ppo/config.h"
+#include "operators/rl/minibatch.h"
+#include "operators/rl/rollout_buffer.h"
+#include "operators/rl/running_norm.h"
+
+namespace mf::ppo {
+
+struct CriticStats {
+  double value_loss = 0.0;
+  double grad_norm = 0.0;      // before clipping
+  double clip_fraction = 0.0;  // rows whose clipped loss was the larger one
+  int64_t minibatches = 0;
+};
+
+class PpoCritic {
+ public:
+  PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
+  PpoCritic(const PpoCritic&) = delete;
+  PpoCritic& operator=(const PpoCritic&) = delete;
+
+  int input_dim() const { return in_dim_; }
+  const PpoConfig& config() const { return config_; }
+
+  // values[r] for rows [begin, end) of input (full-batch base pointers). Reads parameters only.
+  void values_rows(int begin, int end, const float* input, float* values,
+                   nn::Workspace<float>& ws) const;
+
+  // The value normaliser (used when config().use_value_norm), or nullptr.
+  const rl::RunningNorm* value_norm() const { return config_.use_value_norm ? &norm_ : nullptr; }
+  rl::RunningNorm& value_norm_mut() { return norm_; }
+
+  // One minibatch: returns in return scale, old_values as stored (critic scale). Gradients go
+  // into params().grads() (zeroed first). Does not update the normaliser.
+  CriticStats compute_gradients(const float* input, int rows, const float* returns,
+                                const float* old_values);
+  double apply_gradients();
+  // Folds all returns of the buffer into the normaliser once, then runs the PPO epochs with the
+  // same minibatch permutations as the actor. Reads the buffer only.
+  CriticStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update);
+
+  void set_lr(double lr) { opt_.set_lr(lr); }
+  nn::ParamStore<float>& params() { return store_; }
+  const nn::ParamStore<float>& params() const { return store_; }
+  nn::Adam<float>& optimizer() { return opt_; }
+
+  // prefix + "params/", prefix + "opt/", value normaliser as scalars under prefix + "value_norm/".
+  void save_state(nn::StateDict& dict, std::string_view prefix) const;
+  nn::Status load_state(const nn::StateDict& dict, std::string_view prefix);
+
+ private:
+  PpoConfig config_;
+  TaskShape shape_;
+  int in_dim_;
+  nn::ParamStore<float> store_;
+  nn::Mlp<float> net_;
+  nn::Adam<float> opt_;
+  rl::RunningNorm norm_;
+  nn::Tape<float> tape_;
+  nn::Buffer<float> mb_input_, mb_returns_, mb_values_, mb_targets_;
+  std::optional<rl::MinibatchSampler> sampler_;
+};
+
+}  // namespace mf::ppo
