@@ -16,3 +16,7 @@ function(mf_add_bench name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} benchmark::benchmark benchmark::benchmark_main)
 endfunction()
+
+# mf_add_plugin(NAME SOURCES ... LIBS ... [OUTPUT_DIR dir] [INSTALL]): a plugin MODULE library
+# (defined in marlflow_plugin.cmake, which is also installed for out-of-tree plugins).
+include("${CMAKE_CURRENT_LIST_DIR}/marlflow_plugin.cmake")

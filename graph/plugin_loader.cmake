@@ -1,0 +1,10 @@
+# The plugin boundary (graph/plugin_*), compiled into mf_graph, and the install/find_package
+# machinery. Included by graph/CMakeLists.txt.
+target_sources(mf_graph PRIVATE
+  ${CMAKE_CURRENT_LIST_DIR}/plugin_loader.cc
+  ${CMAKE_CURRENT_LIST_DIR}/plugin_swap.cc)
+target_compile_definitions(mf_graph PRIVATE MF_PLUGIN_BUILD_DIR="${MF_PLUGIN_BUILD_DIR}")
+target_link_libraries(mf_graph PUBLIC ${CMAKE_DL_LIBS})
+# Exported as marlflow::graph.
+set_target_properties(mf_graph PROPERTIES EXPORT_NAME graph)
+include("${PROJECT_SOURCE_DIR}/cmake/marlflow_package.cmake")

@@ -1,0 +1,46 @@
+# Tests of the plugin boundary (graph/plugin_*) and the tiny plugins they load; algorithm
+# plugins' tests live in subfolders (tests/plugins/<algo>/), added when they exist.
+set(MF_TEST_PLUGIN_DIR "${CMAKE_CURRENT_BINARY_DIR}/lib")
+
+mf_add_plugin(test_alpha SOURCES test_alpha.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+mf_add_plugin(test_alpha_v2 SOURCES test_alpha.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+target_compile_definitions(mf_plugin_test_alpha_v2 PRIVATE MF_TEST_ALPHA_V2=1)
+mf_add_plugin(test_beta SOURCES test_beta.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+mf_add_plugin(test_no_entry SOURCES test_no_entry.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+mf_add_plugin(test_throws SOURCES test_throws.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+mf_add_plugin(test_unprefixed SOURCES test_unprefixed.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+target_compile_definitions(mf_plugin_test_unprefixed PRIVATE MF_TEST_BAD_NAME="other.scale")
+mf_add_plugin(test_unprefixed_edge SOURCES test_unprefixed.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+target_compile_definitions(mf_plugin_test_unprefixed_edge PRIVATE
+  MF_TEST_BAD_NAME="test_unprefixedx.scale")
+
+set(mf_test_plugin_targets mf_plugin_test_alpha mf_plugin_test_alpha_v2 mf_plugin_test_beta
+  mf_plugin_test_no_entry mf_plugin_test_throws mf_plugin_test_unprefixed
+  mf_plugin_test_unprefixed_edge)
+
+# Hand-written descriptors the loader must refuse.
+function(mf_raw_descriptor_plugin vname)
+  mf_add_plugin(${vname} SOURCES test_raw_descriptor.cc OUTPUT_DIR "${MF_TEST_PLUGIN_DIR}")
+  target_compile_definitions(mf_plugin_${vname} PRIVATE MF_TEST_NAME="${vname}" ${ARGN})
+endfunction()
+mf_raw_descriptor_plugin(test_bad_abi_major MF_TEST_ABI_MAJOR=99)
+mf_raw_descriptor_plugin(test_bad_abi_minor "MF_TEST_ABI_MINOR=(MF_PLUGIN_ABI_MINOR+1)")
+mf_raw_descriptor_plugin(test_bad_build_id MF_TEST_WRONG_BUILD_ID=1)
+mf_raw_descriptor_plugin(test_small_descriptor MF_TEST_STRUCT_SIZE=8)
+list(APPEND mf_test_plugin_targets mf_plugin_test_bad_abi_major mf_plugin_test_bad_abi_minor
+  mf_plugin_test_bad_build_id mf_plugin_test_small_descriptor)
+
+mf_add_test(plugin_loader_test SOURCES plugin_loader_test.cc LIBS mf_graph)
+mf_add_test(plugin_swap_test SOURCES plugin_swap_test.cc LIBS mf_graph)
+foreach(t plugin_loader_test plugin_swap_test)
+  add_dependencies(${t} ${mf_test_plugin_targets})
+  target_compile_definitions(${t} PRIVATE MF_TEST_PLUGIN_DIR="${MF_TEST_PLUGIN_DIR}")
+endforeach()
+
+# Algorithm plugins' own tests.
+file(GLOB mf_plugin_test_dirs LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*")
+foreach(d IN LISTS mf_plugin_test_dirs)
+  if(IS_DIRECTORY "${d}" AND EXISTS "${d}/CMakeLists.txt")
+    add_subdirectory("${d}")
+  endif()
+endforeach()
