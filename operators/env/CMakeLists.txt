@@ -3,9 +3,13 @@ add_library(mf_env STATIC simple_spread.cc pettingzoo_rng.cc golden.cc)
 target_link_libraries(mf_env PUBLIC mf_random PRIVATE nlohmann_json::nlohmann_json)
 target_include_directories(mf_env PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 set_target_properties(mf_env PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# sqrt without errno bookkeeping, so lane loops vectorise (results are unchanged: IEEE sqrt is
+# exact-rounded either way; exp/log1p are still glibc calls).
+target_compile_options(mf_env PRIVATE -fno-math-errno)
 add_library(marlflow::env ALIAS mf_env)
 
 # Multi-threaded throughput measurement (backs `marlflow bench env`).
 add_library(mf_env_bench STATIC env_bench.cc)
 target_link_libraries(mf_env_bench PUBLIC mf_env PRIVATE TBB::tbb)
 set_target_properties(mf_env_bench PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(mf_env_bench PRIVATE -fno-math-errno)

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <sstream>
 #include <vector>
 
@@ -14,14 +15,48 @@
 #include "operators/random/counter_rng.h"
 
 namespace mf::env {
+namespace {
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
+namespace {
+// kN > 0: agent loop unrolled at compile time so the env loop vectorises.
+template <int kN>
+void draw_actions_kernel(int agents, int begin, int end, const rng::StreamKey key,
+                         int32_t* __restrict actions) {
+  const int n = kN > 0 ? kN : agents;
+  for (int e = begin; e < end; ++e) {
+    for (int i = 0; i < n; ++i) {
+      actions[static_cast<size_t>(e) * n + i] = static_cast<int32_t>(key.below(kActions, e, i, 0));
+    }
+  }
+}
+}  // namespace
 
 void draw_random_actions(int agents, int begin, int end, uint64_t seed, uint64_t episode,
                          uint64_t step, int32_t* actions) {
   static const uint64_t kStream = rng::stream_id("bench.actions");
   const rng::StreamKey key = rng::StreamKey::make(seed, kStream, episode, step);
-  for (int e = begin; e < end; ++e) {
-    int32_t* a = actions + static_cast<size_t>(e) * agents;
-    for (int i = 0; i < agents; ++i) a[i] = static_cast<int32_t>(key.below(kActions, e, i, 0));
+  switch (agents) {
+    case 3:
+      draw_actions_kernel<3>(agents, begin, end, key, actions);
+      break;
+    case 4:
+      draw_actions_kernel<4>(agents, begin, end, key, actions);
+      break;
+    case 5:
+      draw_actions_kernel<5>(agents, begin, end, key, actions);
+      break;
+    case 6:
+      draw_actions_kernel<6>(agents, begin, end, key, actions);
+      break;
+    default:
+      draw_actions_kernel<0>(agents, begin, end, key, actions);
+      break;
   }
 }
 
@@ -73,6 +108,7 @@ EnvBenchResult run_env_bench(int agents, int envs, int threads, double seconds) 
     while (Clock::now() < warm_end) one_step();
     int64_t iters = 0;
     const auto start = Clock::now();
+    const double cpu_start = process_cpu_seconds();
     double elapsed = 0.0;
     // Check the clock every few iterations so small E does not measure the clock.
     const int64_t stride = std::max<int64_t>(1, 4096 / envs);
@@ -82,10 +118,12 @@ EnvBenchResult run_env_bench(int agents, int envs, int threads, double seconds) 
       elapsed = std::chrono::duration<double>(Clock::now() - start).count();
     } while (elapsed < seconds || iters < cfg.max_cycles);
     res.seconds = elapsed;
+    res.cpu_seconds = process_cpu_seconds() - cpu_start;
     res.env_steps = iters * envs;
   });
   res.env_steps_per_s = static_cast<double>(res.env_steps) / res.seconds;
   res.ns_per_env_step = 1e9 * res.seconds / static_cast<double>(res.env_steps);
+  res.cpu_ns_per_env_step = 1e9 * res.cpu_seconds / static_cast<double>(res.env_steps);
   for (size_t q = 0; q < en; ++q) res.checksum += env.rewards()[q];
   return res;
 }

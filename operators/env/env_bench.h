@@ -20,8 +20,10 @@ struct EnvBenchResult {
   double seconds = 0.0;   // measured wall time
   int64_t env_steps = 0;  // env-steps done in that time (one = all N agents act once)
   double env_steps_per_s = 0.0;
-  double ns_per_env_step = 0.0;  // wall time per env-step (not per core)
-  double checksum = 0.0;         // sum of rewards of the last step (keeps the work observable)
+  double ns_per_env_step = 0.0;      // wall time per env-step (not per core)
+  double cpu_seconds = 0.0;          // process CPU time (all threads) over the same interval
+  double cpu_ns_per_env_step = 0.0;  // CPU cost per env-step; robust when the machine is loaded
+  double checksum = 0.0;             // sum of rewards of the last step (keeps the work observable)
 };
 
 // Counter-based random discrete actions for env rows [begin, end): actions[e*N + i] =

@@ -189,36 +189,160 @@ void SimpleSpread::get_state(int env, double* agent_pos, double* agent_vel,
   }
 }
 
+// Lane loops of the step kernel. Each is a separate function with __restrict parameters (GCC
+// honours restrict on parameters, also after inlining) over kChunk contiguous env lanes.
+namespace {
+constexpr int C = kChunk;
+
+inline void lanes_pair_geometry(const double* __restrict ax, const double* __restrict ay,
+                                const double* __restrict bx, const double* __restrict by,
+                                double* __restrict dist, double* __restrict vv,
+                                double* __restrict pen) {
+  for (int l = 0; l < C; ++l) {
+    const double dx = ax[l] - bx[l];
+    const double dy = ay[l] - by[l];
+    const double d = std::sqrt(dx * dx + dy * dy);
+    dist[l] = d;
+    vv[l] = -(d - kDistMin) / kContactMargin;
+    pen[l] = 0.0;  // = k * softplus(v) whenever exp(v) underflows (v < -746)
+  }
+}
+
+inline void lanes_pair_force(const double* __restrict ax, const double* __restrict ay,
+                             const double* __restrict bx, const double* __restrict by,
+                             const double* __restrict dist, const double* __restrict pen,
+                             double* __restrict fax, double* __restrict fay, double* __restrict fbx,
+                             double* __restrict fby) {
+  for (int l = 0; l < C; ++l) {
+    const double dx = ax[l] - bx[l];
+    const double dy = ay[l] - by[l];
+    const double gx = ((kContactForce * dx) / dist[l]) * pen[l];
+    const double gy = ((kContactForce * dy) / dist[l]) * pen[l];
+    fax[l] = gx + fax[l];
+    fay[l] = gy + fay[l];
+    fbx[l] = (-gx) + fbx[l];
+    fby[l] = (-gy) + fby[l];
+  }
+}
+
+inline void lanes_integrate(double* __restrict qx, double* __restrict qy, double* __restrict wx,
+                            double* __restrict wy, const double* __restrict fx,
+                            const double* __restrict fy) {
+  for (int l = 0; l < C; ++l) {
+    qx[l] = qx[l] + wx[l] * kDt;
+    qy[l] = qy[l] + wy[l] * kDt;
+    const double ux = wx[l] * kVelocityKeep;
+    const double uy = wy[l] * kVelocityKeep;
+    wx[l] = ux + fx[l] * kDt;
+    wy[l] = uy + fy[l] * kDt;
+  }
+}
+
+inline void lanes_collision(const double* __restrict ax, const double* __restrict ay,
+                            const double* __restrict bx, const double* __restrict by,
+                            double* __restrict la, double* __restrict lb, int32_t* __restrict pc) {
+  for (int l = 0; l < C; ++l) {
+    const double dx = ax[l] - bx[l];
+    const double dy = ay[l] - by[l];
+    const bool hit = std::sqrt(dx * dx + dy * dy) < kDistMin;
+    la[l] -= hit ? 1.0 : 0.0;
+    lb[l] -= hit ? 1.0 : 0.0;
+    pc[l] += hit ? 1 : 0;
+  }
+}
+
+inline void lanes_landmark_min(const double* __restrict ax, const double* __restrict ay,
+                               const double* __restrict kx, const double* __restrict ky,
+                               double* __restrict dk) {
+  for (int l = 0; l < C; ++l) {
+    const double dx = ax[l] - kx[l];
+    const double dy = ay[l] - ky[l];
+    const double d = std::sqrt(dx * dx + dy * dy);
+    dk[l] = d < dk[l] ? d : dk[l];
+  }
+}
+
+inline void lanes_fill(double* __restrict a, double v, int count) {
+  for (int l = 0; l < count; ++l) a[l] = v;
+}
+
+inline void lanes_sub(double* __restrict g, const double* __restrict d) {
+  for (int l = 0; l < C; ++l) g[l] = g[l] - d[l];
+}
+
+// Env-major [m][n] rows -> agent-major lanes [n][C].
+template <int kN>
+inline void to_lanes(const double* __restrict src, double* __restrict dst, int m, int rn) {
+  const int n = kN > 0 ? kN : rn;
+  for (int l = 0; l < m; ++l)
+    for (int i = 0; i < n; ++i) dst[i * C + l] = src[l * n + i];
+}
+
+template <int kN>
+inline void from_lanes(const double* __restrict src, double* __restrict dst, int m, int rn) {
+  const int n = kN > 0 ? kN : rn;
+  for (int l = 0; l < m; ++l)
+    for (int i = 0; i < n; ++i) dst[l * n + i] = src[i * C + l];
+}
+
+template <int kN>
+inline void discrete_force(const int32_t* __restrict a, double* __restrict fx,
+                           double* __restrict fy, int m, int rn) {
+  const int n = kN > 0 ? kN : rn;
+  for (int l = 0; l < m; ++l) {
+    for (int i = 0; i < n; ++i) {
+      const int32_t act = a[l * n + i];
+      fx[i * C + l] = act == 1 ? -kSensitivity : (act == 2 ? kSensitivity : 0.0);
+      fy[i * C + l] = act == 3 ? -kSensitivity : (act == 4 ? kSensitivity : 0.0);
+    }
+  }
+}
+
+template <int kN>
+inline void continuous_force(const float* __restrict a, double* __restrict fx,
+                             double* __restrict fy, int m, int rn) {
+  const int n = kN > 0 ? kN : rn;
+  for (int l = 0; l < m; ++l) {
+    for (int i = 0; i < n; ++i) {
+      const float* ai = a + (l * n + i) * kActions;
+      float c[kActions];
+      for (int j = 0; j < kActions; ++j) c[j] = std::min(std::max(ai[j], 0.0f), 1.0f);
+      // Float32 differences (spec section 3), widened, times 5; + 0.0 is the zero motor noise.
+      const float dxf = c[2] - c[1];
+      const float dyf = c[4] - c[3];
+      fx[i * C + l] = kSensitivity * static_cast<double>(dxf) + 0.0;
+      fy[i * C + l] = kSensitivity * static_cast<double>(dyf) + 0.0;
+    }
+  }
+}
+
+template <int kN>
+inline void write_rewards(const double* __restrict loc, const double* __restrict glob,
+                          const double* __restrict nearest, double* __restrict rew,
+                          double* __restrict lo, double* __restrict ne, double glr, double lr,
+                          int m, int rn) {
+  const int n = kN > 0 ? kN : rn;
+  for (int l = 0; l < m; ++l) {
+    for (int i = 0; i < n; ++i) {
+      const double ci = loc[i * C + l];
+      lo[l * n + i] = ci;
+      rew[l * n + i] = glob[l] * glr + ci * lr;
+      ne[l * n + i] = nearest[i * C + l];
+    }
+  }
+}
+}  // namespace
+
 // One physics step (spec section 4) plus rewards (section 6) for env rows [begin, end).
 // kN > 0 fixes the agent count at compile time (unrolled agent and pair loops); kN == 0 is the
-// general path. Envs are processed in chunks of kChunk, transposed into agent-major scratch.
+// general path. Envs are processed in chunks of kChunk lanes, transposed into agent-major
+// scratch so that every arithmetic loop runs over contiguous envs (SIMD). Lanes past the end
+// of a partial chunk compute garbage that is never written back.
 template <int kN, bool kContinuous>
 void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
   const int n = kN > 0 ? kN : n_;
   const int np = n * (n - 1) / 2;
-  constexpr int C = kChunk;
   Scratch& s = thread_scratch(n);
-  double* __restrict qx = s.qx;
-  double* __restrict qy = s.qy;
-  double* __restrict wx = s.wx;
-  double* __restrict wy = s.wy;
-  double* __restrict fx = s.fx;
-  double* __restrict fy = s.fy;
-  double* __restrict lqx = s.lqx;
-  double* __restrict lqy = s.lqy;
-  double* __restrict loc = s.loc;
-  double* __restrict dist = s.dist;
-  double* __restrict vv = s.vv;
-  double* __restrict pen = s.pen;
-  double* __restrict glob = s.glob;
-  int32_t* __restrict idx = s.idx.data();
-  int32_t* __restrict pc = s.pc;
-  double* __restrict px = px_.data();
-  double* __restrict py = py_.data();
-  double* __restrict vx = vx_.data();
-  double* __restrict vy = vy_.data();
-  const double* __restrict lx = lx_.data();
-  const double* __restrict ly = ly_.data();
   const double lr = local_ratio_;
   const double glr = 1.0 - lr;
 
@@ -226,67 +350,30 @@ void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
     const int m = std::min(C, end - c0);
     const size_t base = static_cast<size_t>(c0) * n;
 
-    // State into agent-major scratch; control forces F = u (+ 0.0 noise).
-    for (int l = 0; l < m; ++l) {
-      for (int i = 0; i < n; ++i) {
-        const size_t q = base + static_cast<size_t>(l) * n + i;
-        qx[i * C + l] = px[q];
-        qy[i * C + l] = py[q];
-        wx[i * C + l] = vx[q];
-        wy[i * C + l] = vy[q];
-        lqx[i * C + l] = lx[q];
-        lqy[i * C + l] = ly[q];
-      }
-    }
+    to_lanes<kN>(px_.data() + base, s.qx, m, n);
+    to_lanes<kN>(py_.data() + base, s.qy, m, n);
+    to_lanes<kN>(vx_.data() + base, s.wx, m, n);
+    to_lanes<kN>(vy_.data() + base, s.wy, m, n);
+    to_lanes<kN>(lx_.data() + base, s.lqx, m, n);
+    to_lanes<kN>(ly_.data() + base, s.lqy, m, n);
+    // Control forces F = u (+ 0.0 motor noise; discrete u never is -0, so it is omitted).
     if constexpr (kContinuous) {
-      const float* __restrict a = static_cast<const float*>(actions) + base * kActions;
-      for (int l = 0; l < m; ++l) {
-        for (int i = 0; i < n; ++i) {
-          const float* ai = a + (static_cast<size_t>(l) * n + i) * kActions;
-          float c[kActions];
-          for (int j = 0; j < kActions; ++j) c[j] = std::min(std::max(ai[j], 0.0f), 1.0f);
-          const float dxf = c[2] - c[1];
-          const float dyf = c[4] - c[3];
-          fx[i * C + l] = kSensitivity * static_cast<double>(dxf) + 0.0;
-          fy[i * C + l] = kSensitivity * static_cast<double>(dyf) + 0.0;
-        }
-      }
+      continuous_force<kN>(static_cast<const float*>(actions) + base * kActions, s.fx, s.fy, m, n);
     } else {
-      const int32_t* __restrict a = static_cast<const int32_t*>(actions) + base;
-      for (int l = 0; l < m; ++l) {
-        for (int i = 0; i < n; ++i) {
-          const int32_t act = a[static_cast<size_t>(l) * n + i];
-          fx[i * C + l] = act == 1 ? -kSensitivity : (act == 2 ? kSensitivity : 0.0);
-          fy[i * C + l] = act == 3 ? -kSensitivity : (act == 4 ? kSensitivity : 0.0);
-        }
-      }
+      discrete_force<kN>(static_cast<const int32_t*>(actions) + base, s.fx, s.fy, m, n);
     }
 
     // Contact geometry per agent pair (a < b), pre-step positions.
-    {
-      int p = 0;
-      for (int a = 0; a < n; ++a) {
-        for (int b = a + 1; b < n; ++b, ++p) {
-          const double* __restrict ax = qx + a * C;
-          const double* __restrict ay = qy + a * C;
-          const double* __restrict bx = qx + b * C;
-          const double* __restrict by = qy + b * C;
-          double* __restrict dp = dist + p * C;
-          double* __restrict vp = vv + p * C;
-          double* __restrict pp = pen + p * C;
-          for (int l = 0; l < C; ++l) {
-            const double dx = ax[l] - bx[l];
-            const double dy = ay[l] - by[l];
-            const double d = std::sqrt(dx * dx + dy * dy);
-            dp[l] = d;
-            vp[l] = -(d - kDistMin) / kContactMargin;
-            pp[l] = 0.0;  // = k * softplus(v) whenever exp(v) underflows (v < -746)
-          }
-        }
+    for (int a = 0, p = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b, ++p) {
+        lanes_pair_geometry(s.qx + a * C, s.qy + a * C, s.qx + b * C, s.qy + b * C, s.dist + p * C,
+                            s.vv + p * C, s.pen + p * C);
       }
     }
     // Transcendentals only where exp(v) does not underflow (compacted, scalar glibc calls).
     {
+      int32_t* __restrict idx = s.idx.data();
+      const double* __restrict vv = s.vv;
       int cnt = 0;
       for (int p = 0; p < np; ++p) {
         for (int l = 0; l < m; ++l) {
@@ -295,113 +382,49 @@ void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
           cnt += vv[q] >= kExpUnderflow ? 1 : 0;
         }
       }
-      for (int r = 0; r < cnt; ++r) pen[idx[r]] = contact_penetration(vv[idx[r]]);
+      for (int r = 0; r < cnt; ++r) s.pen[idx[r]] = contact_penetration(vv[idx[r]]);
     }
     // Contact forces, accumulated in pair order: F_a = f + F_a, F_b = (-f) + F_b.
-    {
-      int p = 0;
-      for (int a = 0; a < n; ++a) {
-        for (int b = a + 1; b < n; ++b, ++p) {
-          const double* __restrict ax = qx + a * C;
-          const double* __restrict ay = qy + a * C;
-          const double* __restrict bx = qx + b * C;
-          const double* __restrict by = qy + b * C;
-          const double* __restrict dp = dist + p * C;
-          const double* __restrict pp = pen + p * C;
-          double* __restrict fax = fx + a * C;
-          double* __restrict fay = fy + a * C;
-          double* __restrict fbx = fx + b * C;
-          double* __restrict fby = fy + b * C;
-          for (int l = 0; l < C; ++l) {
-            const double dx = ax[l] - bx[l];
-            const double dy = ay[l] - by[l];
-            const double gx = ((kContactForce * dx) / dp[l]) * pp[l];
-            const double gy = ((kContactForce * dy) / dp[l]) * pp[l];
-            fax[l] = gx + fax[l];
-            fay[l] = gy + fay[l];
-            fbx[l] = (-gx) + fbx[l];
-            fby[l] = (-gy) + fby[l];
-          }
-        }
+    for (int a = 0, p = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b, ++p) {
+        lanes_pair_force(s.qx + a * C, s.qy + a * C, s.qx + b * C, s.qy + b * C, s.dist + p * C,
+                         s.pen + p * C, s.fx + a * C, s.fy + a * C, s.fx + b * C, s.fy + b * C);
       }
     }
     // Integration: p += v*dt (old v); v *= 0.75; v += (F/m)*dt.
-    for (int i = 0; i < n * C; ++i) {
-      qx[i] = qx[i] + wx[i] * kDt;
-      qy[i] = qy[i] + wy[i] * kDt;
-      wx[i] = wx[i] * kVelocityKeep;
-      wy[i] = wy[i] * kVelocityKeep;
-      wx[i] = wx[i] + fx[i] * kDt;
-      wy[i] = wy[i] + fy[i] * kDt;
+    for (int i = 0; i < n; ++i) {
+      lanes_integrate(s.qx + i * C, s.qy + i * C, s.wx + i * C, s.wy + i * C, s.fx + i * C,
+                      s.fy + i * C);
     }
-    for (int l = 0; l < m; ++l) {
-      for (int i = 0; i < n; ++i) {
-        const size_t q = base + static_cast<size_t>(l) * n + i;
-        px[q] = qx[i * C + l];
-        py[q] = qy[i * C + l];
-        vx[q] = wx[i * C + l];
-        vy[q] = wy[i * C + l];
-      }
-    }
+    from_lanes<kN>(s.qx, px_.data() + base, m, n);
+    from_lanes<kN>(s.qy, py_.data() + base, m, n);
+    from_lanes<kN>(s.wx, vx_.data() + base, m, n);
+    from_lanes<kN>(s.wy, vy_.data() + base, m, n);
 
-    // Rewards from the post-step positions. Collision term: pairs strictly closer than 0.3.
-    for (int i = 0; i < n * C; ++i) loc[i] = 0.0;
-    for (int l = 0; l < C; ++l) pc[l] = 0;
-    {
-      for (int a = 0; a < n; ++a) {
-        for (int b = a + 1; b < n; ++b) {
-          const double* __restrict ax = qx + a * C;
-          const double* __restrict ay = qy + a * C;
-          const double* __restrict bx = qx + b * C;
-          const double* __restrict by = qy + b * C;
-          double* __restrict la = loc + a * C;
-          double* __restrict lb = loc + b * C;
-          for (int l = 0; l < C; ++l) {
-            const double dx = ax[l] - bx[l];
-            const double dy = ay[l] - by[l];
-            const bool hit = std::sqrt(dx * dx + dy * dy) < kDistMin;
-            la[l] -= hit ? 1.0 : 0.0;
-            lb[l] -= hit ? 1.0 : 0.0;
-            pc[l] += hit ? 1 : 0;
-          }
-        }
+    // Collision term from the post-step positions: pairs strictly closer than 0.3.
+    lanes_fill(s.loc, 0.0, n * C);
+    for (int l = 0; l < C; ++l) s.pc[l] = 0;
+    for (int a = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b) {
+        lanes_collision(s.qx + a * C, s.qy + a * C, s.qx + b * C, s.qy + b * C, s.loc + a * C,
+                        s.loc + b * C, s.pc);
       }
     }
-    // Global term: G = ((0 - D_0) - D_1) - ..., D_k = min_j |p_j - L_k|. D_k kept in dist[].
-    for (int l = 0; l < C; ++l) glob[l] = 0.0;
+    // Global term: G = ((0 - D_0) - D_1) - ..., D_k = min_j |p_j - L_k| (kept in s.dist rows).
+    lanes_fill(s.glob, 0.0, C);
     for (int k = 0; k < n; ++k) {
-      double* __restrict dk = dist + k * C;  // pairs scratch is free now; holds D_k
-      for (int l = 0; l < C; ++l) dk[l] = std::numeric_limits<double>::infinity();
-      for (int j = 0; j < n; ++j) {
-        const double* __restrict ax = qx + j * C;
-        const double* __restrict ay = qy + j * C;
-        const double* __restrict kx = lqx + k * C;
-        const double* __restrict ky = lqy + k * C;
-        for (int l = 0; l < C; ++l) {
-          const double dx = ax[l] - kx[l];
-          const double dy = ay[l] - ky[l];
-          const double d = std::sqrt(dx * dx + dy * dy);
-          dk[l] = d < dk[l] ? d : dk[l];
-        }
-      }
-      for (int l = 0; l < C; ++l) glob[l] = glob[l] - dk[l];
+      double* dk = s.dist + k * C;
+      lanes_fill(dk, std::numeric_limits<double>::infinity(), C);
+      for (int j = 0; j < n; ++j)
+        lanes_landmark_min(s.qx + j * C, s.qy + j * C, s.lqx + k * C, s.lqy + k * C, dk);
+      lanes_sub(s.glob, dk);
     }
-    double* __restrict rew = rewards_.data();
-    double* __restrict lo = local_.data();
-    double* __restrict ne = nearest_.data();
-    for (int l = 0; l < m; ++l) {
-      for (int i = 0; i < n; ++i) {
-        const size_t q = base + static_cast<size_t>(l) * n + i;
-        const double ci = loc[i * C + l];
-        lo[q] = ci;
-        rew[q] = glob[l] * glr + ci * lr;
-        ne[q] = dist[i * C + l];
-      }
-    }
+    write_rewards<kN>(s.loc, s.glob, s.dist, rewards_.data() + base, local_.data() + base,
+                      nearest_.data() + base, glr, lr, m, n);
     for (int l = 0; l < m; ++l) {
       const int e = c0 + l;
-      global_[e] = glob[l];
-      colliding_[e] = pc[l];
+      global_[e] = s.glob[l];
+      colliding_[e] = s.pc[l];
       const int t = step_count_[e] + 1;
       step_count_[e] = t;
       truncated_[e] = t >= max_cycles_ ? 1 : 0;

@@ -1,0 +1,349 @@
+#include "operators/env/env_ops.h"
+
+#include <cstring>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace mf {
+
+namespace {
+
+using nlohmann::json;
+
+ParamSpec int_param(std::string name, int64_t def, double lo, double hi, std::string doc) {
+  ParamSpec p;
+  p.name = std::move(name);
+  p.kind = ParamKind::kInt;
+  p.default_value = def;
+  p.min = lo;
+  p.max = hi;
+  p.doc = std::move(doc);
+  return p;
+}
+
+PortSpec port(std::string name, std::string_view type, std::vector<std::string> shape,
+              std::string doc, bool optional = false) {
+  return PortSpec{std::move(name), std::string(type), std::move(shape), std::move(doc), optional};
+}
+
+ResourceUse env_use(Access access, std::string doc) {
+  return ResourceUse{"env", "env.simple_spread", access, std::move(doc)};
+}
+
+ShapeBinder env_shapes() {
+  return bind_from_resource("env", {{"E", "envs"}, {"N", "agents"}});
+}
+
+std::string shape_text(const Shape& s) {
+  return s.to_string();
+}
+
+// Doubles <-> i32 word pairs (exact round trip through a StateDict, which has f32/i32 tensors).
+Tensor pack_doubles(const std::vector<double>& v, const Shape& shape) {
+  Tensor t(DType::kI32, shape);
+  std::memcpy(t.i32(), v.data(), v.size() * sizeof(double));
+  return t;
+}
+
+bool unpack_doubles(const StateDict& in, const std::string& key, size_t n, std::vector<double>* out,
+                    std::string* error) {
+  auto it = in.tensors.find(key);
+  if (it == in.tensors.end()) {
+    *error = "missing tensor '" + key + "'";
+    return false;
+  }
+  if (it->second.dtype() != DType::kI32 || static_cast<size_t>(it->second.numel()) != 2 * n) {
+    *error = "tensor '" + key + "' has " + std::to_string(it->second.numel()) +
+             " elements, expected " + std::to_string(2 * n) + " i32 words";
+    return false;
+  }
+  out->resize(n);
+  std::memcpy(out->data(), it->second.i32(), n * sizeof(double));
+  return true;
+}
+
+Result<SimpleSpreadResource*> require_env(OpenContext& ctx) {
+  auto r = ctx.require_resource<SimpleSpreadResource>("env");
+  if (!r.ok()) return r.status();
+  if (!r.value()->is_open()) return Status::error("resource 'env' is not open");
+  return r.value();
+}
+
+// ---------------------------------------------------------------------------------------------
+
+class ResetOp : public Operator {
+ public:
+  Status open(OpenContext& ctx) override {
+    auto r = require_env(ctx);
+    if (!r.ok()) return r.status();
+    env_ = &r.value()->env();
+    seed_offset_ = static_cast<uint64_t>(ctx.param_int("seed_offset"));
+    return Status();
+  }
+  Status process(ProcessContext& ctx) override {
+    const int b = static_cast<int>(ctx.rows().begin), e = static_cast<int>(ctx.rows().end);
+    env_->reset_rows(b, e, ctx.tick().seed + seed_offset_,
+                     static_cast<uint64_t>(ctx.tick().episode));
+    int32_t* ready = ctx.out(0).i32();
+    for (int r = b; r < e; ++r) ready[r] = 1;
+    return Status();
+  }
+
+ private:
+  env::SimpleSpread* env_ = nullptr;
+  uint64_t seed_offset_ = 0;
+};
+
+class ObserveOp : public Operator {
+ public:
+  Status open(OpenContext& ctx) override {
+    auto r = require_env(ctx);
+    if (!r.ok()) return r.status();
+    env_ = &r.value()->env();
+    return Status();
+  }
+  Status process(ProcessContext& ctx) override {
+    const int b = static_cast<int>(ctx.rows().begin), e = static_cast<int>(ctx.rows().end);
+    env_->observe_rows(b, e, ctx.out(0).f32());
+    env_->state_rows(b, e, ctx.out(1).f32());
+    env_->positions_rows(b, e, ctx.out(2).f32());
+    env_->landmarks_rows(b, e, ctx.out(3).f32());
+    return Status();
+  }
+
+ private:
+  const env::SimpleSpread* env_ = nullptr;
+};
+
+enum StepOut { kReward, kDone, kTruncated, kGlobal, kLocal, kColliding, kNearest };
+
+class StepOp : public Operator {
+ public:
+  Status open(OpenContext& ctx) override {
+    auto r = require_env(ctx);
+    if (!r.ok()) return r.status();
+    env_ = &r.value()->env();
+    const bool discrete_in = ctx.has_input(0), continuous_in = ctx.has_input(1);
+    if (discrete_in == continuous_in)
+      return Status::error(
+          "connect exactly one of 'actions' (discrete) and "
+          "'actions_continuous'");
+    if (continuous_in != env_->continuous())
+      return Status::error(std::string("env is ") +
+                           (env_->continuous() ? "continuous: connect 'actions_continuous'"
+                                               : "discrete: connect 'actions'"));
+    port_ = continuous_in ? 1 : 0;
+    expected_ = continuous_in ? Shape{env_->envs(), env_->agents(), env::kActions}
+                              : Shape{env_->envs(), env_->agents()};
+    return check_shape(ctx);
+  }
+
+  Status process(ProcessContext& ctx) override {
+    MF_RETURN_IF_ERROR(check_shape(ctx));
+    const int b = static_cast<int>(ctx.rows().begin), e = static_cast<int>(ctx.rows().end);
+    if (std::string m = env_->check_can_step(b, e); !m.empty()) return Status::error(m);
+    const Tensor& a = ctx.in(port_);
+    if (port_ == 0) {
+      if (std::string m = env_->check_actions(a.i32(), b, e); !m.empty()) return Status::error(m);
+      env_->step_rows(b, e, a.i32());
+    } else {
+      if (std::string m = env_->check_continuous_actions(a.f32(), b, e); !m.empty())
+        return Status::error(m);
+      env_->step_continuous_rows(b, e, a.f32());
+    }
+    const int n = env_->agents();
+    const int64_t q0 = static_cast<int64_t>(b) * n, q1 = static_cast<int64_t>(e) * n;
+    float* reward = ctx.out(kReward).f32();
+    float* local = ctx.out(kLocal).f32();
+    float* nearest = ctx.out(kNearest).f32();
+    const double* rw = env_->rewards();
+    const double* lc = env_->local_reward();
+    const double* nr = env_->landmark_nearest_distance();
+    for (int64_t q = q0; q < q1; ++q) {
+      reward[q] = static_cast<float>(rw[q]);
+      local[q] = static_cast<float>(lc[q]);
+      nearest[q] = static_cast<float>(nr[q]);
+    }
+    int32_t* done = ctx.out(kDone).i32();
+    int32_t* trunc = ctx.out(kTruncated).i32();
+    float* global = ctx.out(kGlobal).f32();
+    int32_t* coll = ctx.out(kColliding).i32();
+    const uint8_t* tr = env_->truncated();
+    const double* gl = env_->global_reward();
+    const int32_t* cp = env_->colliding_pairs();
+    for (int r = b; r < e; ++r) {
+      trunc[r] = tr[r];
+      done[r] = tr[r];  // simple_spread never terminates: done == truncated
+      global[r] = static_cast<float>(gl[r]);
+      coll[r] = cp[r];
+    }
+    return Status();
+  }
+
+ private:
+  Status check_shape(NodeContext& ctx) const {
+    const Tensor& a = ctx.in(port_);
+    if (a.shape() != expected_)
+      return Status::error("input '" + std::string(port_ == 0 ? "actions" : "actions_continuous") +
+                           "' has shape " + shape_text(a.shape()) + ", expected " +
+                           shape_text(expected_) + " [E, N" + (port_ == 0 ? "" : ", 5") + "]");
+    return Status();
+  }
+
+  env::SimpleSpread* env_ = nullptr;
+  int port_ = 0;
+  Shape expected_;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+Status SimpleSpreadResource::open(const ResourceContext& ctx) {
+  env::SpreadConfig c;
+  c.agents = static_cast<int>(ctx.param_int("agents"));
+  c.envs = static_cast<int>(ctx.param_int("envs"));
+  c.max_cycles = static_cast<int>(ctx.param_int("max_cycles"));
+  c.local_ratio = ctx.param_double("local_ratio");
+  c.continuous = ctx.param_bool("continuous");
+  if (std::string m = env::SimpleSpread::validate(c); !m.empty()) return Status::error(m);
+  env_ = std::make_unique<env::SimpleSpread>(c);
+  return Status();
+}
+
+Status SimpleSpreadResource::save_state(StateDict& out) const {
+  if (!env_) return Status::error("env is not open");
+  const env::SpreadState s = env_->save_state();
+  const int64_t e = s.envs, n = s.agents;
+  out.tensors["agent_pos"] = pack_doubles(s.agent_pos, Shape{e, n, 2, 2});
+  out.tensors["agent_vel"] = pack_doubles(s.agent_vel, Shape{e, n, 2, 2});
+  out.tensors["landmark_pos"] = pack_doubles(s.landmark_pos, Shape{e, n, 2, 2});
+  Tensor steps(DType::kI32, Shape{e});
+  Tensor ready(DType::kI32, Shape{e});
+  for (int64_t i = 0; i < e; ++i) {
+    steps.i32()[i] = s.step_count[static_cast<size_t>(i)];
+    ready.i32()[i] = s.ready[static_cast<size_t>(i)];
+  }
+  out.tensors["step_count"] = std::move(steps);
+  out.tensors["ready"] = std::move(ready);
+  out.scalars["local_ratio"] = s.local_ratio;
+  out.ints["agents"] = n;
+  out.ints["envs"] = e;
+  out.ints["max_cycles"] = s.max_cycles;
+  return Status();
+}
+
+Status SimpleSpreadResource::load_state(const StateDict& in) {
+  if (!env_) return Status::error("env is not open");
+  env::SpreadState s = env_->save_state();
+  const size_t en2 = static_cast<size_t>(s.envs) * static_cast<size_t>(s.agents) * 2;
+  std::string err;
+  if (!unpack_doubles(in, "agent_pos", en2, &s.agent_pos, &err) ||
+      !unpack_doubles(in, "agent_vel", en2, &s.agent_vel, &err) ||
+      !unpack_doubles(in, "landmark_pos", en2, &s.landmark_pos, &err))
+    return Status::error(err);
+  for (const char* key : {"step_count", "ready"}) {
+    auto it = in.tensors.find(key);
+    if (it == in.tensors.end() || it->second.dtype() != DType::kI32 || it->second.numel() != s.envs)
+      return Status::error(std::string("missing or mis-sized i32 tensor '") + key + "'");
+  }
+  const Tensor& steps = in.tensors.at("step_count");
+  const Tensor& ready = in.tensors.at("ready");
+  for (int i = 0; i < s.envs; ++i) {
+    s.step_count[static_cast<size_t>(i)] = steps.i32()[i];
+    s.ready[static_cast<size_t>(i)] = static_cast<uint8_t>(ready.i32()[i] != 0);
+  }
+  if (auto it = in.scalars.find("local_ratio"); it != in.scalars.end()) s.local_ratio = it->second;
+  if (auto it = in.ints.find("max_cycles"); it != in.ints.end())
+    s.max_cycles = static_cast<int>(it->second);
+  if (std::string m = env_->load_state(s); !m.empty()) return Status::error(m);
+  return Status();
+}
+
+Status register_env_operators(Registry& reg) {
+  {
+    ResourceContract rc;
+    rc.type_key = "env.simple_spread";
+    rc.doc =
+        "PettingZoo simple_spread_v3, vectorised over `envs` x `agents` (N agents, N "
+        "landmarks). Bound as slot 'env'; its operators bind E = envs and N = agents.";
+    ParamSpec lr;
+    lr.name = "local_ratio";
+    lr.kind = ParamKind::kFloat;
+    lr.default_value = 0.5;
+    lr.min = 0.0;
+    lr.max = 1.0;
+    lr.doc =
+        "lambda of r_i = (1 - lambda) global + lambda local_i at the start; "
+        "curriculum.decay overwrites it per episode";
+    ParamSpec cont;
+    cont.name = "continuous";
+    cont.kind = ParamKind::kBool;
+    cont.default_value = false;
+    cont.doc = "continuous actions [E, N, 5] in [0, 1] instead of discrete 0..4";
+    rc.params = {int_param("agents", 3, 1, 64, "N: agents (and landmarks) per env"),
+                 int_param("envs", 1, 1, 1 << 20, "E: parallel environments"),
+                 int_param("max_cycles", 25, 1, 1000000, "steps per episode (truncation)"), lr,
+                 cont};
+    MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<SimpleSpreadResource>()));
+  }
+  {
+    OperatorContract c;
+    c.name = "env.reset";
+    c.doc =
+        "Counter-based reset of every env row: positions from StreamKey(seed + seed_offset, "
+        "\"env.reset\", episode, 0); velocities and step counters become 0. Shardable.";
+    c.outputs = {port("ready", kTypeTensorI32, {"E"}, "1 for every reset row (an ordering edge)")};
+    c.params = {int_param("seed_offset", 0, 0, 1e15,
+                          "added to the pipeline seed (disjoint evaluation streams)")};
+    c.resources = {env_use(Access::kWrite, "the environment to reset")};
+    c.shardable = true;
+    c.bind = env_shapes();
+    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ResetOp>()));
+  }
+  {
+    OperatorContract c;
+    c.name = "env.observe";
+    c.doc = "Observations and state of the current (post-step) world. Shardable.";
+    c.outputs = {
+        port("obs", kTypeTensorF32, {"E", "N", "6*N"}, "per-agent observations (PettingZoo order)"),
+        port("state", kTypeTensorF32, {"E", "6*N*N"}, "all observations concatenated (state())"),
+        port("positions", kTypeTensorF32, {"E", "N", "2"}, "agent positions"),
+        port("landmarks", kTypeTensorF32, {"E", "N", "2"}, "landmark positions")};
+    c.resources = {env_use(Access::kRead, "the environment")};
+    c.shardable = true;
+    c.bind = env_shapes();
+    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ObserveOp>()));
+  }
+  {
+    OperatorContract c;
+    c.name = "env.step";
+    c.doc =
+        "One step of every env row. Connect exactly one action input (matching the env's "
+        "`continuous`). Actions out of range / NaN, stepping an env that was never reset or "
+        "whose episode is truncated are errors naming the env (and agent). Rewards use the "
+        "env's current local_ratio (set by curriculum.decay). Shardable.";
+    c.inputs = {port("actions", kTypeTensorI32, {"E", "N"}, "discrete actions 0..4", true),
+                port("actions_continuous", kTypeTensorF32, {"E", "N", "5"},
+                     "continuous actions in [0, 1]", true)};
+    c.outputs = {
+        port("reward", kTypeTensorF32, {"E", "N"}, "r_i at the env's current local_ratio"),
+        port("done", kTypeTensorI32, {"E"},
+             "1 where the episode ended (simple_spread never terminates, so == truncated)"),
+        port("truncated", kTypeTensorI32, {"E"}, "1 where step_count reached max_cycles"),
+        port("global_reward", kTypeTensorF32, {"E"}, "G = -sum_l D_l"),
+        port("local_reward", kTypeTensorF32, {"E", "N"}, "C_i, the collision penalty of agent i"),
+        port("colliding_pairs", kTypeTensorI32, {"E"}, "agent pairs closer than 0.3"),
+        port("nearest", kTypeTensorF32, {"E", "N"},
+             "D_l: distance of landmark l to its nearest "
+             "agent")};
+    c.resources = {env_use(Access::kWrite, "the environment to step")};
+    c.shardable = true;
+    c.bind = env_shapes();
+    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<StepOp>()));
+  }
+  return Status();
+}
+
+}  // namespace mf
