@@ -44,3 +44,13 @@ foreach(d IN LISTS mf_plugin_test_dirs)
     add_subdirectory("${d}")
   endif()
 endforeach()
+
+# Out-of-tree plugin against an installed marlflow: install to a scratch prefix, build
+# examples/plugin with find_package(marlflow), load the result.
+add_executable(plugin_example_check plugin_example_check.cc)
+target_link_libraries(plugin_example_check PRIVATE mf_graph GTest::gtest GTest::gtest_main)
+add_test(NAME PluginInstall.OutOfTreeExampleBuildsAndLoads
+  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -DCHECK=$<TARGET_FILE:plugin_example_check>
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/plugin_install_test.cmake)
+set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES TIMEOUT 300)
