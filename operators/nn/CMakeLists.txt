@@ -10,12 +10,8 @@ else()
   find_library(mf_xxhash_lib NAMES xxhash REQUIRED)
 endif()
 
-set(mf_nn_sources state_dict.cc params.cc tape.cc)
-foreach(src init.cc modules.cc optim.cc checkpoint.cc nn_bench.cc)
-  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${src}")
-    list(APPEND mf_nn_sources ${src})
-  endif()
-endforeach()
+set(mf_nn_sources state_dict.cc params.cc gemm.cc tape.cc init.cc modules.cc optim.cc checkpoint.cc
+  nn_bench.cc)
 
 add_library(mf_nn ${mf_nn_sources})
 target_include_directories(mf_nn PUBLIC

@@ -116,6 +116,11 @@ Status read_checkpoint(const std::string& path, StateDict& out) {
   if (!f) return Status::error(path + ": cannot open checkpoint");
   std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   const size_t nl = bytes.find('\n');
+  if (bytes.size() < 7 && std::string("MFCKPT ").compare(0, bytes.size(), bytes) == 0)
+    return Status::error(path + ": truncated checkpoint (" + std::to_string(bytes.size()) +
+                         " bytes)");
+  if (bytes.compare(0, 7, "MFCKPT ") == 0 && nl == std::string::npos && bytes.size() <= 128)
+    return Status::error(path + ": truncated checkpoint (incomplete first line)");
   if (bytes.compare(0, 7, "MFCKPT ") != 0 || nl == std::string::npos || nl > 128)
     return Status::error(path + ": not a marlflow checkpoint (bad magic line)");
   std::istringstream line(bytes.substr(7, nl - 7));

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "operators/nn/gemm.h"
 #include "operators/nn/kernels.h"
 
 namespace mf::nn {
@@ -35,9 +36,12 @@ template <class T>
 void Linear<T>::infer(ConstRef<T> x, MatMap<T> out, Act act) const {
   MF_NN_CHECK(x.cols() == in_ && out.rows() == x.rows() && out.cols() == out_,
               "Linear::infer: shape mismatch");
-  out.noalias() = x * w.value();
-  kernels::bias_act(out.data(), static_cast<int>(out.rows()), out_,
-                    b.valid() ? b.value().data() : nullptr, act, T(1));
+  GemmEpilogue ep;
+  ep.bias = b.valid() ? b.value().data() : nullptr;
+  ep.relu = act == Act::kRelu;
+  gemm<T>(static_cast<int>(x.rows()), out_, in_, x.data(), x.outerStride(), 1, w.value().data(),
+          out_, out.data(), out_, false, ep);
+  if (act != Act::kNone && act != Act::kRelu) kernels::apply_act(out.data(), out.size(), act, T(1));
 }
 
 // ---------------------------------------------------------------- Mlp

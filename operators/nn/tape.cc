@@ -1,5 +1,6 @@
 #include "operators/nn/tape.h"
 
+#include "operators/nn/gemm.h"
 #include "operators/nn/kernels.h"
 
 #include <algorithm>
@@ -194,6 +195,14 @@ Var Tape<T>::input(ConstRef<T> x) {
 }
 
 template <class T>
+Var Tape<T>::view(const T* data, int rows, int cols) {
+  MF_NN_CHECK(rows >= 0 && cols >= 0 && (data || rows * cols == 0), "view: bad matrix");
+  Node& n = push(Op::kInput, rows, cols, {});
+  n.val = const_cast<T*>(data);  // never written: input nodes have no backward
+  return var_of(n);
+}
+
+template <class T>
 Var Tape<T>::leaf(ConstRef<T> x) {
   Node& n = push(Op::kLeaf, static_cast<int>(x.rows()), static_cast<int>(x.cols()), {});
   n.v() = x;
@@ -265,8 +274,13 @@ Var Tape<T>::linear(Var x, Var w, Var b, Act act) {
     MF_NN_CHECK(node(b).rows == 1 && node(b).cols == W.cols, "linear: bias must be 1 x out");
   Node& n = push(Op::kLinear, X.rows, W.cols, {x, w, b});
   n.act = act;
-  n.v().noalias() = CMatMap<T>(X.val, X.rows, X.cols) * CMatMap<T>(W.val, W.rows, W.cols);
-  bias_act(n.val, n.rows, n.cols, b.valid() ? node(b).val : nullptr, act, T(1));
+  // One pass: product, bias and ReLU in the GEMM's store; other activations in a second pass.
+  GemmEpilogue ep;
+  ep.bias = b.valid() ? node(b).val : nullptr;
+  ep.relu = act == Act::kRelu;
+  gemm<T>(X.rows, W.cols, X.cols, node(x).val, X.cols, 1, node(w).val, W.cols, n.val, n.cols,
+          false, ep);
+  if (act != Act::kNone && act != Act::kRelu) apply_act(n.val, n.size(), act, T(1));
   return var_of(n);
 }
 
@@ -943,13 +957,21 @@ void Tape<T>::backward_node(Node& n) {
     }
     case Op::kLinear: {
       act_backward(n.grad, n.val, sz, n.act, T(1));
-      CMatMap<T> X(a->val, a->rows, a->cols), W(b->val, b->rows, b->cols);
-      if (wants(b)) acc(*b, X.transpose() * G);
+      const int fin = a->cols, fout = n.cols;
+      if (wants(b)) {  // dW (+)= X^T G
+        gemm<T>(fin, fout, n.rows, a->val, 1, fin, n.grad, fout, b->grad, fout, b->grad_set);
+        b->grad_set = true;
+      }
       if (wants(c)) {
         col_sums(n.grad, n.rows, n.cols, c->grad, c->grad_set);
         c->grad_set = true;
       }
-      if (wants(a)) acc(*a, G * W.transpose());
+      if (wants(a)) {  // dX (+)= G W^T, with W^T copied once (fout x fin) so B is row-major
+        T* wt = n.aux.ensure(static_cast<size_t>(fin) * fout);
+        MatMap<T>(wt, fout, fin) = CMatMap<T>(b->val, fin, fout).transpose();
+        gemm<T>(n.rows, fin, fout, n.grad, fout, 1, wt, fin, a->grad, fin, a->grad_set);
+        a->grad_set = true;
+      }
       break;
     }
     case Op::kConv1d: {

@@ -101,6 +101,8 @@ class Tape {
 
   // --- leaves ---
   Var input(ConstRef<T> x);  // constant data (copied), no gradient
+  // Constant data read in place (no copy); the memory must stay unchanged until backward().
+  Var view(const T* data, int rows, int cols);
   Var leaf(ConstRef<T> x);   // copied, gradient available through grad() after backward
   Var param(const Param<T>& p);  // reads the store's value in place, accumulates its gradient
   Var detach(Var x);         // same value, gradient stops here

@@ -1,0 +1,72 @@
+#include "operators/nn/nn_bench.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+namespace mf::nn {
+
+MlpBenchProblem::MlpBenchProblem(int batch, uint64_t seed) : x_(batch, 18), labels_(batch) {
+  auto key = rng::StreamKey::make(seed, rng::stream_id("nn.bench"), 0, 0);
+  MlpConfig cfg;
+  cfg.in = 18;
+  cfg.hidden = {64, 64};
+  cfg.out = 5;
+  cfg.act = Act::kRelu;
+  mlp_ = std::make_unique<Mlp<float>>(store_, "mlp", cfg, key);
+  AdamConfig ac;
+  ac.lr = 3e-4;
+  adam_ = std::make_unique<Adam<float>>(store_, ac);
+  for (int i = 0; i < batch; ++i) {
+    for (int j = 0; j < 18; ++j) x_(i, j) = 2.0f * key.uniform_f(i, j, 1) - 1.0f;
+    labels_[i] = static_cast<int32_t>(key.below(5, i, 0, 2));
+  }
+}
+
+void MlpBenchProblem::step() {
+  tape_.reset();
+  Var x = tape_.view(x_.data(), static_cast<int>(x_.rows()), 18);
+  Var loss = tape_.cross_entropy(mlp_->forward(tape_, x), labels_);
+  tape_.backward(loss);
+  loss_ = tape_.scalar(loss);
+  adam_->step();
+}
+
+const float* MlpBenchProblem::forward_only() { return mlp_->infer(x_, ws_).data(); }
+
+namespace {
+template <class F>
+double median_us(F&& f, int iters, int repeats) {
+  for (int i = 0; i < std::max(1, iters / 10); ++i) f();
+  std::vector<double> t;
+  for (int r = 0; r < repeats; ++r) {
+    auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < iters; ++i) f();
+    auto t1 = std::chrono::steady_clock::now();
+    t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count() / iters);
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+}  // namespace
+
+NnBenchResult run_nn_bench(int repeats) {
+  NnBenchResult r;
+  MlpBenchProblem b192(192), b1200(1200), b96(96);
+  volatile float sink = 0;
+  r.mlp_step_us_b192 = median_us([&] { b192.step(); }, 1000, repeats);
+  r.mlp_step_us_b1200 = median_us([&] { b1200.step(); }, 200, repeats);
+  r.mlp_forward_us_b96 = median_us([&] { sink = sink + b96.forward_only()[0]; }, 5000, repeats);
+  return r;
+}
+
+std::string nn_bench_json(const NnBenchResult& r) {
+  char b[256];
+  std::snprintf(b, sizeof b,
+                "{\"bench\": \"nn\", \"mlp_step_us_b192\": %.3f, \"mlp_step_us_b1200\": %.3f, "
+                "\"mlp_forward_us_b96\": %.3f}",
+                r.mlp_step_us_b192, r.mlp_step_us_b1200, r.mlp_forward_us_b96);
+  return b;
+}
+
+}  // namespace mf::nn

@@ -1,0 +1,45 @@
+// The nn benchmark behind `marlflow bench nn` and bench/nn_bench.cc: an MLP 18 -> 64 -> 64 -> 5
+// (ReLU, float32, one thread) trained with cross-entropy and Adam, and its forward-only path.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "operators/nn/modules.h"
+#include "operators/nn/optim.h"
+#include "operators/nn/tape.h"
+
+namespace mf::nn {
+
+struct NnBenchResult {
+  double mlp_step_us_b192 = 0;    // forward + backward + Adam, 192 rows
+  double mlp_step_us_b1200 = 0;   // same, 1,200 rows
+  double mlp_forward_us_b96 = 0;  // forward-only path, 96 rows
+};
+
+// One training problem of the benchmark: fixed random inputs and labels for `batch` rows.
+class MlpBenchProblem {
+ public:
+  explicit MlpBenchProblem(int batch, uint64_t seed = 1);
+  void step();                      // one forward + backward + Adam update
+  const float* forward_only();      // one forward-only pass; returns the logits
+  float last_loss() const { return loss_; }
+
+ private:
+  ParamStore<float> store_;
+  std::unique_ptr<Mlp<float>> mlp_;
+  std::unique_ptr<Adam<float>> adam_;
+  Tape<float> tape_;
+  Workspace<float> ws_;
+  Mat<float> x_;
+  std::vector<int32_t> labels_;
+  float loss_ = 0;
+};
+
+// Median over `repeats` timed runs (after a warm-up) of the per-call time in microseconds.
+NnBenchResult run_nn_bench(int repeats = 5);
+// {"bench": "nn", "mlp_step_us_b192": ..., "mlp_step_us_b1200": ..., "mlp_forward_us_b96": ...}
+std::string nn_bench_json(const NnBenchResult& r);
+
+}  // namespace mf::nn
