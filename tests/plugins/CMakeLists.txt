@@ -32,7 +32,8 @@ list(APPEND mf_test_plugin_targets mf_plugin_test_bad_abi_major mf_plugin_test_b
 
 mf_add_test(plugin_loader_test SOURCES plugin_loader_test.cc LIBS mf_graph)
 mf_add_test(plugin_swap_test SOURCES plugin_swap_test.cc LIBS mf_graph)
-foreach(t plugin_loader_test plugin_swap_test)
+mf_add_test(plugin_pipeline_test SOURCES plugin_pipeline_test.cc LIBS mf_graph)
+foreach(t plugin_loader_test plugin_swap_test plugin_pipeline_test)
   add_dependencies(${t} ${mf_test_plugin_targets})
   target_compile_definitions(${t} PRIVATE MF_TEST_PLUGIN_DIR="${MF_TEST_PLUGIN_DIR}")
 endforeach()

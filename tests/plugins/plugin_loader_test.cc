@@ -50,9 +50,9 @@ TEST_F(PluginLoaderTest, LoadsPluginWhoseOperatorsAndResourcesAppearPrefixed) {
   EXPECT_EQ(p->version, "1.0.0");
   EXPECT_EQ(p->build_id, host_plugin_build_id());
   EXPECT_EQ(p->path, plugin_path("test_alpha"));
-  EXPECT_EQ(
-      registry_.operator_names(),
-      (std::vector<std::string>{"test_alpha.apply_gain", "test_alpha.scale", "test_alpha.shift"}));
+  EXPECT_EQ(registry_.operator_names(),
+            (std::vector<std::string>{"test_alpha.apply_gain", "test_alpha.scale",
+                                      "test_alpha.shift", "test_alpha.source"}));
   EXPECT_EQ(registry_.resource_names(), std::vector<std::string>{"test_alpha.gain"});
   ASSERT_NE(registry_.find_operator("test_alpha.scale"), nullptr);
   EXPECT_EQ(registry_.find_operator("test_alpha.scale")->owner, p);

@@ -1,7 +1,7 @@
 // Test plugin "test_alpha": test_alpha.scale (y = factor * x + offset, counts its calls),
 // test_alpha.shift (y = x + 1), the resource test_alpha.gain and test_alpha.apply_gain
-// (y = gain * x, counting ticks in the resource). Built twice: v1 and, with
-// MF_TEST_ALPHA_V2, a "rebuilt" v2 whose scale adds 0.5.
+// (y = gain * x, counting ticks in the resource), and test_alpha.source (y = 1..n). Built twice: v1
+// and, with MF_TEST_ALPHA_V2, a "rebuilt" v2 whose scale adds 0.5.
 #include "graph/plugin_api.h"
 
 #ifdef MF_TEST_ALPHA_V2
@@ -77,6 +77,18 @@ class Shift : public mf::Operator {
   }
 };
 
+// y = [1, 2, ..., n]: a source for pipelines.
+class Source : public mf::Operator {
+ public:
+  Status open(mf::OpenContext& ctx) override {
+    MF_RETURN_IF_ERROR(allocate(ctx));
+    for (int64_t i = 0; i < ctx.out(0).numel(); ++i)
+      ctx.out(0).f32()[i] = static_cast<float>(i + 1);
+    return Status();
+  }
+  Status process(mf::ProcessContext&) override { return Status(); }
+};
+
 class Gain : public mf::Resource {
  public:
   Status open(const mf::ResourceContext& ctx) override {
@@ -124,6 +136,9 @@ Status register_alpha(mf::Registry& registry, const mf::PluginOwner* owner) {
                                            mf::operator_factory_of<Scale>(), owner));
   MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_alpha.shift"),
                                            mf::operator_factory_of<Shift>(), owner));
+  mf::OperatorContract src = vector_contract("test_alpha.source");
+  src.inputs.clear();
+  MF_RETURN_IF_ERROR(registry.add_operator(src, mf::operator_factory_of<Source>(), owner));
   mf::ResourceContract rc;
   rc.type_key = "test_alpha.gain";
   mf::ParamSpec g;
