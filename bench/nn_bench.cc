@@ -1,9 +1,9 @@
 // MLP 18 -> 64 -> 64 -> 5 (ReLU, float32, one thread): BM_MlpStep = tape forward, cross-entropy,
 // backward, Adam (batch rows); BM_MlpForward = the forward-only acting path.
 // Reference: PyTorch 1.13 360 us (192 rows), 1,280 us (1,200 rows); see docs/performance.md.
-#include <benchmark/benchmark.h>
-
 #include "operators/nn/nn_bench.h"
+
+#include <benchmark/benchmark.h>
 
 namespace {
 

@@ -94,7 +94,8 @@ Status write_checkpoint(const std::string& path, const StateDict& dict) {
     s = write_all(fd, reinterpret_cast<const char*>(t.data.data()), t.data.size() * sizeof(float),
                   tmp);
   }
-  if (s.ok() && ::fsync(fd) != 0) s = Status::error(tmp + ": fsync failed: " + std::strerror(errno));
+  if (s.ok() && ::fsync(fd) != 0)
+    s = Status::error(tmp + ": fsync failed: " + std::strerror(errno));
   if (::close(fd) != 0 && s.ok())
     s = Status::error(tmp + ": close failed: " + std::strerror(errno));
   if (s.ok() && std::rename(tmp.c_str(), path.c_str()) != 0)

@@ -10,8 +10,9 @@
 namespace mf::nn {
 
 struct GemmEpilogue {
-  const void* bias = nullptr;  // N values of the matrix type, added per column (only if !accumulate)
-  bool relu = false;           // max(0, .) after the bias (only if !accumulate)
+  const void* bias =
+      nullptr;        // N values of the matrix type, added per column (only if !accumulate)
+  bool relu = false;  // max(0, .) after the bias (only if !accumulate)
 };
 
 template <class T>

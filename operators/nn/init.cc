@@ -45,7 +45,8 @@ void init_tensor(MatMap<T> w, const Init& init, rng::StreamKey key) {
       return;
     }
     case InitKind::kXavierNormal: {
-      double sd = init.gain * std::sqrt(2.0 / static_cast<double>(std::max<Eigen::Index>(r + c, 1)));
+      double sd =
+          init.gain * std::sqrt(2.0 / static_cast<double>(std::max<Eigen::Index>(r + c, 1)));
       for (Eigen::Index i = 0; i < r; ++i)
         for (Eigen::Index j = 0; j < c; ++j) w(i, j) = static_cast<T>(sd * normal(key, i, j));
       return;

@@ -47,8 +47,7 @@ void Linear<T>::infer(ConstRef<T> x, MatMap<T> out, Act act) const {
 // ---------------------------------------------------------------- Mlp
 
 template <class T>
-Mlp<T>::Mlp(ParamStore<T>& store, const std::string& name, const MlpConfig& cfg,
-            rng::StreamKey key)
+Mlp<T>::Mlp(ParamStore<T>& store, const std::string& name, const MlpConfig& cfg, rng::StreamKey key)
     : cfg_(cfg) {
   int prev = cfg.in;
   for (size_t i = 0; i < cfg.hidden.size(); ++i) {
@@ -179,10 +178,9 @@ CMatMap<T> Conv1dEncoder<T>::infer(ConstRef<T> x, Workspace<T>& ws) const {
       }
     }
     T* out = ws.get(i & 1, static_cast<size_t>(n) * lo * s.out_channels);
-    MatMap<T>(out, n * lo, s.out_channels).noalias() =
-        CMatMap<T>(cols, n * lo, kc) * w_[i].value();
-    kernels::bias_act(out, static_cast<int>(n * lo), s.out_channels, b_[i].value().data(),
-                      cfg_.act, T(1));
+    MatMap<T>(out, n * lo, s.out_channels).noalias() = CMatMap<T>(cols, n * lo, kc) * w_[i].value();
+    kernels::bias_act(out, static_cast<int>(n * lo), s.out_channels, b_[i].value().data(), cfg_.act,
+                      T(1));
     cur = out;
     cur_cols = static_cast<Eigen::Index>(lo) * s.out_channels;
   }
@@ -242,9 +240,9 @@ template <class T>
 void GruCell<T>::infer(ConstRef<T> x, ConstRef<T> h, MatMap<T> h_out, Workspace<T>& ws) const {
   const Eigen::Index n = x.rows();
   const int H = hidden_;
-  MF_NN_CHECK(x.cols() == in_ && h.rows() == n && h.cols() == H && h_out.rows() == n &&
-                  h_out.cols() == H,
-              "GruCell::infer: shape mismatch");
+  MF_NN_CHECK(
+      x.cols() == in_ && h.rows() == n && h.cols() == H && h_out.rows() == n && h_out.cols() == H,
+      "GruCell::infer: shape mismatch");
   MatMap<T> gx(ws.get(0, static_cast<size_t>(n) * 3 * H), n, 3 * H);
   MatMap<T> gh(ws.get(1, static_cast<size_t>(n) * 3 * H), n, 3 * H);
   gx.noalias() = x * wx.value();
@@ -255,7 +253,8 @@ void GruCell<T>::infer(ConstRef<T> x, ConstRef<T> h, MatMap<T> h_out, Workspace<
     for (int j = 0; j < H; ++j) {
       T rg = T(1) / (T(1) + std::exp(-(gx(r, j) + bxv[j] + gh(r, j) + bhv[j])));
       T zg = T(1) / (T(1) + std::exp(-(gx(r, H + j) + bxv[H + j] + gh(r, H + j) + bhv[H + j])));
-      T ng = std::tanh(gx(r, 2 * H + j) + bxv[2 * H + j] + rg * (gh(r, 2 * H + j) + bhv[2 * H + j]));
+      T ng =
+          std::tanh(gx(r, 2 * H + j) + bxv[2 * H + j] + rg * (gh(r, 2 * H + j) + bhv[2 * H + j]));
       h_out(r, j) = ng + zg * (h(r, j) - ng);
     }
   }

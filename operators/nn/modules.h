@@ -128,8 +128,8 @@ class Conv1dEncoder {
   Workspace<T> ws_;
 };
 
-// PyTorch GRUCell: r = s(x Wr + bxr + h Ur + bhr), z = s(...), n = tanh(x Wn + bxn + r*(h Un + bhn)),
-// h' = (1 - z) * n + z * h. Gates packed [r | z | n] along columns.
+// PyTorch GRUCell: r = s(x Wr + bxr + h Ur + bhr), z = s(...), n = tanh(x Wn + bxn + r*(h Un +
+// bhn)), h' = (1 - z) * n + z * h. Gates packed [r | z | n] along columns.
 template <class T>
 class GruCell {
  public:

@@ -32,7 +32,9 @@ void MlpBenchProblem::step() {
   adam_->step();
 }
 
-const float* MlpBenchProblem::forward_only() { return mlp_->infer(x_, ws_).data(); }
+const float* MlpBenchProblem::forward_only() {
+  return mlp_->infer(x_, ws_).data();
+}
 
 namespace {
 template <class F>

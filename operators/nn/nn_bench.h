@@ -22,8 +22,8 @@ struct NnBenchResult {
 class MlpBenchProblem {
  public:
   explicit MlpBenchProblem(int batch, uint64_t seed = 1);
-  void step();                      // one forward + backward + Adam update
-  const float* forward_only();      // one forward-only pass; returns the logits
+  void step();                  // one forward + backward + Adam update
+  const float* forward_only();  // one forward-only pass; returns the logits
   float last_loss() const { return loss_; }
 
  private:

@@ -13,8 +13,7 @@ void save_flat(StateDict& dict, const ParamStore<T>& store, const T* flat, const
   for (const auto& e : store.entries()) dict.put(p + e.name, e.rows, e.cols, flat + e.offset);
 }
 template <class T>
-Status load_flat(const StateDict& dict, const ParamStore<T>& store, T* flat,
-                 const std::string& p) {
+Status load_flat(const StateDict& dict, const ParamStore<T>& store, T* flat, const std::string& p) {
   std::vector<std::string> names;
   for (const auto& e : store.entries()) {
     names.push_back(p + e.name);

@@ -36,8 +36,7 @@ class StateDict {
   // Error if any entry's name starts with none of the prefixes (an "extra" name).
   Status check_no_extra(const std::vector<std::string>& prefixes) const;
   // Error if any tensor under prefix is not in names.
-  Status check_no_extra_under(std::string_view prefix,
-                              const std::vector<std::string>& names) const;
+  Status check_no_extra_under(std::string_view prefix, const std::vector<std::string>& names) const;
 };
 
 }  // namespace mf::nn

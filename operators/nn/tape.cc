@@ -1,15 +1,14 @@
 #include "operators/nn/tape.h"
 
-#include "operators/nn/gemm.h"
-#include "operators/nn/kernels.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 
-namespace mf::nn {
+#include "operators/nn/gemm.h"
+#include "operators/nn/kernels.h"
 
+namespace mf::nn {
 
 template <class T>
 struct Tape<T>::Node {
@@ -278,8 +277,8 @@ Var Tape<T>::linear(Var x, Var w, Var b, Act act) {
   GemmEpilogue ep;
   ep.bias = b.valid() ? node(b).val : nullptr;
   ep.relu = act == Act::kRelu;
-  gemm<T>(X.rows, W.cols, X.cols, node(x).val, X.cols, 1, node(w).val, W.cols, n.val, n.cols,
-          false, ep);
+  gemm<T>(X.rows, W.cols, X.cols, node(x).val, X.cols, 1, node(w).val, W.cols, n.val, n.cols, false,
+          ep);
   if (act != Act::kNone && act != Act::kRelu) apply_act(n.val, n.size(), act, T(1));
   return var_of(n);
 }
@@ -390,8 +389,7 @@ template <class T>
 Var Tape<T>::log_softmax(Var x, Var mask) {
   const Node& X = node(x);
   if (mask.valid())
-    MF_NN_CHECK(node(mask).rows == X.rows && node(mask).cols == X.cols,
-                "log_softmax: mask shape");
+    MF_NN_CHECK(node(mask).rows == X.rows && node(mask).cols == X.cols, "log_softmax: mask shape");
   Node& n = push(Op::kLogSoftmax, X.rows, X.cols, {x, mask});
   T* p = n.aux.ensure(n.size());
   const T* m = mask.valid() ? node(mask).val : nullptr;
@@ -820,9 +818,9 @@ Var Tape<T>::gumbel_softmax(Var logits, T tau, bool hard, rng::StreamKey key, ui
   for (int r = 0; r < n.rows; ++r) {
     size_t o = static_cast<size_t>(r) * C;
     for (int c = 0; c < C; ++c) {
-      double u = std::max(key.uniform(row_offset + static_cast<uint64_t>(r),
-                                      static_cast<uint64_t>(c), draw),
-                          1e-300);
+      double u = std::max(
+          key.uniform(row_offset + static_cast<uint64_t>(r), static_cast<uint64_t>(c), draw),
+          1e-300);
       T g = static_cast<T>(-std::log(-std::log(u)));
       n.val[o + c] = (xv[o + c] + g) / tau;  // perturbed logits, replaced below
     }
@@ -1376,8 +1374,8 @@ template class Tape<float>;
 template class Tape<double>;
 template void categorical_sample<float>(ConstRef<float>, const ConstRef<float>*, rng::StreamKey,
                                         uint64_t, std::span<int32_t>);
-template void categorical_sample<double>(ConstRef<double>, const ConstRef<double>*,
-                                         rng::StreamKey, uint64_t, std::span<int32_t>);
+template void categorical_sample<double>(ConstRef<double>, const ConstRef<double>*, rng::StreamKey,
+                                         uint64_t, std::span<int32_t>);
 template void categorical_argmax<float>(ConstRef<float>, const ConstRef<float>*,
                                         std::span<int32_t>);
 template void categorical_argmax<double>(ConstRef<double>, const ConstRef<double>*,

@@ -103,9 +103,9 @@ class Tape {
   Var input(ConstRef<T> x);  // constant data (copied), no gradient
   // Constant data read in place (no copy); the memory must stay unchanged until backward().
   Var view(const T* data, int rows, int cols);
-  Var leaf(ConstRef<T> x);   // copied, gradient available through grad() after backward
+  Var leaf(ConstRef<T> x);       // copied, gradient available through grad() after backward
   Var param(const Param<T>& p);  // reads the store's value in place, accumulates its gradient
-  Var detach(Var x);         // same value, gradient stops here
+  Var detach(Var x);             // same value, gradient stops here
 
   // --- linear algebra ---
   Var matmul(Var a, Var b, bool transpose_a = false, bool transpose_b = false);
@@ -132,13 +132,13 @@ class Tape {
   Var concat_cols(std::initializer_list<Var> parts);
   Var concat_cols(std::span<const Var> parts);
   Var slice_cols(Var x, int begin, int width);
-  Var gather_rows(Var x, std::span<const int32_t> rows);                   // out[i] = x[rows[i]]
+  Var gather_rows(Var x, std::span<const int32_t> rows);                     // out[i] = x[rows[i]]
   Var scatter_add_rows(Var x, std::span<const int32_t> rows, int out_rows);  // out[rows[i]] += x[i]
   Var select_cols(Var x, std::span<const int32_t> cols);  // N x 1: out[i] = x(i, cols[i])
 
   // --- graph aggregation over an edge list: x is E x C, segment[e] in [0, segments) ---
   Var segment_sum(Var x, std::span<const int32_t> segment, int segments);
-  Var segment_mean(Var x, std::span<const int32_t> segment, int segments);  // empty -> 0
+  Var segment_mean(Var x, std::span<const int32_t> segment, int segments);     // empty -> 0
   Var segment_softmax(Var x, std::span<const int32_t> segment, int segments);  // E x C
 
   // --- elementwise ---
@@ -166,7 +166,8 @@ class Tape {
   Var cross_entropy(Var logits, std::span<const int32_t> labels);
 
   // --- distributions ---
-  Var categorical_log_prob(Var logits, std::span<const int32_t> actions, Var mask = Var{});  // N x 1
+  Var categorical_log_prob(Var logits, std::span<const int32_t> actions,
+                           Var mask = Var{});             // N x 1
   Var categorical_entropy(Var logits, Var mask = Var{});  // N x 1
   // softmax((logits + Gumbel noise) / tau); hard: value is one-hot of the argmax, gradient is the
   // soft sample's (straight-through). Noise for element (i, j) is key.uniform(i, j, draw).

@@ -39,8 +39,8 @@ class Buffer {
 };
 
 // Shape or index errors in the numeric code are programming errors: they throw.
-#define MF_NN_CHECK(cond, msg)                                                  \
-  do {                                                                          \
+#define MF_NN_CHECK(cond, msg)                                                 \
+  do {                                                                         \
     if (!(cond)) throw std::invalid_argument(std::string("mf::nn: ") + (msg)); \
   } while (0)
 

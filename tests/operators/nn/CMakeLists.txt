@@ -1,5 +1,5 @@
 mf_add_test(mf_nn_tape_test SOURCES tape_test.cc LIBS mf_nn)
-foreach(t modules optim checkpoint)
+foreach(t gemm modules optim checkpoint)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc")
     mf_add_test(mf_nn_${t}_test SOURCES ${t}_test.cc LIBS mf_nn)
   endif()

@@ -49,22 +49,42 @@ void* operator new(size_t n) {
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void* operator new[](size_t n) { return operator new(n); }
+void* operator new[](size_t n) {
+  return operator new(n);
+}
 void* operator new(size_t n, std::align_val_t a) {
   note();
   size_t al = static_cast<size_t>(a);
   if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
   throw std::bad_alloc();
 }
-void* operator new[](size_t n, std::align_val_t a) { return operator new(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t, std::align_val_t) noexcept { std::free(p); }
+void* operator new[](size_t n, std::align_val_t a) {
+  return operator new(n, a);
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, size_t) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
 
 namespace mf::nn {
 namespace {
@@ -103,8 +123,8 @@ TEST(NoAllocation, MlpTrainingStepAndForwardPathAfterTheFirstStep) {
     std::span<const int32_t> lab(labels.data(), static_cast<size_t>(rows));
     Var lp = tape.categorical_log_prob(logits, lab, tape.view(mask.data(), rows, 5));
     Var ent = tape.categorical_entropy(logits);
-    Var loss = tape.add(tape.cross_entropy(logits, lab),
-                        tape.scale(tape.mean(tape.add(lp, ent)), -0.01f));
+    Var loss =
+        tape.add(tape.cross_entropy(logits, lab), tape.scale(tape.mean(tape.add(lp, ent)), -0.01f));
     tape.backward(loss);
     clip_grad_norm(store, 0.5);
     adam.step();

@@ -39,7 +39,8 @@ struct Learner {
   int64_t episode = 0;
   double lr_scale = 1.0;
   explicit Learner(uint64_t seed)
-      : actor(store, "actor", MlpConfig{6, {8}, 3, Act::kTanh}, rng::StreamKey::make(seed, 1, 0, 0)),
+      : actor(store, "actor", MlpConfig{6, {8}, 3, Act::kTanh},
+              rng::StreamKey::make(seed, 1, 0, 0)),
         adam(store, AdamConfig{}) {}
   void train(int steps) {
     Mat<float> x(16, 6);

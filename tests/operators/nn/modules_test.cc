@@ -12,7 +12,9 @@ using testing::random_mat;
 using Mf = Mat<float>;
 using Md = Mat<double>;
 
-rng::StreamKey key(uint64_t seed) { return rng::StreamKey::make(seed, rng::stream_id("nn.test.init"), 0, 0); }
+rng::StreamKey key(uint64_t seed) {
+  return rng::StreamKey::make(seed, rng::stream_id("nn.test.init"), 0, 0);
+}
 
 TEST(Init, OrthogonalIsOrthogonalWithGainForTallAndWideMatrices) {
   for (auto [r, c] : {std::pair{64, 16}, std::pair{16, 64}, std::pair{32, 32}}) {
@@ -60,7 +62,8 @@ TEST(Modules, ForwardOnlyPathsMatchTheTape) {
   GruCell<float> gru(s, "g", 7, 6, key(8));
   LayerNorm<float> ln(s, "ln", 9);
   for (int n : {0, 1, 33}) {
-    Mf x = random_mat<float>(n, 18, 9), hx = random_mat<float>(n, 7, 10), h = random_mat<float>(n, 6, 11);
+    Mf x = random_mat<float>(n, 18, 9), hx = random_mat<float>(n, 7, 10),
+       h = random_mat<float>(n, 6, 11);
     Mf lx = random_mat<float>(n, 9, 12);
     Tape<float> t;
     Var y = mlp.forward(t, t.input(x));
@@ -90,8 +93,10 @@ TEST(Modules, ParameterGradientsMatchFiniteDifferences) {
   Conv1dEncoder<double> enc(s, "e", cc, key(13));
   LayerNorm<double> ln(s, "ln", 4);
   GruCell<double> gru(s, "g", 4, 3, key(14));
-  for (size_t i = 0; i < s.size(); ++i) s.values()[i] += 0.01 * std::sin(double(i));  // break symmetry
-  Md x = random_mat<double>(5, 6, 15), h = random_mat<double>(5, 3, 16), w = random_mat<double>(5, 3, 17);
+  for (size_t i = 0; i < s.size(); ++i)
+    s.values()[i] += 0.01 * std::sin(double(i));  // break symmetry
+  Md x = random_mat<double>(5, 6, 15), h = random_mat<double>(5, 3, 16),
+     w = random_mat<double>(5, 3, 17);
   Tape<double> t;
   auto loss = [&] {
     t.reset();

@@ -31,8 +31,8 @@ TEST(Adam, MatchesThePublishedRuleOnAHandComputedExample) {
   adam.step();
   double m = 0.9 * 0.05 + 0.1 * 0.1, v = 0.999 * 0.001 * 0.25 + 0.001 * 0.01;
   double mhat = m / (1 - 0.81), vhat = v / (1 - 0.999 * 0.999);
-  EXPECT_NEAR(w.value()(0, 0), (1.0 - 0.1 * 0.5 / (0.5 + 1e-8)) - 0.1 * mhat / (std::sqrt(vhat) + 1e-8),
-              1e-6);
+  EXPECT_NEAR(w.value()(0, 0),
+              (1.0 - 0.1 * 0.5 / (0.5 + 1e-8)) - 0.1 * mhat / (std::sqrt(vhat) + 1e-8), 1e-6);
   EXPECT_EQ(adam.steps(), 2);
 }
 
@@ -50,7 +50,8 @@ TEST(Adam, AdamAndAdamWFollowTheirRulesOverManySteps) {
       auto check = [&](auto& store, auto& w, auto& opt) {
         for (int t = 1; t <= 20; ++t) {
           for (int i = 0; i < 4; ++i) {
-            w.grad()(0, i) = static_cast<typename std::decay_t<decltype(w.grad())>::Scalar>(grad_at(t, i));
+            w.grad()(0, i) =
+                static_cast<typename std::decay_t<decltype(w.grad())>::Scalar>(grad_at(t, i));
             Ref& r = ref[i];
             double g = grad_at(t, i);
             if (decoupled)
@@ -130,7 +131,8 @@ TEST(Rmsprop, PlainMomentumAndCenteredFollowTheRule) {
         }
       }
       opt.step();
-      for (int i = 0; i < 3; ++i) ASSERT_NEAR(w.value()(0, i), ref[i].p, 1e-9) << variant << " " << t;
+      for (int i = 0; i < 3; ++i)
+        ASSERT_NEAR(w.value()(0, i), ref[i].p, 1e-9) << variant << " " << t;
     }
   }
   // First plain step by hand: v = 0.1 g^2, p -= lr g / (sqrt(0.1) |g| + eps).

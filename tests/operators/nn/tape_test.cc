@@ -23,9 +23,8 @@ TEST(TapeGrad, MatmulAllTransposes) {
         int k = random_int(1, n, 1, 5), m = random_int(2, n, 1, 4);
         Md a = ta ? random_mat<double>(k, n, 3) : random_mat<double>(n, k, 3);
         Md b = tb ? random_mat<double>(m, k, 4) : random_mat<double>(k, m, 4);
-        grad_check("matmul", {a, b}, [&](auto& t, auto& v) {
-          return t.matmul(v[0], v[1], ta, tb);
-        });
+        grad_check("matmul", {a, b},
+                   [&](auto& t, auto& v) { return t.matmul(v[0], v[1], ta, tb); });
       }
 }
 
@@ -34,12 +33,13 @@ TEST(TapeGrad, AddBiasAndLinearWithEveryActivation) {
     int in = random_int(3, n, 1, 6), out = random_int(4, n, 1, 6);
     Md x = random_mat<double>(n, in, 5), w = random_mat<double>(in, out, 6),
        b = random_mat<double>(1, out, 7);
-    grad_check("add_bias", {x.leftCols(in), b.leftCols(in > out ? out : out)},
-               [&](auto& t, auto& v) {
-                 auto xx = t.matmul(v[0], t.input(w.template cast<typename std::decay_t<
-                                                      decltype(t.value(v[0]))>::Scalar>()));
-                 return t.add_bias(xx, v[1]);
-               });
+    grad_check(
+        "add_bias", {x.leftCols(in), b.leftCols(in > out ? out : out)}, [&](auto& t, auto& v) {
+          auto xx = t.matmul(
+              v[0],
+              t.input(w.template cast<typename std::decay_t<decltype(t.value(v[0]))>::Scalar>()));
+          return t.add_bias(xx, v[1]);
+        });
     for (Act act : {Act::kNone, Act::kRelu, Act::kTanh, Act::kSigmoid, Act::kElu}) {
       grad_check("linear", {x, w, b},
                  [&](auto& t, auto& v) { return t.linear(v[0], v[1], v[2], act); });
@@ -58,7 +58,8 @@ TEST(TapeGrad, SoftmaxAndLogSoftmaxWithAndWithoutMask) {
     grad_check("softmax", {x}, [&](auto& t, auto& v) { return t.softmax(v[0]); });
     grad_check("log_softmax", {x}, [&](auto& t, auto& v) { return t.log_softmax(v[0]); });
     grad_check("masked softmax", {x}, [&](auto& t, auto& v) {
-      return t.softmax(v[0], t.input(mask.cast<typename std::decay_t<decltype(t.value(v[0]))>::Scalar>()));
+      return t.softmax(
+          v[0], t.input(mask.cast<typename std::decay_t<decltype(t.value(v[0]))>::Scalar>()));
     });
     grad_check("masked log_softmax", {x}, [&](auto& t, auto& v) {
       return t.exp(t.log_softmax(
@@ -75,15 +76,17 @@ TEST(TapeGrad, Conv1dOverGeometries) {
     for (int n : kRows)
       for (Act act : {Act::kNone, Act::kTanh}) {
         Conv1dShape s{g.cin, g.len, g.cout, g.k, g.s, g.p};
-        Md x = random_mat<double>(n, g.cin * g.len, 10), w = random_mat<double>(g.k * g.cin, g.cout, 11),
-           b = random_mat<double>(1, g.cout, 12);
-        grad_check("conv1d", {x, w, b}, [&](auto& t, auto& v) { return t.conv1d(v[0], v[1], v[2], s, act); });
+        Md x = random_mat<double>(n, g.cin * g.len, 10),
+           w = random_mat<double>(g.k * g.cin, g.cout, 11), b = random_mat<double>(1, g.cout, 12);
+        grad_check("conv1d", {x, w, b},
+                   [&](auto& t, auto& v) { return t.conv1d(v[0], v[1], v[2], s, act); });
       }
 }
 
 TEST(Tape, Conv1dMatchesDirectSum) {
   Conv1dShape s{2, 6, 3, 3, 2, 1};
-  Md x = random_mat<double>(2, 12, 1), w = random_mat<double>(6, 3, 2), b = random_mat<double>(1, 3, 3);
+  Md x = random_mat<double>(2, 12, 1), w = random_mat<double>(6, 3, 2),
+     b = random_mat<double>(1, 3, 3);
   Tape<double> t;
   Var y = t.conv1d(t.input(x), t.input(w), t.input(b), s);
   ASSERT_EQ(t.cols(y), s.out_length() * 3);
@@ -103,16 +106,23 @@ TEST(Tape, Conv1dMatchesDirectSum) {
 TEST(TapeGrad, LayerNorm) {
   for (int n : kRows) {
     int c = random_int(13, n, 1, 7);
-    Md x = random_mat<double>(n, c, 14), g = random_mat<double>(1, c, 15), b = random_mat<double>(1, c, 16);
-    grad_check("layer_norm", {x, g, b}, [&](auto& t, auto& v) { return t.layer_norm(v[0], v[1], v[2]); }, 7, 2e-6);
-    grad_check("layer_norm plain", {x}, [&](auto& t, auto& v) { return t.layer_norm(v[0], Var{}, Var{}); }, 7, 2e-6);
+    Md x = random_mat<double>(n, c, 14), g = random_mat<double>(1, c, 15),
+       b = random_mat<double>(1, c, 16);
+    grad_check(
+        "layer_norm", {x, g, b}, [&](auto& t, auto& v) { return t.layer_norm(v[0], v[1], v[2]); },
+        7, 2e-6);
+    grad_check(
+        "layer_norm plain", {x}, [&](auto& t, auto& v) { return t.layer_norm(v[0], Var{}, Var{}); },
+        7, 2e-6);
   }
 }
 
 TEST(TapeGrad, ConcatSliceGatherScatterSelect) {
   for (int n : kRows) {
     Md a = random_mat<double>(n, 2, 17), b = random_mat<double>(n, 3, 18);
-    grad_check("concat", {a, b}, [&](auto& t, auto& v) { return t.concat_cols({v[0], v[1], v[0]}); });
+    grad_check("concat", {a, b}, [&](auto& t, auto& v) {
+      return t.concat_cols({v[0], v[1], v[0]});
+    });
     grad_check("slice", {b}, [&](auto& t, auto& v) { return t.slice_cols(v[0], 1, 2); });
     std::vector<int32_t> idx;
     for (int i = 0; i < n + 3; ++i) idx.push_back(n ? random_int(19, i, 0, n - 1) : 0);
@@ -120,7 +130,8 @@ TEST(TapeGrad, ConcatSliceGatherScatterSelect) {
     grad_check("gather", {b}, [&](auto& t, auto& v) { return t.gather_rows(v[0], idx); });
     std::vector<int32_t> dst;
     for (int i = 0; i < n; ++i) dst.push_back(random_int(20, i, 0, 3));
-    grad_check("scatter_add", {b}, [&](auto& t, auto& v) { return t.scatter_add_rows(v[0], dst, 4); });
+    grad_check("scatter_add", {b},
+               [&](auto& t, auto& v) { return t.scatter_add_rows(v[0], dst, 4); });
     std::vector<int32_t> cols;
     for (int i = 0; i < n; ++i) cols.push_back(random_int(21, i, 0, 2));
     grad_check("select_cols", {b}, [&](auto& t, auto& v) { return t.select_cols(v[0], cols); });
@@ -134,7 +145,8 @@ TEST(TapeGrad, SegmentOpsWithVariableNeighbourCounts) {
     Md x = random_mat<double>(e, 3, 23, -2, 2);
     grad_check("segment_sum", {x}, [&](auto& t, auto& v) { return t.segment_sum(v[0], seg, 5); });
     grad_check("segment_mean", {x}, [&](auto& t, auto& v) { return t.segment_mean(v[0], seg, 5); });
-    grad_check("segment_softmax", {x}, [&](auto& t, auto& v) { return t.segment_softmax(v[0], seg, 5); });
+    grad_check("segment_softmax", {x},
+               [&](auto& t, auto& v) { return t.segment_softmax(v[0], seg, 5); });
   }
 }
 
@@ -183,7 +195,8 @@ TEST(TapeGrad, ReductionsAndLosses) {
     grad_check("huber", {a, b}, [](auto& t, auto& v) { return t.huber_loss(v[0], v[1], 0.8); });
     std::vector<int32_t> labels;
     for (int i = 0; i < n; ++i) labels.push_back(random_int(31, i, 0, 3));
-    grad_check("cross_entropy", {a}, [&](auto& t, auto& v) { return t.cross_entropy(v[0], labels); });
+    grad_check("cross_entropy", {a},
+               [&](auto& t, auto& v) { return t.cross_entropy(v[0], labels); });
   }
 }
 
@@ -210,7 +223,8 @@ TEST(TapeGrad, CategoricalLogProbAndEntropyWithMask) {
     }
     using F = float;
     (void)sizeof(F);
-    grad_check("log_prob", {x}, [&](auto& t, auto& v) { return t.categorical_log_prob(v[0], act); });
+    grad_check("log_prob", {x},
+               [&](auto& t, auto& v) { return t.categorical_log_prob(v[0], act); });
     grad_check("entropy", {x}, [&](auto& t, auto& v) { return t.categorical_entropy(v[0]); });
     grad_check("masked log_prob", {x}, [&](auto& t, auto& v) {
       using T = typename std::decay_t<decltype(t.value(v[0]))>::Scalar;
@@ -240,7 +254,8 @@ TEST(TapeGrad, GumbelSoftmaxSoftAndStraightThrough) {
   auto key = rng::StreamKey::make(1, rng::stream_id("test.gumbel"), 0, 0);
   for (int n : kRows) {
     Md x = random_mat<double>(n, 4, 35, -1, 1);
-    grad_check("gumbel soft", {x}, [&](auto& t, auto& v) { return t.gumbel_softmax(v[0], 0.7, false, key); });
+    grad_check("gumbel soft", {x},
+               [&](auto& t, auto& v) { return t.gumbel_softmax(v[0], 0.7, false, key); });
     // The hard value is one-hot; its gradient is the soft sample's: compare through the tape.
     Tape<double> t;
     Var xs = t.leaf(x);
@@ -264,8 +279,10 @@ TEST(TapeGrad, GaussianReparameterisationAndKl) {
   auto key = rng::StreamKey::make(2, rng::stream_id("test.gauss"), 0, 0);
   for (int n : kRows) {
     Md mu = random_mat<double>(n, 3, 37), lv = random_mat<double>(n, 3, 38, -1, 1);
-    grad_check("gaussian_sample", {mu, lv}, [&](auto& t, auto& v) { return t.gaussian_sample(v[0], v[1], key); });
-    grad_check("gaussian_kl", {mu, lv}, [&](auto& t, auto& v) { return t.gaussian_kl_std(v[0], v[1]); });
+    grad_check("gaussian_sample", {mu, lv},
+               [&](auto& t, auto& v) { return t.gaussian_sample(v[0], v[1], key); });
+    grad_check("gaussian_kl", {mu, lv},
+               [&](auto& t, auto& v) { return t.gaussian_kl_std(v[0], v[1]); });
   }
 }
 
@@ -277,7 +294,7 @@ TEST(Tape, GaussianSamplesHaveTheRequestedMoments) {
   Var z = t.gaussian_sample(t.input(mu), t.input(lv), key);
   double m = t.value(z).mean();
   double var = (t.value(z).array() - m).square().mean();
-  EXPECT_NEAR(m, 1.5, 0.05);   // 5 sigma of the sample mean is 0.07
+  EXPECT_NEAR(m, 1.5, 0.05);  // 5 sigma of the sample mean is 0.07
   EXPECT_NEAR(var, 4.0, 0.25);
   Var kl = t.gaussian_kl_std(t.input(mu.topRows(1)), t.input(lv.topRows(1)));
   EXPECT_NEAR(t.scalar(kl), 0.5 * (4.0 + 2.25 - 1.0 - std::log(4.0)), 1e-12);

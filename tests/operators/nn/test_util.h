@@ -17,8 +17,8 @@ Mat<T> random_mat(int rows, int cols, uint64_t seed, double lo = -1.0, double hi
   Mat<T> m(rows, cols);
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j)
-      m(i, j) = static_cast<T>(lo + (hi - lo) * key.uniform(static_cast<uint64_t>(i),
-                                                            static_cast<uint64_t>(j), 0));
+      m(i, j) = static_cast<T>(
+          lo + (hi - lo) * key.uniform(static_cast<uint64_t>(i), static_cast<uint64_t>(j), 0));
   return m;
 }
 
