@@ -13,3 +13,8 @@ add_library(mf_env_bench STATIC env_bench.cc)
 target_link_libraries(mf_env_bench PUBLIC mf_env PRIVATE TBB::tbb)
 set_target_properties(mf_env_bench PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(mf_env_bench PRIVATE -fno-math-errno)
+
+# Graph wrappers (env.simple_spread, env.reset, env.observe, env.step).
+add_library(mf_env_ops STATIC env_ops.cc)
+target_link_libraries(mf_env_ops PUBLIC mf_graph mf_env)
+target_compile_options(mf_env_ops PRIVATE ${MF_GCC12_STRING_WORKAROUND})

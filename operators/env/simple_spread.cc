@@ -15,8 +15,9 @@ namespace {
 // Envs processed together by the step kernel: agent-major scratch of kChunk lanes, so every
 // inner loop runs over contiguous envs and vectorises.
 constexpr int kChunk = 32;
-// exp(v) == +0.0 exactly for every v below this (the smallest subnormal is exp(-744.44)).
-constexpr double kExpUnderflow = -746.0;
+// k * exp(v) == +0.0 exactly for every v below this: exp(-739) < 500 * 2^-1074, and
+// 0.001 * x rounds to +0 for every x <= 500 * 2^-1074 (exp(v) itself is +0 below -745.2).
+constexpr double kPenUnderflow = -739.0;
 // glibc log1p(x) == x for exp(v) with v below this (x < 2^-57); checked by the tests.
 constexpr double kLog1pIdentity = -40.0;
 
@@ -67,7 +68,7 @@ std::string env_agent(int e, int i) {
 }  // namespace
 
 double contact_penetration(double v) {
-  if (v < kExpUnderflow) return kContactMargin * 0.0;
+  if (v < kPenUnderflow) return kContactMargin * 0.0;
   if (v < kLog1pIdentity) return kContactMargin * (0.0 + std::exp(v));
   return kContactMargin * (std::max(v, 0.0) + std::log1p(std::exp(-std::abs(v))));
 }
@@ -204,7 +205,7 @@ inline void lanes_pair_geometry(const double* __restrict ax, const double* __res
     const double d = std::sqrt(dx * dx + dy * dy);
     dist[l] = d;
     vv[l] = -(d - kDistMin) / kContactMargin;
-    pen[l] = 0.0;  // = k * softplus(v) whenever exp(v) underflows (v < -746)
+    pen[l] = 0.0;  // = k * softplus(v) whenever it underflows (v < -739)
   }
 }
 
@@ -238,36 +239,51 @@ inline void lanes_integrate(double* __restrict qx, double* __restrict qy, double
   }
 }
 
+// sqrt(s) < 0.3  <=>  s < kCollideSq, because IEEE sqrt is correctly rounded and monotonic;
+// kCollideSq is the smallest double whose sqrt is >= 0.3 (found once, exactly).
+double collide_sq_threshold() {
+  double t = kDistMin * kDistMin;
+  while (std::sqrt(t) >= kDistMin) t = std::nextafter(t, 0.0);
+  while (std::sqrt(t) < kDistMin) t = std::nextafter(t, 1.0);
+  return t;
+}
+const double kCollideSq = collide_sq_threshold();
+
 inline void lanes_collision(const double* __restrict ax, const double* __restrict ay,
                             const double* __restrict bx, const double* __restrict by,
-                            double* __restrict la, double* __restrict lb, int32_t* __restrict pc) {
+                            double* __restrict la, double* __restrict lb, int32_t* __restrict pc,
+                            double threshold) {
   for (int l = 0; l < C; ++l) {
     const double dx = ax[l] - bx[l];
     const double dy = ay[l] - by[l];
-    const bool hit = std::sqrt(dx * dx + dy * dy) < kDistMin;
+    const bool hit = dx * dx + dy * dy < threshold;
     la[l] -= hit ? 1.0 : 0.0;
     lb[l] -= hit ? 1.0 : 0.0;
     pc[l] += hit ? 1 : 0;
   }
 }
 
-inline void lanes_landmark_min(const double* __restrict ax, const double* __restrict ay,
-                               const double* __restrict kx, const double* __restrict ky,
-                               double* __restrict dk) {
+// min_j sqrt(s_j) == sqrt(min_j s_j) exactly (sqrt is monotonic), so D_k needs one sqrt.
+inline void lanes_landmark_min_sq(const double* __restrict ax, const double* __restrict ay,
+                                  const double* __restrict kx, const double* __restrict ky,
+                                  double* __restrict sk) {
   for (int l = 0; l < C; ++l) {
     const double dx = ax[l] - kx[l];
     const double dy = ay[l] - ky[l];
-    const double d = std::sqrt(dx * dx + dy * dy);
-    dk[l] = d < dk[l] ? d : dk[l];
+    const double s2 = dx * dx + dy * dy;
+    sk[l] = s2 < sk[l] ? s2 : sk[l];
+  }
+}
+
+inline void lanes_sqrt_sub(double* __restrict g, double* __restrict dk) {
+  for (int l = 0; l < C; ++l) {
+    dk[l] = std::sqrt(dk[l]);
+    g[l] = g[l] - dk[l];
   }
 }
 
 inline void lanes_fill(double* __restrict a, double v, int count) {
   for (int l = 0; l < count; ++l) a[l] = v;
-}
-
-inline void lanes_sub(double* __restrict g, const double* __restrict d) {
-  for (int l = 0; l < C; ++l) g[l] = g[l] - d[l];
 }
 
 // Env-major [m][n] rows -> agent-major lanes [n][C].
@@ -379,7 +395,7 @@ void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
         for (int l = 0; l < m; ++l) {
           const int q = p * C + l;
           idx[cnt] = q;
-          cnt += vv[q] >= kExpUnderflow ? 1 : 0;
+          cnt += vv[q] >= kPenUnderflow ? 1 : 0;
         }
       }
       for (int r = 0; r < cnt; ++r) s.pen[idx[r]] = contact_penetration(vv[idx[r]]);
@@ -407,7 +423,7 @@ void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
     for (int a = 0; a < n; ++a) {
       for (int b = a + 1; b < n; ++b) {
         lanes_collision(s.qx + a * C, s.qy + a * C, s.qx + b * C, s.qy + b * C, s.loc + a * C,
-                        s.loc + b * C, s.pc);
+                        s.loc + b * C, s.pc, kCollideSq);
       }
     }
     // Global term: G = ((0 - D_0) - D_1) - ..., D_k = min_j |p_j - L_k| (kept in s.dist rows).
@@ -416,8 +432,8 @@ void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
       double* dk = s.dist + k * C;
       lanes_fill(dk, std::numeric_limits<double>::infinity(), C);
       for (int j = 0; j < n; ++j)
-        lanes_landmark_min(s.qx + j * C, s.qy + j * C, s.lqx + k * C, s.lqy + k * C, dk);
-      lanes_sub(s.glob, dk);
+        lanes_landmark_min_sq(s.qx + j * C, s.qy + j * C, s.lqx + k * C, s.lqy + k * C, dk);
+      lanes_sqrt_sub(s.glob, dk);
     }
     write_rewards<kN>(s.loc, s.glob, s.dist, rewards_.data() + base, local_.data() + base,
                       nearest_.data() + base, glr, lr, m, n);

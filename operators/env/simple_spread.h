@@ -49,8 +49,8 @@ inline constexpr double kSensitivity = 5.0;
 inline constexpr int kActions = 5;
 
 // pen = k * softplus(v) with softplus(v) = max(v, 0) + log1p(exp(-|v|)), exactly as the spec,
-// but without transcendental calls where the result is known: exp(v) is exactly 0 for v < -746,
-// and glibc's log1p(x) returns x for x < 2^-54 (v < -40); both are tested.
+// but without transcendental calls where the result is known: k * exp(v) rounds to exactly 0
+// for v < -739, and glibc's log1p(x) returns x for tiny x (v < -40); both are tested.
 double contact_penetration(double v);
 
 class SimpleSpread {

@@ -156,7 +156,7 @@ TEST(SimpleSpread, ContactPenetrationMatchesSpecFormula) {
     ASSERT_EQ(contact_penetration(v), spec(v)) << v;
   }
   // Around the two shortcuts' thresholds.
-  for (double c : {-746.0, -745.2, -745.1, -744.4, -40.0, -37.0}) {
+  for (double c : {-746.0, -745.2, -745.1, -744.4, -739.0, -738.23, -708.4, -40.0, -37.0}) {
     for (int i = -2000; i <= 2000; ++i) {
       const double v = c + i * 1e-4;
       ASSERT_EQ(contact_penetration(v), spec(v)) << v;
@@ -204,6 +204,34 @@ TEST(SimpleSpread, KernelsMatchPlainReferenceBitForBit) {
       EXPECT_GT(contacts, 0) << "n=" << n << ": the test should exercise contacts";
     }
   }
+}
+
+TEST(SimpleSpread, CollisionThresholdIsExactAtTheBoundary) {
+  // Two agents whose distance straddles 0.3 by a few ulps: the kernel's test (squared distance
+  // against a precomputed bound) must agree with sqrt(dx*dx + dy*dy) < 0.3 every time.
+  SimpleSpread env = make(2, 1);
+  const double v[4] = {0, 0, 0, 0}, l[4] = {1, 1, -1, -1};
+  const int32_t a[2] = {0, 0};
+  int hits = 0, misses = 0;
+  for (double y0 : {0.0, 0.1, 0.17}) {
+    const double dy = y0;
+    const double dx0 = std::sqrt(0.3 * 0.3 - dy * dy);
+    double dx = dx0;
+    for (int k = 0; k < 40; ++k) dx = std::nextafter(dx, 0.0);
+    for (int k = 0; k < 80; ++k, dx = std::nextafter(dx, 1.0)) {
+      // Positions after the step equal these (velocities are zero).
+      const double p[4] = {0.25, 0.5, 0.25 + dx, 0.5 + dy};
+      env.set_state(0, p, v, l);
+      env.step(a);
+      const double ddx = env.agent_x()[1] - env.agent_x()[0];
+      const double ddy = env.agent_y()[1] - env.agent_y()[0];
+      const bool want = std::sqrt(ddx * ddx + ddy * ddy) < 0.3;
+      ASSERT_EQ(env.colliding_pairs()[0], want ? 1 : 0) << dx << " " << dy;
+      (want ? hits : misses) += 1;
+    }
+  }
+  EXPECT_GT(hits, 0);
+  EXPECT_GT(misses, 0);
 }
 
 TEST(SimpleSpread, ObservationLayoutFollowsSpecSegments) {
