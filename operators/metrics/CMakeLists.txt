@@ -6,3 +6,8 @@ add_library(mf_metrics
 target_include_directories(mf_metrics PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
 add_library(marlflow::metrics ALIAS mf_metrics)
+
+# Graph wrappers (metrics.episode_log, metrics.accumulate) and the reporter summary table.
+add_library(mf_metrics_ops STATIC metrics_ops.cc)
+target_link_libraries(mf_metrics_ops PUBLIC mf_graph mf_metrics)
+target_compile_options(mf_metrics_ops PRIVATE ${MF_GCC12_STRING_WORKAROUND})

@@ -1,0 +1,31 @@
+// EpisodeReporter: the tiny interface through which a resource exposes finished-episode rows to
+// tools that do not know its type (`marlflow run` prints a summary table of every reporter
+// resource; `marlflow train` writes metrics.csv from it). Header only.
+//
+// A reporter is a table of doubles: columns() names every column, the first num_key_columns()
+// identify a row (e.g. "episode", "env") and the rest are values (metrics, curriculum values,
+// exploration coefficients). Rows are appended in a fixed order that does not depend on the
+// thread count. Tools find reporters with dynamic_cast<const EpisodeReporter*>(resource).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace mf {
+
+class EpisodeReporter {
+ public:
+  virtual ~EpisodeReporter() = default;
+  // Every column name, keys first. Fixed once the graphs are open.
+  virtual const std::vector<std::string>& columns() const = 0;
+  // How many leading columns are keys rather than values.
+  virtual int num_key_columns() const = 0;
+  virtual int64_t num_rows() const = 0;
+  // Row i (0 <= i < num_rows()): columns().size() values, valid until the next append or clear.
+  virtual const double* row(int64_t i) const = 0;
+  // Drops every row (columns stay).
+  virtual void clear() = 0;
+};
+
+}  // namespace mf
