@@ -4,6 +4,7 @@
 #include <cmath>
 #include <string>
 
+#include "operators/ppo/norm_state.h"
 #include "operators/rl/minibatch.h"
 
 namespace mf::ppo {
@@ -37,11 +38,17 @@ PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t see
       in_dim_(actor_input_dim(config, shape)),
       net_(store_, "actor", actor_mlp(config, in_dim_, shape.actions),
            rng::StreamKey::make(seed, rng::stream_id("ppo.actor.init"), 0, 0)),
-      opt_(store_, adam(config.lr_actor, config.adam_eps)) {}
+      opt_(store_, adam(config.lr_actor, config.adam_eps)),
+      in_norm_(in_dim_, rl::RunningNormOptions::obs_norm()),
+      in_pending_(in_dim_, rl::RunningNormOptions::obs_norm()) {}
 
 nn::CMatMap<float> PpoActor::logits_rows(int begin, int end, const float* input,
                                          nn::Workspace<float>& ws) const {
-  nn::CMatMap<float> x(input + static_cast<size_t>(begin) * in_dim_, end - begin, in_dim_);
+  const size_t n_in = static_cast<size_t>(end - begin) * in_dim_;
+  const float* src = input + static_cast<size_t>(begin) * in_dim_;
+  // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input.
+  const float* xin = config_.normalize_inputs ? normalized(src, end - begin, ws.get(2, n_in)) : src;
+  nn::CMatMap<float> x(xin, end - begin, in_dim_);
   return net_.infer(x, ws);
 }
 
@@ -88,7 +95,8 @@ ActorStats PpoActor::compute_gradients(const float* input, int rows, const int32
   tape_.reset();
   nn::Tape<float>& t = tape_;
   const auto clip = static_cast<float>(config_.clip);
-  nn::Var x = t.input(nn::CMatMap<float>(input, rows, in_dim_));
+  const float* xin = normalized(input, rows, mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
+  nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
   nn::Var logits = net_.forward(t, x);
   std::span<const int32_t> acts(actions, static_cast<size_t>(rows));
   nn::Var logp = t.categorical_log_prob(logits, acts);
@@ -170,12 +178,31 @@ ActorStats PpoActor::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t up
 void PpoActor::save_state(nn::StateDict& dict, std::string_view prefix) const {
   store_.save(dict, std::string(prefix) + "params/");
   opt_.save(dict, std::string(prefix) + "opt/");
+  save_norm(in_norm_, dict, std::string(prefix) + "input_norm/");
 }
 
 nn::Status PpoActor::load_state(const nn::StateDict& dict, std::string_view prefix) {
-  nn::Status s = store_.load(dict, std::string(prefix) + "params/");
+  nn::Status s = load_norm(in_norm_, dict, std::string(prefix) + "input_norm/");
+  if (!s.ok()) return s;
+  s = store_.load(dict, std::string(prefix) + "params/");
   if (!s.ok()) return s;
   return opt_.load(dict, std::string(prefix) + "opt/");
+}
+
+const float* PpoActor::normalized(const float* input, int64_t rows, float* scratch) const {
+  if (!config_.normalize_inputs) return input;
+  in_norm_.normalize(input, scratch, rows);
+  return scratch;
+}
+
+void PpoActor::observe_inputs(const float* input, int64_t rows) {
+  if (config_.normalize_inputs) in_pending_.update(input, rows);
+}
+
+void PpoActor::commit_input_stats() {
+  if (!config_.normalize_inputs) return;
+  in_norm_.merge(in_pending_);
+  in_pending_.reset();
 }
 
 }  // namespace mf::ppo

@@ -16,6 +16,7 @@
 #include "operators/random/counter_rng.h"
 #include "operators/rl/minibatch.h"
 #include "operators/rl/rollout_buffer.h"
+#include "operators/rl/running_norm.h"
 
 namespace mf::ppo {
 
@@ -60,6 +61,13 @@ class PpoActor {
   // epoch), identical to the critic's. Reads the buffer only.
   ActorStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update);
 
+  // Input normalisation (config().normalize_inputs): folds raw input rows into pending
+  // statistics; commit_input_stats() makes them live (call after the update that used the
+  // rollout). Without normalisation both are no-ops.
+  void observe_inputs(const float* input, int64_t rows);
+  void commit_input_stats();
+  const rl::RunningNorm& input_norm() const { return in_norm_; }
+
   void set_lr(double lr) { opt_.set_lr(lr); }
   nn::ParamStore<float>& params() { return store_; }
   const nn::ParamStore<float>& params() const { return store_; }
@@ -77,6 +85,9 @@ class PpoActor {
   nn::Mlp<float> net_;
   nn::Adam<float> opt_;
   nn::Tape<float> tape_;
+  rl::RunningNorm in_norm_, in_pending_;
+  nn::Buffer<float> mb_norm_;
+  const float* normalized(const float* input, int64_t rows, float* scratch) const;
   // Minibatch scratch (grow-only).
   nn::Buffer<float> mb_input_, mb_logp_, mb_adv_;
   nn::Buffer<int32_t> mb_actions_;

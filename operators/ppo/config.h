@@ -25,6 +25,10 @@ struct PpoConfig {
   bool actor_agent_id = false;    // append a one-hot agent id to the actor's observation
   bool critic_agent_id = false;   // IPPO only (MAPPO's centralised critic always has it)
   double policy_out_gain = 0.01;  // orthogonal gain of the policy logits layer
+  // Running mean/std normalisation of network inputs (per feature, clipped to +-10). Statistics
+  // are frozen during a rollout and its update, then the rollout's inputs are folded in
+  // (observe_inputs / commit_input_stats), so acting and updating see the same transform.
+  bool normalize_inputs = true;
 
   double lr_actor = 7e-4;
   double lr_critic = 7e-4;

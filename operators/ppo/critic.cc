@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <string>
 
+#include "operators/ppo/norm_state.h"
+
 namespace mf::ppo {
 
 namespace {
@@ -42,12 +44,18 @@ PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t s
       net_(store_, "critic", critic_mlp(config, in_dim_),
            rng::StreamKey::make(seed, rng::stream_id("ppo.critic.init"), 0, 0)),
       opt_(store_, adam(config.lr_critic, config.adam_eps)),
-      norm_(1, rl::RunningNormOptions::value_norm()) {}
+      norm_(1, rl::RunningNormOptions::value_norm()),
+      in_norm_(in_dim_, rl::RunningNormOptions::obs_norm()),
+      in_pending_(in_dim_, rl::RunningNormOptions::obs_norm()) {}
 
 void PpoCritic::values_rows(int begin, int end, const float* input, float* values,
                             nn::Workspace<float>& ws) const {
   if (end <= begin) return;
-  nn::CMatMap<float> x(input + static_cast<size_t>(begin) * in_dim_, end - begin, in_dim_);
+  const size_t n_in = static_cast<size_t>(end - begin) * in_dim_;
+  const float* src = input + static_cast<size_t>(begin) * in_dim_;
+  // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input.
+  const float* xin = config_.normalize_inputs ? normalized(src, end - begin, ws.get(2, n_in)) : src;
+  nn::CMatMap<float> x(xin, end - begin, in_dim_);
   nn::CMatMap<float> v = net_.infer(x, ws);
   for (int k = 0; k < end - begin; ++k) values[begin + k] = v(k, 0);
 }
@@ -63,7 +71,8 @@ CriticStats PpoCritic::compute_gradients(const float* input, int rows, const flo
   else
     std::copy(returns, returns + rows, targets);
   const auto d = static_cast<float>(config_.huber_delta);
-  nn::Var x = t.input(nn::CMatMap<float>(input, rows, in_dim_));
+  const float* xin = normalized(input, rows, mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
+  nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
   nn::Var v = net_.forward(t, x);
   nn::Var target = t.input(nn::CMatMap<float>(targets, rows, 1));
   nn::Var h = huber_elementwise(t, t.sub(target, v), d);
@@ -138,26 +147,35 @@ void PpoCritic::save_state(nn::StateDict& dict, std::string_view prefix) const {
   const std::string p(prefix);
   store_.save(dict, p + "params/");
   opt_.save(dict, p + "opt/");
-  for (const auto& [key, vec] : norm_.save_state())
-    for (size_t j = 0; j < vec.size(); ++j)
-      dict.scalars[p + "value_norm/" + key + "/" + std::to_string(j)] = vec[j];
+  save_norm(norm_, dict, p + "value_norm/");
+  save_norm(in_norm_, dict, p + "input_norm/");
 }
 
 nn::Status PpoCritic::load_state(const nn::StateDict& dict, std::string_view prefix) {
   const std::string p(prefix);
-  rl::NamedVectors nv = norm_.save_state();  // keys and sizes
-  for (auto& [key, vec] : nv)
-    for (size_t j = 0; j < vec.size(); ++j) {
-      nn::Status s = dict.get_scalar(p + "value_norm/" + key + "/" + std::to_string(j), vec[j]);
-      if (!s.ok()) return s;
-    }
-  nn::Status s = store_.load(dict, p + "params/");
+  nn::Status s = load_norm(norm_, dict, p + "value_norm/");
   if (!s.ok()) return s;
-  s = opt_.load(dict, p + "opt/");
+  s = load_norm(in_norm_, dict, p + "input_norm/");
   if (!s.ok()) return s;
-  std::string err;
-  if (!norm_.load_state(nv, "", &err)) return nn::Status::error(dict.source + ": " + err);
-  return nn::Status();
+  s = store_.load(dict, p + "params/");
+  if (!s.ok()) return s;
+  return opt_.load(dict, p + "opt/");
+}
+
+const float* PpoCritic::normalized(const float* input, int64_t rows, float* scratch) const {
+  if (!config_.normalize_inputs) return input;
+  in_norm_.normalize(input, scratch, rows);
+  return scratch;
+}
+
+void PpoCritic::observe_inputs(const float* input, int64_t rows) {
+  if (config_.normalize_inputs) in_pending_.update(input, rows);
+}
+
+void PpoCritic::commit_input_stats() {
+  if (!config_.normalize_inputs) return;
+  in_norm_.merge(in_pending_);
+  in_pending_.reset();
 }
 
 }  // namespace mf::ppo

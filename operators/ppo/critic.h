@@ -53,6 +53,13 @@ class PpoCritic {
   // same minibatch permutations as the actor. Reads the buffer only.
   CriticStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update);
 
+  // Input normalisation (config().normalize_inputs): folds raw input rows into pending
+  // statistics; commit_input_stats() makes them live (call after the update that used the
+  // rollout). Without normalisation both are no-ops.
+  void observe_inputs(const float* input, int64_t rows);
+  void commit_input_stats();
+  const rl::RunningNorm& input_norm() const { return in_norm_; }
+
   void set_lr(double lr) { opt_.set_lr(lr); }
   nn::ParamStore<float>& params() { return store_; }
   const nn::ParamStore<float>& params() const { return store_; }
@@ -71,6 +78,9 @@ class PpoCritic {
   nn::Adam<float> opt_;
   rl::RunningNorm norm_;
   nn::Tape<float> tape_;
+  rl::RunningNorm in_norm_, in_pending_;
+  nn::Buffer<float> mb_norm_;
+  const float* normalized(const float* input, int64_t rows, float* scratch) const;
   nn::Buffer<float> mb_input_, mb_returns_, mb_values_, mb_targets_;
   std::optional<rl::MinibatchSampler> sampler_;
 };

@@ -151,7 +151,6 @@ IterationStats PpoTrainer::iterate(std::vector<metrics::EpisodeMetrics>* episode
   m.env.reset(c.seed, it);
   m.acc.reset();
   m.buffer.clear();
-  const int cdim = critic_->input_dim();
   for (int t = 0; t < T; ++t) {
     const rng::StreamKey key =
         rng::StreamKey::make(c.seed, rng::stream_id("ppo.act"), it, static_cast<uint64_t>(t));
@@ -201,9 +200,10 @@ IterationStats PpoTrainer::iterate(std::vector<metrics::EpisodeMetrics>* episode
         std::fill(trunc_values + eb * n, trunc_values + ee * n, 0.0f);
       }
     });
+    actor_->observe_inputs(a_in, static_cast<int64_t>(E) * n);
+    critic_->observe_inputs(c_in, static_cast<int64_t>(E) * n);
     m.buffer.commit_step();
   }
-  (void)cdim;
   std::fill(m.buffer.last_values(), m.buffer.last_values() + E * n, 0.0f);
   stats.rollout_seconds = seconds_since(t0);
 
@@ -220,6 +220,8 @@ IterationStats PpoTrainer::iterate(std::vector<metrics::EpisodeMetrics>* episode
     stats.actor = actor_->train(m.buffer, c.seed, it);
     stats.critic = critic_->train(m.buffer, c.seed, it);
   }
+  actor_->commit_input_stats();
+  critic_->commit_input_stats();
   stats.update_seconds = seconds_since(t1);
 
   m.acc.results_rows(0, E, m.episode_out.data());
