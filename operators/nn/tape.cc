@@ -28,7 +28,7 @@ struct Tape<T>::Node {
   Conv1dShape conv;
   const ParamStore<T>* store = nullptr;
   size_t offset = 0;
-  Buffer<T> vbuf, gbuf, aux, aux2;
+  Buffer<T> vbuf, gbuf, aux, aux2, gbuf2;  // gbuf2: backward scratch
   std::vector<int32_t> idx;
   std::vector<int32_t> inputs;
 
@@ -100,6 +100,44 @@ void masked_softmax_row(const T* x, const T* m, int cols, T* p, T* logp) {
     bool ok = !m || m[c] != T(0);
     p[c] *= inv;
     if (logp) logp[c] = ok ? x[c] - mx - ls : -std::numeric_limits<T>::infinity();
+  }
+}
+
+// C (M x N, row-major) (+)= A' B' with A'(i, p) = A[i * sai + p * sap] and
+// B'(p, j) = B[p * sbp + j * sbj]; B' is copied to row-major scratch when it is not already.
+template <class T>
+void mm(int M, int N, int K, const T* A, std::ptrdiff_t sai, std::ptrdiff_t sap, const T* B,
+        std::ptrdiff_t sbp, std::ptrdiff_t sbj, T* C, bool accumulate, Buffer<T>& scratch) {
+  if (sbj != 1 || sbp != N) {
+    T* bt = scratch.ensure(static_cast<size_t>(K) * N);
+    for (int p = 0; p < K; ++p)
+      for (int j = 0; j < N; ++j) bt[static_cast<size_t>(p) * N + j] = B[p * sbp + j * sbj];
+    B = bt;
+  }
+  gemm<T>(M, N, K, A, sai, sap, B, N, C, N, accumulate);
+}
+
+// Unmasked row softmax of an N x C block with one vectorised exp pass: p = softmax rows,
+// lse[r] = log-sum-exp of row r.
+template <class T>
+void softmax_rows(const T* x, int N, int C, T* p, T* lse) {
+  for (int r = 0; r < N; ++r) {
+    const T* xr = x + static_cast<size_t>(r) * C;
+    T* pr = p + static_cast<size_t>(r) * C;
+    T mx = -std::numeric_limits<T>::infinity();
+    for (int c = 0; c < C; ++c) mx = std::max(mx, xr[c]);
+    for (int c = 0; c < C; ++c) pr[c] = xr[c] - mx;
+    lse[r] = mx;
+  }
+  Arr<T> pa(p, static_cast<Eigen::Index>(N) * C);
+  pa = pa.exp();
+  for (int r = 0; r < N; ++r) {
+    T* pr = p + static_cast<size_t>(r) * C;
+    T sum = 0;
+    for (int c = 0; c < C; ++c) sum += pr[c];
+    const T inv = T(1) / sum;
+    for (int c = 0; c < C; ++c) pr[c] *= inv;
+    lse[r] += std::log(sum);
   }
 }
 
@@ -240,16 +278,9 @@ Var Tape<T>::matmul(Var a, Var b, bool ta, bool tb) {
   Node& n = push(Op::kMatmul, m, nn, {a, b});
   n.i0 = ta;
   n.i1 = tb;
-  CMatMap<T> Am(A.val, A.rows, A.cols), Bm(B.val, B.rows, B.cols);
-  auto Y = n.v();
-  if (!ta && !tb)
-    Y.noalias() = Am * Bm;
-  else if (ta && !tb)
-    Y.noalias() = Am.transpose() * Bm;
-  else if (!ta && tb)
-    Y.noalias() = Am * Bm.transpose();
-  else
-    Y.noalias() = Am.transpose() * Bm.transpose();
+  const std::ptrdiff_t ac = A.cols, bc = B.cols;
+  mm<T>(m, nn, ka, node(a).val, ta ? 1 : ac, ta ? ac : 1, node(b).val, tb ? 1 : bc, tb ? bc : 1,
+        n.val, false, n.aux);
   return var_of(n);
 }
 
@@ -316,11 +347,12 @@ Var Tape<T>::conv1d(Var x, Var w, Var b, const Conv1dShape& s, Act act) {
       }
     }
   }
-  MatMap<T> Y(n.val, static_cast<Eigen::Index>(crow), s.out_channels);
-  Y.noalias() = CMatMap<T>(cols, static_cast<Eigen::Index>(crow), kc) *
-                CMatMap<T>(node(w).val, W.rows, W.cols);
-  bias_act(n.val, static_cast<int>(crow), s.out_channels, b.valid() ? node(b).val : nullptr, act,
-           T(1));
+  GemmEpilogue ep;
+  ep.bias = b.valid() ? node(b).val : nullptr;
+  ep.relu = act == Act::kRelu;
+  gemm<T>(static_cast<int>(crow), s.out_channels, kc, cols, kc, 1, node(w).val, s.out_channels,
+          n.val, s.out_channels, false, ep);
+  if (act != Act::kNone && act != Act::kRelu) apply_act(n.val, n.size(), act, T(1));
   return var_of(n);
 }
 
@@ -739,14 +771,11 @@ Var Tape<T>::cross_entropy(Var logits, std::span<const int32_t> labels) {
   n.idx.assign(labels.begin(), labels.end());
   const int N = X.rows, C = X.cols;
   T* p = n.aux.ensure(static_cast<size_t>(N) * C);
-  T* lp = n.aux2.ensure(static_cast<size_t>(C));
+  T* lse = n.aux2.ensure(static_cast<size_t>(N));
   const T* xv = node(logits).val;
+  softmax_rows(xv, N, C, p, lse);
   T s = 0;
-  for (int r = 0; r < N; ++r) {
-    size_t o = static_cast<size_t>(r) * C;
-    masked_softmax_row<T>(xv + o, nullptr, C, p + o, lp);
-    s -= lp[n.idx[r]];
-  }
+  for (int r = 0; r < N; ++r) s += lse[r] - xv[static_cast<size_t>(r) * C + n.idx[r]];
   n.val[0] = N ? s / T(N) : T(0);
   return var_of(n);
 }
@@ -767,8 +796,15 @@ Var Tape<T>::categorical_log_prob(Var logits, std::span<const int32_t> actions, 
   n.idx.assign(actions.begin(), actions.end());
   const int C = X.cols;
   T* p = n.aux.ensure(static_cast<size_t>(n.rows) * C);
-  T* lp = n.aux2.ensure(static_cast<size_t>(C));
   const T* m = mask.valid() ? node(mask).val : nullptr;
+  if (!m) {
+    T* lse = n.aux2.ensure(static_cast<size_t>(n.rows));
+    const T* xv = node(logits).val;
+    softmax_rows(xv, n.rows, C, p, lse);
+    for (int r = 0; r < n.rows; ++r) n.val[r] = xv[static_cast<size_t>(r) * C + n.idx[r]] - lse[r];
+    return var_of(n);
+  }
+  T* lp = n.aux2.ensure(static_cast<size_t>(C));
   for (int r = 0; r < n.rows; ++r) {
     size_t o = static_cast<size_t>(r) * C;
     masked_softmax_row<T>(node(logits).val + o, m ? m + o : nullptr, C, p + o, lp);
@@ -929,19 +965,25 @@ void Tape<T>::backward_node(Node& n) {
   const size_t sz = n.size();
   switch (n.op) {
     case Op::kMatmul: {
-      CMatMap<T> A(a->val, a->rows, a->cols), B(b->val, b->rows, b->cols);
+      // C = A' B' (M x N, depth K), A' = op(A), B' = op(B), G = dC.
       const bool ta = n.i0, tb = n.i1;
+      const int M = n.rows, N = n.cols, K = ta ? a->rows : a->cols;
+      const std::ptrdiff_t ac = a->cols, bc = b->cols;
+      const std::ptrdiff_t sai = ta ? 1 : ac, sap = ta ? ac : 1;  // A'(i, p)
+      const std::ptrdiff_t sbp = tb ? 1 : bc, sbj = tb ? bc : 1;  // B'(p, j)
       if (wants(a)) {
-        if (!ta && !tb) acc(*a, G * B.transpose());
-        if (ta && !tb) acc(*a, B * G.transpose());
-        if (!ta && tb) acc(*a, G * B);
-        if (ta && tb) acc(*a, B.transpose() * G.transpose());
+        if (!ta)  // dA = G B'^T: (M x K), depth N
+          mm<T>(M, K, N, n.grad, N, 1, b->val, sbj, sbp, a->grad, a->grad_set, n.aux);
+        else  // dA = (G B'^T)^T = B' G^T: (K x M), depth N
+          mm<T>(K, M, N, b->val, sbp, sbj, n.grad, 1, N, a->grad, a->grad_set, n.aux);
+        a->grad_set = true;
       }
       if (wants(b)) {
-        if (!ta && !tb) acc(*b, A.transpose() * G);
-        if (ta && !tb) acc(*b, A * G);
-        if (!ta && tb) acc(*b, G.transpose() * A);
-        if (ta && tb) acc(*b, G.transpose() * A.transpose());
+        if (!tb)  // dB = A'^T G: (K x N), depth M
+          mm<T>(K, N, M, a->val, sap, sai, n.grad, N, 1, b->grad, b->grad_set, n.aux);
+        else  // dB = (A'^T G)^T = G^T A': (N x K), depth M
+          mm<T>(N, K, M, n.grad, 1, N, a->val, sai, sap, b->grad, b->grad_set, n.aux);
+        b->grad_set = true;
       }
       break;
     }
@@ -954,15 +996,27 @@ void Tape<T>::backward_node(Node& n) {
       break;
     }
     case Op::kLinear: {
-      act_backward(n.grad, n.val, sz, n.act, T(1));
       const int fin = a->cols, fout = n.cols;
+      if (n.act == Act::kRelu && wants(c)) {  // one pass: ReLU mask in place + bias gradient
+        T* gb = zeroed(*c).data();
+        for (int r = 0; r < n.rows; ++r) {
+          T* gr = n.grad + static_cast<size_t>(r) * fout;
+          const T* yr = n.val + static_cast<size_t>(r) * fout;
+          for (int j = 0; j < fout; ++j) {
+            gr[j] = yr[j] > T(0) ? gr[j] : T(0);
+            gb[j] += gr[j];
+          }
+        }
+      } else {
+        act_backward(n.grad, n.val, sz, n.act, T(1));
+        if (wants(c)) {
+          col_sums(n.grad, n.rows, n.cols, c->grad, c->grad_set);
+          c->grad_set = true;
+        }
+      }
       if (wants(b)) {  // dW (+)= X^T G
         gemm<T>(fin, fout, n.rows, a->val, 1, fin, n.grad, fout, b->grad, fout, b->grad_set);
         b->grad_set = true;
-      }
-      if (wants(c)) {
-        col_sums(n.grad, n.rows, n.cols, c->grad, c->grad_set);
-        c->grad_set = true;
       }
       if (wants(a)) {  // dX (+)= G W^T, with W^T copied once (fout x fin) so B is row-major
         T* wt = n.aux.ensure(static_cast<size_t>(fin) * fout);
@@ -977,17 +1031,20 @@ void Tape<T>::backward_node(Node& n) {
       const Conv1dShape& s = n.conv;
       const int lo = s.out_length(), kc = s.kernel * s.in_channels;
       const Eigen::Index crow = static_cast<Eigen::Index>(n.rows) * lo;
-      CMatMap<T> Gm(n.grad, crow, s.out_channels);
-      CMatMap<T> cols(n.aux.data(), crow, kc);
-      CMatMap<T> W(b->val, b->rows, b->cols);
-      if (wants(b)) acc(*b, cols.transpose() * Gm);
+      const int co = s.out_channels, cr = static_cast<int>(crow);
+      const T* cols = n.aux.data();
+      if (wants(b)) {  // dW (+)= cols^T G
+        gemm<T>(kc, co, cr, cols, 1, kc, n.grad, co, b->grad, co, b->grad_set);
+        b->grad_set = true;
+      }
       if (wants(c)) {
-        col_sums(n.grad, static_cast<int>(crow), s.out_channels, c->grad, c->grad_set);
+        col_sums(n.grad, cr, co, c->grad, c->grad_set);
         c->grad_set = true;
       }
       if (wants(a)) {
         T* dc = n.aux2.ensure(static_cast<size_t>(crow) * kc);
-        MatMap<T>(dc, crow, kc).noalias() = Gm * W.transpose();
+        // dcols = G W^T: W (kc x co) read as its transpose through mm's copy to scratch.
+        mm<T>(cr, kc, co, n.grad, co, 1, b->val, 1, co, dc, false, n.gbuf2);
         auto dx = zeroed(*a);
         for (int i = 0; i < n.rows; ++i) {
           T* dxr = dx.data() + static_cast<size_t>(i) * a->cols;
