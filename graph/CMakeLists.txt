@@ -7,11 +7,22 @@ add_library(mf_graph SHARED
   operator.cc
   resource.cc
   registry.cc
+  diagnostic.cc
+  json_util.cc
+  pipeline.cc
+  schema.cc
+  trace.cc
+  executor.cc
+  runtime.cc
 )
 target_include_directories(mf_graph PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/..> $<INSTALL_INTERFACE:include/marlflow>)
 target_link_libraries(mf_graph PUBLIC TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_features(mf_graph PUBLIC cxx_std_20)
+# GCC 12 reports false -Wrestrict positives inside std::string at -O3 (GCC PR105329).
+set(MF_GCC12_STRING_WORKAROUND $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>)
+target_compile_options(mf_graph PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+set(MF_GCC12_STRING_WORKAROUND ${MF_GCC12_STRING_WORKAROUND} PARENT_SCOPE)
 set_target_properties(mf_graph PROPERTIES OUTPUT_NAME marlflow_graph)
 add_library(marlflow::graph ALIAS mf_graph)
 
@@ -30,3 +41,13 @@ install(TARGETS mf_graph EXPORT marlflowTargets
 install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/"
   DESTINATION include/marlflow/graph
   FILES_MATCHING PATTERN "*.h")
+
+# ---- core test/demo operators (the one part of graph/ that uses operators/random) ------------
+add_library(mf_core_ops STATIC core/core_ops.cc)
+target_link_libraries(mf_core_ops PUBLIC mf_graph PRIVATE mf_random)
+target_compile_options(mf_core_ops PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+
+# ---- test harness used by every test suite -------------------------------------------------
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/testing/CMakeLists.txt")
+  add_subdirectory(testing)
+endif()

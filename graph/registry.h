@@ -80,7 +80,4 @@ class Registry {
   std::vector<std::weak_ptr<const ResourceEntry>> retired_resources_;
 };
 
-// Test and demo operators (core.*) and resources (core.accumulator).
-Status register_core_operators(Registry& registry);
-
 }  // namespace mf

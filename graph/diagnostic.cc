@@ -1,0 +1,33 @@
+#include "graph/diagnostic.h"
+
+#include <sstream>
+
+namespace mf {
+
+std::string Diagnostic::to_string() const {
+  std::ostringstream s;
+  s << (file.empty() ? std::string("<pipeline>") : file);
+  if (line > 0) s << ':' << line << ':' << column;
+  s << ':' << (pointer.empty() ? std::string("/") : pointer) << ": ";
+  if (!node.empty()) s << "node '" << node << "': ";
+  s << message;
+  if (!expected.empty() || !found.empty()) {
+    s << " (";
+    if (!expected.empty()) s << "expected " << expected;
+    if (!expected.empty() && !found.empty()) s << ", ";
+    if (!found.empty()) s << "found " << found;
+    s << ')';
+  }
+  return s.str();
+}
+
+std::string format_diagnostics(const Diagnostics& ds) {
+  std::string s;
+  for (const auto& d : ds) {
+    s += d.to_string();
+    s += '\n';
+  }
+  return s;
+}
+
+}  // namespace mf

@@ -1,0 +1,67 @@
+#include "graph/json_util.h"
+
+#include <algorithm>
+
+namespace mf {
+
+std::string pointer_token(std::string_view token) {
+  std::string out;
+  for (char c : token) {
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
+  }
+  return out;
+}
+
+std::string pointer_join(const std::string& base, std::string_view token) {
+  return base + "/" + pointer_token(token);
+}
+
+std::string pointer_join(const std::string& base, size_t index) {
+  return base + "/" + std::to_string(index);
+}
+
+namespace {
+size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      size_t sub = prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1);
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
+    }
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+}  // namespace
+
+std::vector<std::string> nearest_names(std::string_view name,
+                                       const std::vector<std::string>& candidates, int k) {
+  std::vector<std::pair<size_t, std::string>> scored;
+  for (const auto& c : candidates) scored.emplace_back(edit_distance(name, c), c);
+  std::stable_sort(scored.begin(), scored.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<std::string> out;
+  for (const auto& s : scored) {
+    if (static_cast<int>(out.size()) >= k) break;
+    out.push_back(s.second);
+  }
+  return out;
+}
+
+std::string join_names(const std::vector<std::string>& names, std::string_view sep) {
+  std::string s;
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (i) s += sep;
+    s += names[i];
+  }
+  return s;
+}
+
+}  // namespace mf

@@ -1,0 +1,140 @@
+// Pipeline: the parsed, merged (extends), overridden (--set/--seed/--threads) and fully validated
+// form of a pipeline JSON file. Validation reports every problem at once as Diagnostics; nothing
+// is created or run until a pipeline validates.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "graph/contract.h"
+#include "graph/diagnostic.h"
+#include "graph/registry.h"
+#include "graph/value.h"
+
+namespace mf {
+
+inline constexpr int kSchemaVersion = 1;
+inline constexpr int64_t kDefaultBlockRows = 256;
+inline constexpr int kDefaultThreads = 2;
+
+struct InputSource {
+  int node = -1;         // index in the graph's nodes; -1 = unconnected optional input
+  int port = -1;         // output index of that node
+  bool delayed = false;  // reads the value of the previous tick of the same graph (zeros first)
+};
+
+struct NodeSpec {
+  std::string id;
+  std::string op;
+  std::string pointer;  // "/graphs/<g>/<i>"
+  std::shared_ptr<const OperatorEntry> entry;
+  nlohmann::json params;            // resolved, every declared parameter present
+  std::vector<InputSource> inputs;  // by contract input index
+  std::vector<int> resources;       // by contract resource index: pipeline resource index
+  SymbolTable symbols;
+  std::vector<Shape> out_shapes;  // static output shapes (when known)
+  std::vector<bool> out_known;
+  const OperatorContract& contract() const { return entry->contract; }
+};
+
+struct GraphSpec {
+  std::string name;
+  std::vector<NodeSpec> nodes;
+  std::vector<int> topo;                // node indices, dependencies first (delayed edges ignored)
+  std::vector<std::vector<int>> preds;  // non-delayed predecessors (unique)
+  int64_t block_rows = kDefaultBlockRows;
+  int node_index(const std::string& id) const;
+};
+
+struct ResourceSpec {
+  std::string name;
+  std::string type;
+  std::string pointer;
+  nlohmann::json params;  // resolved
+  std::shared_ptr<const ResourceEntry> entry;
+};
+
+struct ScheduleEntry {
+  int graph = -1;
+  int64_t repeat = 1;
+};
+
+struct EveryEntry {
+  int64_t episodes = 1;  // runs after every K-th episode (episode index + 1 divisible by K)
+  std::vector<ScheduleEntry> run;
+};
+
+struct Schedule {
+  int64_t episodes = 1;
+  std::vector<ScheduleEntry> episode;
+  std::vector<EveryEntry> every;
+};
+
+struct Pipeline {
+  std::string name;
+  std::string file;  // path as given ("" for in-memory)
+  std::string dir;   // directory of the file
+  uint64_t seed = 0;
+  int threads = kDefaultThreads;
+  int64_t block_rows = kDefaultBlockRows;
+  std::vector<std::string> plugins;
+  std::vector<ResourceSpec> resources;
+  std::vector<GraphSpec> graphs;
+  Schedule schedule;
+  nlohmann::json canonical;  // the pipeline with every default filled in
+
+  int graph_index(const std::string& name) const;
+  int resource_index(const std::string& name) const;
+};
+
+// A "path=value" override; the value is parsed as JSON, else taken as a string.
+struct Override {
+  std::string path;  // dotted, array indices as numbers: "resources.env.params.agents"
+  std::string value;
+};
+
+struct LoadOptions {
+  std::optional<uint64_t> seed;
+  std::optional<int> threads;
+  std::vector<Override> sets;
+  // Called for each name in "plugins" before operators are looked up (the plugin loader's call
+  // point). Unset: any listed plugin is reported as not loadable.
+  std::function<Status(const std::string& name, Registry& registry)> load_plugin;
+};
+
+struct LoadResult {
+  std::shared_ptr<const Pipeline> pipeline;  // set only when there are no diagnostics
+  Diagnostics diagnostics;
+  nlohmann::json merged;  // the JSON after extends and overrides (for tools)
+  bool ok() const { return pipeline != nullptr && diagnostics.empty(); }
+};
+
+// Reads a file (following "extends"), applies overrides, validates.
+LoadResult load_pipeline_file(const std::string& path, Registry& registry,
+                              const LoadOptions& options = {});
+// Validates in-memory JSON ("extends" resolved relative to `dir`).
+LoadResult load_pipeline_json(const nlohmann::json& j, Registry& registry,
+                              const LoadOptions& options = {}, const std::string& file = "",
+                              const std::string& dir = ".");
+
+// Parses "a.b=value" (for --set); false on a missing '='.
+bool parse_override(const std::string& text, Override* out);
+// Applies one override to `j`; "" on success, else the problem.
+std::string apply_override(nlohmann::json& j, const Override& o);
+// Deep merge: objects merge recursively, everything else (arrays included) is replaced.
+void deep_merge(nlohmann::json& base, const nlohmann::json& patch);
+
+// Reads JSON text, reporting malformed JSON (line, column) and duplicate keys as diagnostics.
+std::optional<nlohmann::json> parse_json_text(const std::string& text, const std::string& file,
+                                              Diagnostics& out);
+
+// The JSON Schema (draft 2020-12) of the pipeline format.
+nlohmann::json pipeline_json_schema();
+
+}  // namespace mf

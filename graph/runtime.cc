@@ -1,0 +1,234 @@
+#include "graph/runtime.h"
+
+#include <cstdio>
+#include <exception>
+#include <fstream>
+#include <iomanip>
+
+namespace mf {
+
+Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline> pipeline,
+                                                 const RuntimeOptions& options) {
+  if (!pipeline) return Status::error("no pipeline");
+  std::unique_ptr<Runtime> rt(new Runtime());
+  rt->pipeline_ = pipeline;
+  const Pipeline& p = *pipeline;
+  rt->threads_ = options.threads.value_or(p.threads);
+  if (rt->threads_ < 1) rt->threads_ = 1;
+  if (options.trace) {
+    rt->trace_ = std::make_unique<TraceRecorder>(rt->threads_ + 1);
+    rt->trace_->reserve(options.trace_reserve);
+  }
+  // Resources, in declaration (name) order.
+  for (const auto& rs : p.resources) {
+    ResourceContext ctx;
+    ctx.name = rs.name;
+    ctx.type_key = rs.type;
+    ctx.params = &rs.params;
+    ctx.seed = p.seed;
+    ctx.threads = rt->threads_;
+    ctx.pipeline_name = p.name;
+    ctx.pipeline_dir = p.dir;
+    ctx.pipeline = &p.canonical;
+    const std::string prefix = "resource '" + rs.name + "' (" + rs.type + ")";
+    Result<std::unique_ptr<Resource>> made = Status::error("factory failed");
+    try {
+      made = rs.entry->factory(ctx);
+    } catch (const std::exception& e) {
+      made = Status::error(std::string("factory threw: ") + e.what());
+    } catch (...) {
+      made = Status::error("factory threw an unknown exception");
+    }
+    if (!made.ok()) return made.status().with_prefix(prefix);
+    if (!made.value()) return Status::error("factory returned null").with_prefix(prefix);
+    Status st;
+    try {
+      st = made.value()->open(ctx);
+    } catch (const std::exception& e) {
+      st = Status::error(std::string("open threw: ") + e.what());
+    }
+    rt->resources_.push_back(std::move(made.value()));
+    rt->resource_open_.push_back(st.ok());
+    if (!st.ok()) return st.with_prefix(prefix);
+  }
+  std::vector<Resource*> raw;
+  for (auto& r : rt->resources_) raw.push_back(r.get());
+  if (options.executor == ExecutorKind::kTbb) rt->arena_ = make_tbb_arena(rt->threads_);
+  for (size_t g = 0; g < p.graphs.size(); ++g) {
+    auto gi = std::make_unique<GraphInstance>(p.graphs[g], static_cast<int>(g));
+    TickInfo open_tick{p.seed, 0, 0, 0, p.graphs[g].name};
+    MF_RETURN_IF_ERROR(gi->open(raw, p.resources, open_tick));
+    if (rt->arena_)
+      rt->executors_.push_back(make_tbb_executor(*gi, rt->arena_, rt->trace_.get()));
+    else
+      rt->executors_.push_back(make_serial_executor(*gi, rt->trace_.get()));
+    rt->graphs_.push_back(std::move(gi));
+  }
+  return rt;
+}
+
+Runtime::~Runtime() {
+  executors_.clear();
+  for (auto& g : graphs_) (void)g->close();
+  graphs_.clear();
+  for (size_t i = 0; i < resources_.size(); ++i)
+    if (resource_open_[i]) (void)resources_[i]->close();
+  resources_.clear();
+  arena_.reset();
+}
+
+Status Runtime::run_graph(int g, int64_t episode, int64_t step) {
+  if (g < 0 || static_cast<size_t>(g) >= graphs_.size())
+    return Status::error("no graph with index " + std::to_string(g));
+  TickInfo t{pipeline_->seed, episode, step, tick_, pipeline_->graphs[static_cast<size_t>(g)].name};
+  ++tick_;
+  return executors_[static_cast<size_t>(g)]->run(t);
+}
+
+Status Runtime::run_graph(const std::string& name, int64_t episode, int64_t step) {
+  int g = pipeline_->graph_index(name);
+  if (g < 0) return Status::error("no graph named '" + name + "'");
+  return run_graph(g, episode, step);
+}
+
+Status Runtime::run_ticks(const std::string& name, int64_t n, int64_t episode) {
+  int g = pipeline_->graph_index(name);
+  if (g < 0) return Status::error("no graph named '" + name + "'");
+  for (int64_t s = 0; s < n; ++s) MF_RETURN_IF_ERROR(run_graph(g, episode, s));
+  return Status();
+}
+
+Status Runtime::run_schedule(const std::function<Status(int64_t)>& after_episode) {
+  const Schedule& s = pipeline_->schedule;
+  for (int64_t ep = 0; ep < s.episodes; ++ep) {
+    for (const auto& e : s.episode)
+      for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
+    for (const auto& every : s.every) {
+      if ((ep + 1) % every.episodes != 0) continue;
+      for (const auto& e : every.run)
+        for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
+    }
+    if (after_episode) MF_RETURN_IF_ERROR(after_episode(ep));
+  }
+  return Status();
+}
+
+Resource* Runtime::resource(const std::string& name) const {
+  int i = pipeline_->resource_index(name);
+  return i < 0 ? nullptr : resources_[static_cast<size_t>(i)].get();
+}
+
+const Value* Runtime::output(const std::string& graph_name, const std::string& node,
+                             const std::string& port) const {
+  int g = pipeline_->graph_index(graph_name);
+  if (g < 0) return nullptr;
+  const GraphSpec& gs = pipeline_->graphs[static_cast<size_t>(g)];
+  int n = gs.node_index(node);
+  if (n < 0) return nullptr;
+  int o = gs.nodes[static_cast<size_t>(n)].contract().output_index(port);
+  if (o < 0) return nullptr;
+  return &graphs_[static_cast<size_t>(g)]->outputs(n)[static_cast<size_t>(o)];
+}
+
+Status Runtime::save_state(StateDict& out) const {
+  for (size_t i = 0; i < resources_.size(); ++i) {
+    StateDict d;
+    MF_RETURN_IF_ERROR(resources_[i]->save_state(d).with_prefix(
+        "resource '" + pipeline_->resources[i].name + "'"));
+    out.merge_prefixed("resources." + pipeline_->resources[i].name, d);
+  }
+  for (size_t g = 0; g < graphs_.size(); ++g) {
+    const GraphSpec& gs = pipeline_->graphs[g];
+    for (size_t n = 0; n < gs.nodes.size(); ++n) {
+      StateDict d;
+      MF_RETURN_IF_ERROR(graphs_[g]
+                             ->op(static_cast<int>(n))
+                             ->save_state(d)
+                             .with_prefix("node '" + gs.nodes[n].id + "'"));
+      out.merge_prefixed("nodes." + gs.name + "." + gs.nodes[n].id, d);
+    }
+  }
+  return Status();
+}
+
+Status Runtime::load_state(const StateDict& in) {
+  for (size_t i = 0; i < resources_.size(); ++i) {
+    StateDict d = in.sub("resources." + pipeline_->resources[i].name);
+    MF_RETURN_IF_ERROR(resources_[i]->load_state(d).with_prefix(
+        "resource '" + pipeline_->resources[i].name + "'"));
+  }
+  for (size_t g = 0; g < graphs_.size(); ++g) {
+    const GraphSpec& gs = pipeline_->graphs[g];
+    for (size_t n = 0; n < gs.nodes.size(); ++n) {
+      StateDict d = in.sub("nodes." + gs.name + "." + gs.nodes[n].id);
+      MF_RETURN_IF_ERROR(graphs_[g]
+                             ->op(static_cast<int>(n))
+                             ->load_state(d)
+                             .with_prefix("node '" + gs.nodes[n].id + "'"));
+    }
+  }
+  return Status();
+}
+
+nlohmann::json Runtime::stats_json() const {
+  nlohmann::json rows = nlohmann::json::array();
+  for (size_t g = 0; g < graphs_.size(); ++g) {
+    const GraphSpec& gs = pipeline_->graphs[g];
+    for (int n : gs.topo) {
+      const NodeStats& s = graphs_[g]->stats(n);
+      rows.push_back(
+          {{"graph", gs.name},
+           {"node", gs.nodes[static_cast<size_t>(n)].id},
+           {"op", gs.nodes[static_cast<size_t>(n)].op},
+           {"calls", s.calls},
+           {"total_ms", static_cast<double>(s.total_ns) / 1e6},
+           {"mean_us",
+            s.calls ? static_cast<double>(s.total_ns) / 1e3 / static_cast<double>(s.calls) : 0.0}});
+    }
+  }
+  return rows;
+}
+
+void Runtime::print_stats(std::ostream& os) const {
+  char line[256];
+  std::snprintf(line, sizeof line, "%-12s %-16s %-22s %10s %12s %12s\n", "graph", "node", "op",
+                "calls", "total_ms", "mean_us");
+  os << line;
+  for (const auto& r : stats_json()) {
+    std::snprintf(line, sizeof line, "%-12s %-16s %-22s %10lld %12.3f %12.3f\n",
+                  r["graph"].get<std::string>().c_str(), r["node"].get<std::string>().c_str(),
+                  r["op"].get<std::string>().c_str(),
+                  static_cast<long long>(r["calls"].get<int64_t>()), r["total_ms"].get<double>(),
+                  r["mean_us"].get<double>());
+    os << line;
+  }
+}
+
+void Runtime::clear_stats() {
+  for (auto& g : graphs_) g->clear_stats();
+}
+
+nlohmann::json Runtime::trace_json() const {
+  if (!trace_) return nlohmann::json{{"traceEvents", nlohmann::json::array()}};
+  std::vector<std::string> gnames;
+  std::vector<std::vector<std::string>> nnames, nops;
+  for (const auto& g : pipeline_->graphs) {
+    gnames.push_back(g.name);
+    nnames.emplace_back();
+    nops.emplace_back();
+    for (const auto& n : g.nodes) {
+      nnames.back().push_back(n.id);
+      nops.back().push_back(n.op);
+    }
+  }
+  return trace_->to_chrome_json(gnames, nnames, nops);
+}
+
+Status Runtime::write_trace(const std::string& path) const {
+  std::ofstream f(path);
+  if (!f) return Status::error("cannot write trace file '" + path + "'");
+  f << trace_json().dump() << "\n";
+  return f ? Status() : Status::error("failed writing trace file '" + path + "'");
+}
+
+}  // namespace mf

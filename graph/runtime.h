@@ -1,0 +1,86 @@
+// Runtime: a validated pipeline made live. Creates and opens the resources, builds every graph
+// once (operators opened, outputs preallocated, one executor per graph) and runs ticks or the
+// whole schedule.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "graph/executor.h"
+#include "graph/pipeline.h"
+#include "graph/resource.h"
+#include "graph/state_dict.h"
+#include "graph/status.h"
+#include "graph/trace.h"
+
+namespace mf {
+
+enum class ExecutorKind { kTbb, kSerial };
+
+struct RuntimeOptions {
+  std::optional<int> threads;  // overrides the pipeline's threads
+  ExecutorKind executor = ExecutorKind::kTbb;
+  bool trace = false;              // record a Chrome trace
+  size_t trace_reserve = 1 << 16;  // events reserved per thread slot
+};
+
+class Runtime {
+ public:
+  static Result<std::unique_ptr<Runtime>> create(std::shared_ptr<const Pipeline> pipeline,
+                                                 const RuntimeOptions& options = {});
+  ~Runtime();
+  Runtime(const Runtime&) = delete;
+  Runtime& operator=(const Runtime&) = delete;
+
+  const Pipeline& pipeline() const { return *pipeline_; }
+  int threads() const { return threads_; }
+
+  // One tick of graph g. `step` is the index of this run within the episode.
+  Status run_graph(int g, int64_t episode, int64_t step);
+  Status run_graph(const std::string& name, int64_t episode = 0, int64_t step = 0);
+  // Runs `n` ticks of graph g in episode `episode`, steps 0..n-1.
+  Status run_ticks(const std::string& name, int64_t n, int64_t episode = 0);
+  // The whole schedule. `after_episode(e)` runs after episode e (and its every-K graphs);
+  // returning an error stops the run.
+  Status run_schedule(const std::function<Status(int64_t episode)>& after_episode = {});
+  int64_t ticks() const { return tick_; }
+
+  Resource* resource(const std::string& name) const;
+  // Tap: the current value of an output port (valid for the runtime's life).
+  const Value* output(const std::string& graph, const std::string& node,
+                      const std::string& port) const;
+  GraphInstance& graph(int g) { return *graphs_[static_cast<size_t>(g)]; }
+  const GraphInstance& graph(int g) const { return *graphs_[static_cast<size_t>(g)]; }
+
+  // State of every resource and every stateful operator ("resources.<name>.*",
+  // "nodes.<graph>.<id>.*").
+  Status save_state(StateDict& out) const;
+  Status load_state(const StateDict& in);
+
+  // Per-node table: graph, node, op, calls, total ms, mean us.
+  void print_stats(std::ostream& os) const;
+  nlohmann::json stats_json() const;
+  void clear_stats();
+  const TraceRecorder* trace() const { return trace_.get(); }
+  nlohmann::json trace_json() const;
+  Status write_trace(const std::string& path) const;
+
+ private:
+  Runtime() = default;
+  std::shared_ptr<const Pipeline> pipeline_;
+  int threads_ = 1;
+  std::vector<std::unique_ptr<Resource>> resources_;
+  std::vector<bool> resource_open_;
+  std::vector<std::unique_ptr<GraphInstance>> graphs_;
+  std::shared_ptr<TbbArena> arena_;
+  std::vector<std::unique_ptr<Executor>> executors_;
+  std::unique_ptr<TraceRecorder> trace_;
+  int64_t tick_ = 0;
+};
+
+}  // namespace mf

@@ -1,0 +1,102 @@
+// The JSON Schema of the pipeline format (structure only; contracts are checked by validation).
+#include "graph/pipeline.h"
+
+namespace mf {
+
+nlohmann::json pipeline_json_schema() {
+  using nlohmann::json;
+  json entry = {
+      {"oneOf", json::array({{{"type", "string"}, {"description", "graph name, run once"}},
+                             {{"type", "object"},
+                              {"additionalProperties", false},
+                              {"required", json::array({"graph"})},
+                              {"properties",
+                               {{"graph", {{"type", "string"}}},
+                                {"repeat",
+                                 {{"description",
+                                   "int >= 0, or a dotted reference such as "
+                                   "resources.env.params.max_cycles"},
+                                  {"oneOf", json::array({{{"type", "integer"}, {"minimum", 0}},
+                                                         {{"type", "string"}}})}}}}}}})}};
+  json input = {
+      {"oneOf",
+       json::array({{{"type", "string"}, {"pattern", "^[^.]+\\..+$"}, {"description", "node.port"}},
+                    {{"type", "object"},
+                     {"additionalProperties", false},
+                     {"required", json::array({"from"})},
+                     {"properties",
+                      {{"from", {{"type", "string"}}},
+                       {"delay",
+                        {{"enum", json::array({0, 1})},
+                         {"description",
+                          "1 = value of the previous tick of this graph (zeros first)"}}}}}}})}};
+  json node = {{"type", "object"},
+               {"additionalProperties", false},
+               {"required", json::array({"id", "op"})},
+               {"properties",
+                {{"id", {{"type", "string"}, {"minLength", 1}}},
+                 {"op", {{"type", "string"}, {"description", "registered operator name"}}},
+                 {"in", {{"type", "object"}, {"additionalProperties", input}}},
+                 {"params", {{"type", "object"}}},
+                 {"uses",
+                  {{"type", "object"},
+                   {"additionalProperties", {{"type", "string"}}},
+                   {"description", "resource slot -> resource name (default: same name)"}}},
+                 {"doc", {{"type", "string"}}}}}};
+  json schema = {
+      {"$schema", "https://json-schema.org/draft/2020-12/schema"},
+      {"$id", "https://marlflow.invalid/schema/pipeline-1.json"},
+      {"title", "marlflow pipeline"},
+      {"type", "object"},
+      {"additionalProperties", false},
+      {"required", json::array({"graphs"})},
+      {"properties",
+       {{"pipeline", {{"type", "string"}, {"description", "name"}}},
+        {"schema", {{"const", kSchemaVersion}}},
+        {"extends", {{"type", "string"}, {"description", "base file, relative to this file"}}},
+        {"description", {{"type", "string"}}},
+        {"meta", {{"type", "object"}, {"description", "free-form, copied to canonical output"}}},
+        {"seed", {{"type", "integer"}, {"minimum", 0}, {"default", 0}}},
+        {"threads",
+         {{"type", "integer"}, {"minimum", 1}, {"maximum", 256}, {"default", kDefaultThreads}}},
+        {"block_rows", {{"type", "integer"}, {"minimum", 1}, {"default", kDefaultBlockRows}}},
+        {"plugins", {{"type", "array"}, {"items", {{"type", "string"}}}}},
+        {"resources",
+         {{"type", "object"},
+          {"additionalProperties",
+           {{"type", "object"},
+            {"additionalProperties", false},
+            {"required", json::array({"type"})},
+            {"properties",
+             {{"type", {{"type", "string"}}},
+              {"params", {{"type", "object"}}},
+              {"doc", {{"type", "string"}}}}}}}}},
+        {"graphs",
+         {{"type", "object"}, {"additionalProperties", {{"type", "array"}, {"items", node}}}}},
+        {"graph_options",
+         {{"type", "object"},
+          {"additionalProperties",
+           {{"type", "object"},
+            {"additionalProperties", false},
+            {"properties", {{"block_rows", {{"type", "integer"}, {"minimum", 1}}}}}}}}},
+        {"schedule",
+         {{"type", "object"},
+          {"additionalProperties", false},
+          {"properties",
+           {{"episodes",
+             {{"oneOf", json::array({{{"type", "integer"}, {"minimum", 0}}, {{"type", "string"}}})},
+              {"default", 1}}},
+            {"episode", {{"type", "array"}, {"items", entry}}},
+            {"every",
+             {{"type", "array"},
+              {"items",
+               {{"type", "object"},
+                {"additionalProperties", false},
+                {"required", json::array({"episodes", "run"})},
+                {"properties",
+                 {{"episodes", {{"type", "integer"}, {"minimum", 1}}},
+                  {"run", {{"type", "array"}, {"items", entry}}}}}}}}}}}}}}}};
+  return schema;
+}
+
+}  // namespace mf

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# The README's main job: set up, build, validate and run the default pipeline (per-node timings).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+preset=${PRESET:-release}
+bash tools/setup.sh
+cmake --preset "$preset" >/dev/null
+cmake --build --preset "$preset" --target marlflow
+marlflow="build/$preset/tools/marlflow"
+"$marlflow" validate pipelines/demo.json
+"$marlflow" run pipelines/demo.json
