@@ -24,3 +24,5 @@ add_library(marlflow::nn ALIAS mf_nn)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(mf_nn PUBLIC -Wno-maybe-uninitialized)
 endif()
+# sqrt without errno lets GCC vectorise the optimiser loops (results are identical: IEEE sqrt).
+set_source_files_properties(optim.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)

@@ -1013,6 +1013,25 @@ void gemm_avx512(int M, int N, int K, const float* A, std::ptrdiff_t sai, std::p
       }
     return;
   }
+  // Narrow C with A' given as a transpose (sai == 1, e.g. dW = X^T G for a 5-wide layer): a
+  // 1-vector tile is bound by broadcasts, so compute C^T = B^T A'^T (A'^T is row-major) with full
+  // 64-wide tiles into stack scratch and transpose it into C.
+  constexpr int kMaxScratch = 16 * 512;
+  if (N <= 16 && sai == 1 && M >= 32 && M * N <= kMaxScratch) {
+    alignas(64) float ct[kMaxScratch];
+    gemm_avx512(N, M, K, B, 1, ldb, A, sap, ct, M, false, GemmEpilogue{});
+    for (int i = 0; i < M; ++i)
+      for (int j = 0; j < N; ++j) {
+        float v = ct[j * M + i];
+        if (acc) {
+          C[i * ldc + j] += v;
+        } else {
+          v += bias ? bias[j] : 0.0f;
+          C[i * ldc + j] = ep.relu ? std::max(v, 0.0f) : v;
+        }
+      }
+    return;
+  }
   for (int j0 = 0; j0 < N; j0 += 64) {
     const int nj = std::min(64, N - j0);
     const int nv = (nj + 15) / 16;

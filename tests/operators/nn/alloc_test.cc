@@ -141,5 +141,68 @@ TEST(NoAllocation, MlpTrainingStepAndForwardPathAfterTheFirstStep) {
   EXPECT_TRUE(std::isfinite(sink));
 }
 
+// The GACRL-style path: conv1d encoder, Gaussian reparameterisation + KL, Gumbel-Softmax
+// messages aggregated over an edge list with segment ops, layer norm and a GRU cell.
+TEST(NoAllocation, VaeAndMessagePassingStepAfterTheFirstStep) {
+  ParamStore<float> store;
+  auto key = rng::StreamKey::make(2, rng::stream_id("alloc"), 0, 0);
+  Conv1dEncoderConfig cc;
+  cc.length = 18;
+  cc.layers = {{8, 3, 1, 1}, {16, 3, 2, 1}};
+  cc.out = 32;
+  Conv1dEncoder<float> enc(store, "enc", cc, key);
+  Mlp<float> dec(store, "dec", MlpConfig{16, {64}, 18, Act::kRelu}, key);
+  Linear<float> msg(store, "msg", 16, 8, Init{}, key);
+  LayerNorm<float> ln(store, "ln", 8);
+  GruCell<float> gru(store, "gru", 8, 16, key);
+  Adam<float> adam(store, AdamConfig{});
+  Tape<float> tape;
+  Workspace<float> ws;
+  const int n = 96, edges = 192;
+  Mat<float> obs(n, 18), h(n, 16);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < 18; ++j) obs(i, j) = std::cos(0.11f * static_cast<float>(i * 18 + j));
+    for (int j = 0; j < 16; ++j) h(i, j) = 0.1f * std::sin(static_cast<float>(i + j));
+  }
+  std::vector<int32_t> src(edges), dst(edges);
+  for (int e = 0; e < edges; ++e) {
+    src[e] = (e * 7) % n;
+    dst[e] = (e * 13 + 1) % n;
+  }
+  Mat<float> hout(n, 16), gin = Mat<float>::Constant(n, 8, 0.25f);
+  auto step = [&](uint64_t t) {
+    tape.reset();
+    Var x = tape.view(obs.data(), n, 18);
+    Var stats = enc.forward(tape, x);
+    Var mu = tape.slice_cols(stats, 0, 16), lv = tape.slice_cols(stats, 16, 16);
+    auto k = rng::StreamKey::make(2, rng::stream_id("alloc.eps"), 0, t);
+    Var z = tape.gaussian_sample(mu, lv, k);
+    Var recon = tape.mse_loss(dec.forward(tape, z), x);
+    Var kl = tape.mean(tape.gaussian_kl_std(mu, lv));
+    Var m = tape.gumbel_softmax(msg.forward(tape, z), 0.5f, true, k, 7);
+    Var on_edges = tape.gather_rows(m, src);
+    Var score = tape.segment_softmax(tape.sum_cols(on_edges), dst, n);
+    Var agg = tape.add(tape.segment_mean(tape.mul_col(on_edges, score), dst, n),
+                       tape.segment_sum(on_edges, dst, n));
+    Var hn = gru.forward(tape, ln.forward(tape, agg), tape.view(h.data(), n, 16));
+    Var loss = tape.add(tape.add(recon, tape.scale(kl, 1e-3f)), tape.huber_loss(hn, z));
+    tape.backward(loss);
+    clip_grad_norm(store, 1.0);
+    adam.step();
+    enc.infer(obs, ws);
+    gru.infer(CMatMap<float>(gin.data(), n, 8), CMatMap<float>(h.data(), n, 16),
+              MatMap<float>(hout.data(), n, 16), ws);
+    return tape.scalar(loss);
+  };
+  step(0);
+  g_allocs = 0;
+  g_counting = true;
+  float sink = 0;
+  for (uint64_t t = 1; t < 6; ++t) sink += step(t);
+  g_counting = false;
+  EXPECT_EQ(g_allocs.load(), 0);
+  EXPECT_TRUE(std::isfinite(sink));
+}
+
 }  // namespace
 }  // namespace mf::nn
