@@ -26,7 +26,7 @@ struct Scratch {
   std::vector<double> buf;
   std::vector<int32_t> idx;
   int n = -1;
-  double *qx, *qy, *wx, *wy, *fx, *fy, *lqx, *lqy, *loc;
+  double *qx, *qy, *wx, *wy, *fx, *fy, *lqx, *lqy, *loc, *ab;
   double *dist, *vv, *pen, *glob;
   int32_t* pc;
 
@@ -37,10 +37,10 @@ struct Scratch {
     const size_t per_agent = static_cast<size_t>(agents) * kChunk;
     // Pair rows also hold the N nearest-landmark distances after the contact phase.
     const size_t per_pair = std::max(pairs, static_cast<size_t>(agents)) * kChunk;
-    buf.assign(9 * per_agent + 3 * per_pair + kChunk, 0.0);
+    buf.assign(10 * per_agent + 3 * per_pair + kChunk, 0.0);
     idx.assign(pairs * kChunk + kChunk, 0);
     double* p = buf.data();
-    for (double** a : {&qx, &qy, &wx, &wy, &fx, &fy, &lqx, &lqy, &loc}) {
+    for (double** a : {&qx, &qy, &wx, &wy, &fx, &fy, &lqx, &lqy, &loc, &ab}) {
       *a = p;
       p += per_agent;
     }
@@ -286,6 +286,28 @@ inline void lanes_fill(double* __restrict a, double v, int count) {
   for (int l = 0; l < count; ++l) a[l] = v;
 }
 
+inline void lanes_max(double* __restrict a, const double* __restrict v) {
+  for (int l = 0; l < C; ++l) a[l] = v[l] > a[l] ? v[l] : a[l];
+}
+
+// ab[l] = 1 when every contact force on this agent is provably absorbed (both axes), given
+// vmax[l] = the largest v over the agent's pairs, u = control force, w = 0.75 v. If
+// vmax < -40: |f| <= 0.1 exp(v) (1 + 4 eps) < 4.3e-19 for each pair. Per axis, with u != 0:
+// u + f == u when |f| < |u| 2^-54, true for |u| > 0.01. With u == 0: |fl(F * 0.1)| <
+// (N - 1) 4.3e-20 < |w| 2^-54 for |w| > N 1e-3, so w + F * 0.1 == w.
+inline void lanes_absorbable(const double* __restrict vmax, const double* __restrict ux,
+                             const double* __restrict uy, const double* __restrict wx,
+                             const double* __restrict wy, double* __restrict ab, double w_min) {
+  for (int l = 0; l < C; ++l) {
+    const double ax = std::abs(ux[l]), ay = std::abs(uy[l]);
+    const double bx = std::abs(wx[l] * kVelocityKeep), by = std::abs(wy[l] * kVelocityKeep);
+    // Bitwise (branch-free) logic so the loop vectorises.
+    const bool okx = (ax > 0.01) | ((ax == 0.0) & (bx > w_min));
+    const bool oky = (ay > 0.01) | ((ay == 0.0) & (by > w_min));
+    ab[l] = ((vmax[l] < kLog1pIdentity) & okx & oky) ? 1.0 : 0.0;
+  }
+}
+
 // Env-major [m][n] rows -> agent-major lanes [n][C].
 template <int kN>
 inline void to_lanes(const double* __restrict src, double* __restrict dst, int m, int rn) {
@@ -386,16 +408,42 @@ void SimpleSpread::step_kernel(int begin, int end, const void* actions) {
                             s.vv + p * C, s.pen + p * C);
       }
     }
-    // Transcendentals only where exp(v) does not underflow (compacted, scalar glibc calls).
+    // Pairs whose force is provably absorbed need no transcendental either: if every pair of
+    // agent a has v < -40 (gap > 0.04, |f| < 1e-18), then per axis either the control force
+    // u != 0 absorbs each f exactly (u + f == u), or u == 0 and the velocity term absorbs the
+    // whole force sum (w + F * 0.1 == w, w = 0.75 v != 0); the step's result is then identical
+    // with f = 0. A pair is skipped only when both of its agents are absorbable; any other pair
+    // is computed exactly, which is correct whatever its agents are.
+    const double w_min = 1e-3 * n;
+    if (np > 0) {
+      for (int i = 0; i < n; ++i)
+        lanes_fill(s.loc + i * C, -std::numeric_limits<double>::infinity(), C);
+      for (int a = 0, p = 0; a < n; ++a) {
+        for (int b = a + 1; b < n; ++b, ++p) {
+          lanes_max(s.loc + a * C, s.vv + p * C);
+          lanes_max(s.loc + b * C, s.vv + p * C);
+        }
+      }
+      for (int i = 0; i < n; ++i) {
+        lanes_absorbable(s.loc + i * C, s.fx + i * C, s.fy + i * C, s.wx + i * C, s.wy + i * C,
+                         s.ab + i * C, w_min);
+      }
+    }
+    // Transcendentals only where the penetration neither underflows nor is absorbed
+    // (compacted, scalar glibc calls).
     {
       int32_t* __restrict idx = s.idx.data();
       const double* __restrict vv = s.vv;
+      const double* __restrict ab = s.ab;
       int cnt = 0;
-      for (int p = 0; p < np; ++p) {
-        for (int l = 0; l < m; ++l) {
-          const int q = p * C + l;
-          idx[cnt] = q;
-          cnt += vv[q] >= kPenUnderflow ? 1 : 0;
+      for (int a = 0, p = 0; a < n; ++a) {
+        for (int b = a + 1; b < n; ++b, ++p) {
+          for (int l = 0; l < m; ++l) {
+            const int q = p * C + l;
+            const bool skip = (ab[a * C + l] != 0.0) & (ab[b * C + l] != 0.0);
+            idx[cnt] = q;
+            cnt += ((vv[q] >= kPenUnderflow) & !skip) ? 1 : 0;
+          }
         }
       }
       for (int r = 0; r < cnt; ++r) s.pen[idx[r]] = contact_penetration(vv[idx[r]]);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -45,6 +46,22 @@ struct RefWorld {
       f[2 * i] = u[0] * 5.0 + 0.0;
       f[2 * i + 1] = u[1] * 5.0 + 0.0;
     }
+    physics(f, lr);
+  }
+
+  void step_continuous(const float* act, double lr) {
+    std::vector<double> f(2 * n);
+    for (int i = 0; i < n; ++i) {
+      float c[5];
+      for (int j = 0; j < 5; ++j) c[j] = std::clamp(act[5 * i + j], 0.0f, 1.0f);
+      const float dx = c[2] - c[1], dy = c[4] - c[3];
+      f[2 * i] = static_cast<double>(dx) * 5.0 + 0.0;
+      f[2 * i + 1] = static_cast<double>(dy) * 5.0 + 0.0;
+    }
+    physics(f, lr);
+  }
+
+  void physics(std::vector<double>& f, double lr) {
     for (int a = 0; a < n; ++a) {
       for (int b = a + 1; b < n; ++b) {
         const double d[2] = {p[2 * a] - p[2 * b], p[2 * a + 1] - p[2 * b + 1]};
@@ -202,6 +219,56 @@ TEST(SimpleSpread, KernelsMatchPlainReferenceBitForBit) {
     }
     if (n >= 2) {
       EXPECT_GT(contacts, 0) << "n=" << n << ": the test should exercise contacts";
+    }
+  }
+}
+
+// Bench-like states (uniform reset, random actions, whole episodes): most contact forces are
+// negligible here, which exercises the exact skipping of absorbed forces.
+TEST(SimpleSpread, KernelsMatchPlainReferenceOverUniformEpisodes) {
+  for (int n : {2, 3, 5, 9}) {
+    for (bool continuous : {false, true}) {
+      const int envs = 300;
+      SimpleSpread env = make(n, envs, 25, 0.5, continuous);
+      std::vector<RefWorld> ref(envs);
+      const rng::StreamKey ck = rng::StreamKey::make(4, rng::stream_id("test.cont"), n, 0);
+      std::vector<float> cact(static_cast<size_t>(envs) * n * 5);
+      for (int ep = 0; ep < 3; ++ep) {
+        env.reset(21, ep);
+        for (int e = 0; e < envs; ++e) {
+          ref[e].n = n;
+          ref[e].p.resize(2 * n);
+          ref[e].v.resize(2 * n);
+          ref[e].l.resize(2 * n);
+          env.get_state(e, ref[e].p.data(), ref[e].v.data(), ref[e].l.data());
+        }
+        for (int t = 0; t < 25; ++t) {
+          const std::vector<int32_t> a = random_actions(n, envs, 1000 * ep + t);
+          if (continuous) {
+            // Mostly in [0, 1], some outside (clipped), some exact zeros differences.
+            for (size_t q = 0; q < cact.size(); ++q) {
+              const float r = ck.uniform_f(ep * 100 + t, q, 0);
+              cact[q] = r < 0.1f ? 0.5f : 1.4f * r - 0.2f;
+            }
+            env.step_continuous(cact.data());
+          } else {
+            env.step(a.data());
+          }
+          std::vector<double> p(2 * n), v(2 * n);
+          for (int e = 0; e < envs; ++e) {
+            if (continuous) {
+              ref[e].step_continuous(cact.data() + static_cast<size_t>(e) * n * 5, 0.5);
+            } else {
+              ref[e].step(a.data() + e * n, 0.5);
+            }
+            env.get_state(e, p.data(), v.data(), nullptr);
+            ASSERT_EQ(p, ref[e].p) << "n=" << n << " e=" << e << " t=" << t;
+            ASSERT_EQ(v, ref[e].v) << "n=" << n << " e=" << e << " t=" << t;
+            ASSERT_EQ(env.global_reward()[e], ref[e].g);
+            ASSERT_EQ(env.colliding_pairs()[e], ref[e].pairs);
+          }
+        }
+      }
     }
   }
 }

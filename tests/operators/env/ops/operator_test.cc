@@ -17,8 +17,8 @@ namespace mf {
 namespace {
 
 using nlohmann::json;
-using testing::ops_registry;
 using testing::OperatorHarness;
+using testing::ops_registry;
 
 constexpr int kE = 7;
 constexpr int kN = 3;
@@ -45,9 +45,9 @@ Tensor random_actions(int envs, uint64_t episode, uint64_t step) {
 
 TEST(EnvOps, RegistersEveryContract) {
   Registry& r = ops_registry();
-  for (const char* op : {"env.reset", "env.observe", "env.step", "curriculum.decay",
-                         "curriculum.values", "curriculum.shape_reward", "metrics.accumulate",
-                         "policy.random", "policy.oracle"})
+  for (const char* op :
+       {"env.reset", "env.observe", "env.step", "curriculum.decay", "curriculum.values",
+        "curriculum.shape_reward", "metrics.accumulate", "policy.random", "policy.oracle"})
     EXPECT_NE(r.find_operator(op), nullptr) << op;
   for (const char* res : {"env.simple_spread", "curriculum.schedule", "metrics.episode_log"})
     EXPECT_NE(r.find_resource(res), nullptr) << res;
@@ -167,7 +167,8 @@ TEST(EnvOps, NanContinuousActionIsAnErrorNamingTheEnv) {
 
 TEST(EnvOps, WrongActionShapeAtRunTimeIsAnError) {
   OperatorHarness h("env.step", json::object(), &ops_registry());
-  h.resource("env", "env.simple_spread", env_params()).input("actions", i32_tensor({kE, kN + 1}, 0));
+  h.resource("env", "env.simple_spread", env_params())
+      .input("actions", i32_tensor({kE, kN + 1}, 0));
   Status st = h.build();
   ASSERT_FALSE(st.ok());
   EXPECT_NE(st.message().find("'actions' has shape [7, 4], expected [7, 3]"), std::string::npos)
@@ -185,7 +186,8 @@ TEST(EnvOps, DiscreteEnvRefusesContinuousActions) {
 
 TEST(EnvOps, SteppingAfterTruncationWithoutResetIsAnError) {
   OperatorHarness h("env.step", json::object(), &ops_registry());
-  h.resource("env", "env.simple_spread", env_params(kE, 2)).input("actions", i32_tensor({kE, kN}, 0));
+  h.resource("env", "env.simple_spread", env_params(kE, 2))
+      .input("actions", i32_tensor({kE, kN}, 0));
   ASSERT_TRUE(h.build().ok());
   env_of(h)->env().reset(1, 0);
   ASSERT_TRUE(h.run(2).ok());
@@ -201,14 +203,15 @@ TEST(EnvOps, SteppingAfterTruncationWithoutResetIsAnError) {
 
 // A wrong action shape is caught by validation, with the JSON pointer of the input.
 TEST(EnvOps, ValidationReportsWrongActionShapeWithPointer) {
-  json p = {{"pipeline", "shape"},
-            {"resources",
-             {{"env", {{"type", "env.simple_spread"}, {"params", env_params()}}},
-              {"env4", {{"type", "env.simple_spread"}, {"params", {{"agents", 4}, {"envs", kE}}}}}}},
-            {"graphs",
-             {{"step",
-               {{{"id", "act"}, {"op", "policy.random"}, {"uses", {{"env", "env4"}}}},
-                {{"id", "step"}, {"op", "env.step"}, {"in", {{"actions", "act.actions"}}}}}}}}};
+  json p = {
+      {"pipeline", "shape"},
+      {"resources",
+       {{"env", {{"type", "env.simple_spread"}, {"params", env_params()}}},
+        {"env4", {{"type", "env.simple_spread"}, {"params", {{"agents", 4}, {"envs", kE}}}}}}},
+      {"graphs",
+       {{"step",
+         {{{"id", "act"}, {"op", "policy.random"}, {"uses", {{"env", "env4"}}}},
+          {{"id", "step"}, {"op", "env.step"}, {"in", {{"actions", "act.actions"}}}}}}}}};
   LoadResult r = load_pipeline_json(p, ops_registry());
   ASSERT_FALSE(r.ok());
   EXPECT_TRUE(testing::HasDiagnostic(r.diagnostics, "/graphs/step/1/in/actions", "shape mismatch"));
@@ -318,16 +321,17 @@ TEST(CurriculumOps, ShapeRewardMatchesLibraryAtCurriculumTau) {
 }
 
 TEST(CurriculumOps, DecayPushesLocalRatioOfTheEpisodeIntoTheEnv) {
-  json p = {{"pipeline", "decay"},
-            {"resources",
-             {{"env", {{"type", "env.simple_spread"}, {"params", env_params()}}},
-              {"curriculum",
-               {{"type", "curriculum.schedule"},
-                {"params",
-                 {{"episodes", 10}, {"local_ratio", {1.0, 0.5}}, {"coverage_threshold", {0.5, 0.1}}}}}}}},
-            {"graphs",
-             {{"curriculum", {{{"id", "decay"}, {"op", "curriculum.decay"}}}},
-              {"values", {{{"id", "values"}, {"op", "curriculum.values"}}}}}}};
+  json p = {
+      {"pipeline", "decay"},
+      {"resources",
+       {{"env", {{"type", "env.simple_spread"}, {"params", env_params()}}},
+        {"curriculum",
+         {{"type", "curriculum.schedule"},
+          {"params",
+           {{"episodes", 10}, {"local_ratio", {1.0, 0.5}}, {"coverage_threshold", {0.5, 0.1}}}}}}}},
+      {"graphs",
+       {{"curriculum", {{{"id", "decay"}, {"op", "curriculum.decay"}}}},
+        {"values", {{{"id", "values"}, {"op", "curriculum.values"}}}}}}};
   LoadResult r = load_pipeline_json(p, ops_registry());
   ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
   auto rt = Runtime::create(r.pipeline);

@@ -26,6 +26,8 @@ inline Registry& ops_registry() {
   return reg;
 }
 
-inline std::string source_path(const std::string& rel) { return std::string(MF_SOURCE_DIR) + "/" + rel; }
+inline std::string source_path(const std::string& rel) {
+  return std::string(MF_SOURCE_DIR) + "/" + rel;
+}
 
 }  // namespace mf::testing

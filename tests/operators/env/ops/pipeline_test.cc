@@ -21,13 +21,13 @@ namespace {
 using testing::ops_registry;
 using testing::source_path;
 
-struct Run {
+struct PipelineRun {
   std::unique_ptr<Runtime> runtime;
   const EpisodeLogResource* log = nullptr;
 };
 
 // Loads a shipped pipeline with --set style overrides and runs its whole schedule.
-Run run_pipeline(const std::string& file, const std::vector<std::string>& sets,
+PipelineRun run_pipeline(const std::string& file, const std::vector<std::string>& sets,
                  std::optional<int> threads = std::nullopt) {
   LoadOptions opt;
   opt.threads = threads;
@@ -38,7 +38,7 @@ Run run_pipeline(const std::string& file, const std::vector<std::string>& sets,
   }
   LoadResult r = load_pipeline_file(source_path(file), ops_registry(), opt);
   EXPECT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
-  Run run;
+  PipelineRun run;
   if (!r.ok()) return run;
   auto rt = Runtime::create(r.pipeline);
   EXPECT_TRUE(rt.ok()) << rt.status().message();
@@ -62,7 +62,7 @@ metrics::Summary column(const EpisodeLogResource& log, const std::string& name) 
 const std::vector<std::string> kBudget = {"resources.env.params.envs=50", "schedule.episodes=4"};
 
 TEST(ReferencePipelines, OracleCoversLandmarks) {
-  Run run = run_pipeline("pipelines/oracle.json", kBudget);
+  PipelineRun run = run_pipeline("pipelines/oracle.json", kBudget);
   ASSERT_NE(run.log, nullptr);
   ASSERT_EQ(run.log->num_rows(), 200);
   EXPECT_EQ(column(*run.log, "env_steps").mean, 75.0);
@@ -82,7 +82,7 @@ TEST(ReferencePipelines, OracleCoversLandmarks) {
 }
 
 TEST(ReferencePipelines, RandomDoesNotCoverLandmarks) {
-  Run run = run_pipeline("pipelines/random.json", kBudget);
+  PipelineRun run = run_pipeline("pipelines/random.json", kBudget);
   ASSERT_NE(run.log, nullptr);
   ASSERT_EQ(run.log->num_rows(), 200);
   EXPECT_LT(column(*run.log, "landmarks_covered_tau").mean, 0.1);
@@ -92,9 +92,9 @@ TEST(ReferencePipelines, RandomDoesNotCoverLandmarks) {
 // The env starts at local_ratio 1.0; curriculum.decay must bring the final 0.5 into env.step's
 // rewards, and shape_reward must use tau = 0.15 (not the initial 0.5).
 TEST(ReferencePipelines, CurriculumReachesEnvAndShaping) {
-  Run run = run_pipeline("pipelines/oracle.json", {"resources.env.params.envs=5",
-                                                   "schedule.episodes=1",
-                                                   "resources.env.params.local_ratio=1.0"});
+  PipelineRun run =
+      run_pipeline("pipelines/oracle.json", {"resources.env.params.envs=5", "schedule.episodes=1",
+                                             "resources.env.params.local_ratio=1.0"});
   ASSERT_NE(run.runtime, nullptr);
   const Tensor& reward = run.runtime->output("step", "step", "reward")->tensor;
   const Tensor& global = run.runtime->output("step", "step", "global_reward")->tensor;
@@ -132,9 +132,9 @@ TEST(ReferencePipelines, LogIsBitwiseIdenticalOverThreadsAndBlocks) {
                                             "resources.env.params.max_cycles=25"};
     std::vector<std::string> blocked = small;
     blocked.push_back("block_rows=7");
-    Run a = run_pipeline(file, small, 1);
-    Run b = run_pipeline(file, blocked, 2);
-    Run c = run_pipeline(file, small, 2);
+    PipelineRun a = run_pipeline(file, small, 1);
+    PipelineRun b = run_pipeline(file, blocked, 2);
+    PipelineRun c = run_pipeline(file, small, 2);
     ASSERT_TRUE(a.log && b.log && c.log);
     ASSERT_EQ(a.log->num_rows(), 50);
     const auto ra = log_bytes(*a.log), rb = log_bytes(*b.log), rc = log_bytes(*c.log);
@@ -144,8 +144,8 @@ TEST(ReferencePipelines, LogIsBitwiseIdenticalOverThreadsAndBlocks) {
 }
 
 TEST(ReferencePipelines, SummaryTableListsEveryMetric) {
-  Run run = run_pipeline("pipelines/random.json", {"resources.env.params.envs=4",
-                                                   "schedule.episodes=1"});
+  PipelineRun run =
+      run_pipeline("pipelines/random.json", {"resources.env.params.envs=4", "schedule.episodes=1"});
   ASSERT_NE(run.runtime, nullptr);
   const std::string t = format_runtime_reports(*run.runtime);
   for (const char* m : {"raw_return", "team_return", "shaped_return", "min_landmark_distance",
