@@ -1,8 +1,8 @@
 #include "operators/nn/nn_bench.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
+#include <ctime>
 
 namespace mf::nn {
 
@@ -37,15 +37,22 @@ const float* MlpBenchProblem::forward_only() {
 }
 
 namespace {
+// Thread CPU time: equal to wall time on an idle machine, and not inflated by preemption when
+// other processes share the cores (the bench is single-threaded).
+double thread_cpu_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
 template <class F>
 double median_us(F&& f, int iters, int repeats) {
   for (int i = 0; i < std::max(1, iters / 10); ++i) f();
   std::vector<double> t;
   for (int r = 0; r < repeats; ++r) {
-    auto t0 = std::chrono::steady_clock::now();
+    const double t0 = thread_cpu_us();
     for (int i = 0; i < iters; ++i) f();
-    auto t1 = std::chrono::steady_clock::now();
-    t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count() / iters);
+    t.push_back((thread_cpu_us() - t0) / iters);
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];

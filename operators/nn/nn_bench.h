@@ -37,7 +37,8 @@ class MlpBenchProblem {
   float loss_ = 0;
 };
 
-// Median over `repeats` timed runs (after a warm-up) of the per-call time in microseconds.
+// Median over `repeats` timed runs (after a warm-up) of the per-call thread CPU time in
+// microseconds (wall time on an idle machine; robust when other work shares the cores).
 NnBenchResult run_nn_bench(int repeats = 5);
 // {"bench": "nn", "mlp_step_us_b192": ..., "mlp_step_us_b1200": ..., "mlp_forward_us_b96": ...}
 std::string nn_bench_json(const NnBenchResult& r);
