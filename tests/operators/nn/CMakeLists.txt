@@ -1,10 +1,7 @@
-mf_add_test(mf_nn_tape_test SOURCES tape_test.cc LIBS mf_nn)
-foreach(t gemm modules optim checkpoint)
-  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc")
-    mf_add_test(mf_nn_${t}_test SOURCES ${t}_test.cc LIBS mf_nn)
-  endif()
+# Tests of operators/nn (mf_nn): gradient checks, GEMM kernel, optimisers, checkpoints, modules and
+# small learning problems; the allocation counter has its own binary because it replaces the
+# global allocation functions.
+foreach(t tape gemm modules optim checkpoint)
+  mf_add_test(mf_nn_${t}_test SOURCES ${t}_test.cc LIBS mf_nn)
 endforeach()
-if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/alloc_test.cc")
-  # Own binary: it replaces the global allocation functions to count allocations.
-  mf_add_test(mf_nn_alloc_test SOURCES alloc_test.cc LIBS mf_nn)
-endif()
+mf_add_test(mf_nn_alloc_test SOURCES alloc_test.cc LIBS mf_nn)
