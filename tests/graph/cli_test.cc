@@ -1,0 +1,112 @@
+// CLI smoke tests: run the built marlflow binary.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+struct Out {
+  int code;
+  std::string text;
+};
+
+Out run(const std::string& args) {
+  std::string cmd = std::string(MF_BINARY_DIR) + "/tools/marlflow " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return {-1, ""};
+  std::string text;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) text.append(buf.data(), n);
+  int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, text};
+}
+
+const std::string kDemo = MF_SOURCE_DIR "/pipelines/demo.json";
+
+TEST(Cli, ValidateAcceptsDemo) {
+  Out o = run("validate " + kDemo);
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("ok: pipeline 'demo'"), std::string::npos) << o.text;
+}
+
+TEST(Cli, ValidateReportsEveryProblemWithPointer) {
+  Out o = run("validate " + kDemo +
+              " --set graphs.step.0.op=core.nose --set resources.acc.params.rows=0");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_NE(o.text.find("/graphs/step/0/op: node 'noise': unknown operator 'core.nose'"),
+            std::string::npos)
+      << o.text;
+  EXPECT_NE(o.text.find("/resources/acc/params/rows"), std::string::npos) << o.text;
+}
+
+TEST(Cli, ValidateCanonicalPrintsDefaults) {
+  Out o = run("validate " + kDemo + " --canonical --seed 3");
+  ASSERT_EQ(o.code, 0) << o.text;
+  auto j = nlohmann::json::parse(o.text);
+  EXPECT_EQ(j["seed"], 3);
+  EXPECT_EQ(j["graphs"]["step"][2]["params"]["factor"], 2.0);
+  EXPECT_EQ(j["graphs"]["report"][3]["params"]["step"], 1.0);
+}
+
+TEST(Cli, RunPrintsPerNodeTableAndWritesTrace) {
+  const std::string trace = std::string(MF_BINARY_DIR) + "/cli_test_trace.json";
+  Out o = run("run " + kDemo + " --threads 2 --trace " + trace);
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("mean_us"), std::string::npos);
+  EXPECT_NE(o.text.find("running"), std::string::npos);
+  std::ifstream f(trace);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  auto j = nlohmann::json::parse(ss.str());
+  ASSERT_FALSE(j["traceEvents"].empty());
+  EXPECT_EQ(j["traceEvents"][0]["ph"], "X");
+}
+
+TEST(Cli, RunFailsOnInvalidPipeline) {
+  Out o = run("run " + kDemo + " --set threads=0");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_NE(o.text.find("/threads"), std::string::npos) << o.text;
+}
+
+TEST(Cli, GraphDotListsNodesAndDelayedEdges) {
+  Out o = run("graph " + kDemo + " --dot");
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_EQ(o.text.rfind("digraph", 0), 0u);
+  EXPECT_NE(o.text.find("style=dashed"), std::string::npos);
+}
+
+TEST(Cli, OpsListsCoreOperatorsAndMarkdown) {
+  Out o = run("ops core.scale");
+  ASSERT_EQ(o.code, 0);
+  EXPECT_NE(o.text.find("param factor"), std::string::npos) << o.text;
+  Out md = run("ops --markdown");
+  ASSERT_EQ(md.code, 0);
+  EXPECT_NE(md.text.find("### `core.sum_rows`"), std::string::npos);
+  EXPECT_EQ(run("ops core.nope").code, 1);
+}
+
+TEST(Cli, SchemaIsJson) {
+  Out o = run("schema");
+  ASSERT_EQ(o.code, 0);
+  auto j = nlohmann::json::parse(o.text);
+  EXPECT_EQ(j["title"], "marlflow pipeline");
+}
+
+TEST(Cli, BenchExecutorEndsWithJsonLine) {
+  Out o = run("bench executor --threads 2 --runs 200 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  auto last = o.text.substr(o.text.rfind('{'));
+  auto j = nlohmann::json::parse(last);
+  EXPECT_EQ(j["bench"], "executor");
+  EXPECT_EQ(j["threads"], 2);
+  EXPECT_EQ(j["nodes"], 10);
+  EXPECT_GT(j["runs_per_s"].get<double>(), 0.0);
+}
+
+}  // namespace
