@@ -57,13 +57,14 @@ void BM_EnvThreads(benchmark::State& state) {
   for (auto _ : state) {
     const mf::env::EnvBenchResult r = mf::env::run_env_bench(agents, envs, threads, 1.0);
     rate = r.env_steps_per_s;
+    state.counters["cpu_ns_per_env_step"] = r.cpu_ns_per_env_step;
     benchmark::DoNotOptimize(r.checksum);
   }
   state.counters["env_steps_per_s"] = rate;
 }
 BENCHMARK(BM_EnvThreads)
     ->ArgNames({"envs", "agents", "threads"})
-    ->ArgsProduct({{1024, 16384}, {3}, {1, 2}})
+    ->ArgsProduct({{1, 64, 1024, 16384}, {3, 10, 30}, {1, 2}})
     ->Iterations(1)
     ->Unit(benchmark::kSecond);
 
