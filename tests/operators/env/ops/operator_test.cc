@@ -354,7 +354,10 @@ TEST(CurriculumOps, BadCurriculumIsRefusedWithItsField) {
             {"resources",
              {{"curriculum",
                {{"type", "curriculum.schedule"},
-                {"params", {{"kind", "constant"}, {"local_ratio", {1.0, 0.5}}}}}}}},
+                {"params",
+                 {{"kind", "constant"},
+                  {"local_ratio", {1.0, 0.5}},
+                  {"coverage_threshold", {0.2, 0.2}}}}}}}},
             {"graphs", {{"values", {{{"id", "values"}, {"op", "curriculum.values"}}}}}}};
   LoadResult r = load_pipeline_json(p, ops_registry());
   ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);

@@ -70,8 +70,8 @@ TEST(ReferencePipelines, OracleCoversLandmarks) {
   EXPECT_GE(cov.mean, 0.9);
   EXPECT_LT(column(*run.log, "min_landmark_distance").mean, 0.1);
   // Curriculum values in force are logged: the final ones.
-  EXPECT_EQ(column(*run.log, "local_ratio").mean, 0.5);
-  EXPECT_EQ(column(*run.log, "coverage_threshold").mean, 0.15);
+  EXPECT_NEAR(column(*run.log, "local_ratio").mean, 0.5, 1e-12);
+  EXPECT_NEAR(column(*run.log, "coverage_threshold").mean, 0.15, 1e-12);
   // Shaping was applied: the shaped return is far above the raw one for a covering policy.
   EXPECT_GT(column(*run.log, "shaped_return").mean, column(*run.log, "raw_return").mean + 100.0);
   // Rows in (episode, env) order.
