@@ -28,7 +28,7 @@ struct PipelineRun {
 
 // Loads a shipped pipeline with --set style overrides and runs its whole schedule.
 PipelineRun run_pipeline(const std::string& file, const std::vector<std::string>& sets,
-                 std::optional<int> threads = std::nullopt) {
+                         std::optional<int> threads = std::nullopt) {
   LoadOptions opt;
   opt.threads = threads;
   for (const auto& s : sets) {
@@ -153,6 +153,40 @@ TEST(ReferencePipelines, SummaryTableListsEveryMetric) {
                         "collision_rate", "collisions", "env_steps", "local_ratio"})
     EXPECT_NE(t.find(std::string("| ") + m + " |"), std::string::npos) << m << "\n" << t;
   EXPECT_NE(t.find("n = 4"), std::string::npos) << t;
+}
+
+// Extra (e.g. exploration coefficient) columns: any metrics record wired into 'extra' is logged.
+TEST(ReferencePipelines, ExtraMetricsBecomeLogColumns) {
+  auto j = testing::read_json_file(source_path("pipelines/random.json"));
+  ASSERT_TRUE(j.has_value());
+  auto& nodes = (*j)["graphs"]["step"];
+  nodes.push_back({{"id", "coef"}, {"op", "core.stats"}, {"in", {{"x", "step.reward"}}}});
+  for (auto& n : nodes)
+    if (n["id"] == "accumulate") n["in"]["extra"] = "coef.metrics";
+  LoadOptions opt;
+  for (const char* s : {"resources.env.params.envs=3", "schedule.episodes=2"}) {
+    Override o;
+    ASSERT_TRUE(parse_override(s, &o));
+    opt.sets.push_back(o);
+  }
+  LoadResult r = load_pipeline_json(*j, ops_registry(), opt, "", source_path("pipelines"));
+  ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
+  auto rt = Runtime::create(r.pipeline);
+  ASSERT_TRUE(rt.ok()) << rt.status().message();
+  ASSERT_TRUE(rt.value()->run_schedule().ok());
+  const auto* log = dynamic_cast<const EpisodeLogResource*>(rt.value()->resource("log"));
+  ASSERT_NE(log, nullptr);
+  ASSERT_EQ(log->num_rows(), 6);
+  const int mean = log->column_index("mean");
+  ASSERT_GE(mean, 0);
+  EXPECT_EQ(log->columns().back(), "sum");
+  // The value at the truncating step: the mean reward of that step over every env and agent.
+  const Tensor& reward = rt.value()->output("step", "step", "reward")->tensor;
+  double m = 0.0;
+  for (int64_t i = 0; i < reward.numel(); ++i) m += reward.f32()[i];
+  m /= static_cast<double>(reward.numel());
+  EXPECT_DOUBLE_EQ(log->row(5)[mean], m);
+  EXPECT_LT(m, 0.0);
 }
 
 }  // namespace
