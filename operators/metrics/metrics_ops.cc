@@ -325,7 +325,8 @@ Status register_metrics_operators(Registry& reg) {
         "Accumulates every metric of metrics.md per env and step (rows reset at step 0 of "
         "each episode); at an env's truncating step appends its finished episode to the log "
         "(in env order, serially in finish()). Raw returns use report_local_ratio whatever "
-        "the training lambda. Shardable.";
+        "the training lambda. The running sums are not saved in state dicts: checkpoint at "
+        "episode boundaries. Shardable.";
     c.inputs = {
         port("global_reward", kTypeTensorF32, {"E"}, "G (env.step)"),
         port("local_reward", kTypeTensorF32, {"E", "N"}, "C_i (env.step)"),

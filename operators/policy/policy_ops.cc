@@ -124,7 +124,9 @@ Status register_policy_operators(Registry& reg) {
     c.doc =
         "Assignment oracle: agents are assigned to landmarks (Hungarian, min total "
         "distance) on the first step of each episode (rows whose step counter is 0), then "
-        "each picks the action with the best short lookahead. Reads the env state. Shardable.";
+        "each picks the action with the best short lookahead. Reads the env state. The "
+        "assignment is not saved in state dicts (checkpoint at episode boundaries). "
+        "Shardable.";
     c.inputs = {obs_port()};
     c.outputs = {actions_port()};
     ParamSpec contact;

@@ -155,6 +155,44 @@ TEST(ReferencePipelines, SummaryTableListsEveryMetric) {
   EXPECT_NE(t.find("n = 4"), std::string::npos) << t;
 }
 
+// Runtime state (env, curriculum, episode log) saved at an episode boundary (where checkpoints
+// are taken) and loaded into a fresh runtime continues exactly like the original. The per-episode
+// operator state (accumulator sums, oracle assignment) restarts at step 0 and is not saved.
+TEST(ReferencePipelines, StateSavedAtEpisodeBoundaryResumesBitwise) {
+  LoadOptions opt;
+  for (const char* s :
+       {"resources.env.params.envs=6", "resources.env.params.max_cycles=10",
+        "resources.curriculum.params.mode=train", "resources.curriculum.params.episodes=3"}) {
+    Override o;
+    ASSERT_TRUE(parse_override(s, &o));
+    opt.sets.push_back(o);
+  }
+  LoadResult r = load_pipeline_file(source_path("pipelines/oracle.json"), ops_registry(), opt);
+  ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
+  auto a = Runtime::create(r.pipeline);
+  auto b = Runtime::create(r.pipeline);
+  ASSERT_TRUE(a.ok() && b.ok());
+  auto episode = [](Runtime& rt, int64_t ep) {
+    ASSERT_TRUE(rt.run_graph("curriculum", ep, 0).ok());
+    ASSERT_TRUE(rt.run_graph("reset", ep, 0).ok());
+    for (int64_t t = 0; t < 10; ++t) ASSERT_TRUE(rt.run_graph("step", ep, t).ok());
+  };
+  episode(*a.value(), 0);
+  StateDict saved;
+  ASSERT_TRUE(a.value()->save_state(saved).ok());
+  auto parsed = StateDict::from_json(saved.to_json());
+  ASSERT_TRUE(parsed.ok()) << parsed.status().message();
+  ASSERT_TRUE(b.value()->load_state(parsed.value()).ok());
+  for (Runtime* rt : {a.value().get(), b.value().get()}) episode(*rt, 1);
+  const auto* la = dynamic_cast<const EpisodeLogResource*>(a.value()->resource("log"));
+  const auto* lb = dynamic_cast<const EpisodeLogResource*>(b.value()->resource("log"));
+  ASSERT_EQ(la->num_rows(), 12);
+  ASSERT_EQ(lb->num_rows(), 12);
+  EXPECT_TRUE(bitwise_equal(log_bytes(*la), log_bytes(*lb)));
+  // Episode 1 ran at the curriculum's episode-1 values in both.
+  EXPECT_DOUBLE_EQ(lb->row(11)[la->column_index("local_ratio")], 1.0 + (0.5 - 1.0) / 3.0);
+}
+
 // Extra (e.g. exploration coefficient) columns: any metrics record wired into 'extra' is logged.
 TEST(ReferencePipelines, ExtraMetricsBecomeLogColumns) {
   auto j = testing::read_json_file(source_path("pipelines/random.json"));
