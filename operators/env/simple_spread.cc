@@ -37,8 +37,10 @@ struct Scratch {
     const size_t per_agent = static_cast<size_t>(agents) * kChunk;
     // Pair rows also hold the N nearest-landmark distances after the contact phase.
     const size_t per_pair = std::max(pairs, static_cast<size_t>(agents)) * kChunk;
-    buf.assign(10 * per_agent + 3 * per_pair + kChunk, 0.0);
-    idx.assign(pairs * kChunk + kChunk, 0);
+    // Grow-only: envs of different N stepped on one thread re-point, never re-allocate twice.
+    const size_t need = 10 * per_agent + 3 * per_pair + kChunk;
+    if (buf.size() < need) buf.assign(need, 0.0);
+    if (idx.size() < pairs * kChunk + kChunk) idx.assign(pairs * kChunk + kChunk, 0);
     double* p = buf.data();
     for (double** a : {&qx, &qy, &wx, &wy, &fx, &fy, &lqx, &lqy, &loc, &ab}) {
       *a = p;

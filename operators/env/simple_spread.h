@@ -112,8 +112,8 @@ class SimpleSpread {
     return global_[env] * (1.0 - local_ratio) + local_[env * n_ + agent] * local_ratio;
   }
 
-  // Observations [E, N, 6N] (row pointer = obs + begin*N*6N is NOT applied: obs is the full
-  // array base; rows [begin, end) are written at their own offsets).
+  // Observations: `obs` is the base of the full [E, N, 6N] array (not of row `begin`); rows
+  // [begin, end) are written at their own offsets, other rows are untouched.
   void observe_rows(int begin, int end, float* obs) const;
   void observe_f64_rows(int begin, int end, double* obs) const;
   // PettingZoo state(): all agents' observations concatenated, [E, 6N^2] (same bytes as obs).
