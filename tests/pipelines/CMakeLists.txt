@@ -1,0 +1,12 @@
+# Shipped pipelines: validation of every file, MAPPO / IPPO smoke runs (thread-count
+# independence), a graph-level learning check and an IPPO -> MAPPO swap.
+set(mf_pipeline_test_libs mf_graph mf_core_ops mf_env_ops mf_curriculum_ops mf_metrics_ops
+  mf_policy_ops)
+mf_add_test(pipelines_test SOURCES pipelines_test.cc pipeline_env.cc LIBS ${mf_pipeline_test_libs})
+mf_add_test(ppo_pipeline_test SOURCES ppo_pipeline_test.cc pipeline_env.cc
+  LIBS ${mf_pipeline_test_libs})
+foreach(t pipelines_test ppo_pipeline_test)
+  add_dependencies(${t} mf_plugin_mappo mf_plugin_ippo)
+  target_compile_definitions(${t} PRIVATE MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
+  target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+endforeach()

@@ -1,0 +1,118 @@
+// Every shipped pipeline validates; the MAPPO / IPPO smoke pipelines run through the Runtime and
+// log bitwise-identical episodes with 1 and 2 threads.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "tests/pipelines/pipeline_env.h"
+
+namespace mf::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Files meant to be extended, not run (their schedule names graphs they do not define).
+bool is_base(const std::string& name) {
+  return name.find("base") != std::string::npos;
+}
+
+TEST(ShippedPipelines, EveryPipelineValidates) {
+  int checked = 0;
+  for (const auto& e : fs::directory_iterator(std::string(MF_SOURCE_DIR) + "/pipelines")) {
+    const std::string name = e.path().filename().string();
+    if (e.path().extension() != ".json" || is_base(name)) continue;
+    LoadResult r = load_shipped(name);
+    EXPECT_TRUE(r.ok()) << name << ":\n" << diagnostics_text(r);
+    ++checked;
+  }
+  EXPECT_GE(checked, 8);  // at least mappo/ippo x {report, smoke, converge} + learn + others
+}
+
+TEST(ShippedPipelines, AlgorithmPipelinesLoadTheirPlugin) {
+  for (const char* f : {"mappo.json", "ippo.json", "mappo_converge.json", "ippo_converge.json"}) {
+    LoadResult r = load_shipped(f);
+    ASSERT_TRUE(r.ok()) << f << ":\n" << diagnostics_text(r);
+    ASSERT_EQ(r.pipeline->plugins.size(), 1u) << f;
+    EXPECT_NE(PipelineEnv::get().loader.find_loaded(r.pipeline->plugins[0]), nullptr) << f;
+  }
+}
+
+struct RunOutput {
+  std::vector<std::string> columns;
+  std::vector<double> rows;  // row-major
+  int64_t num_rows = 0;
+  StateDict state;  // every resource and stateful node
+};
+
+RunOutput run(const std::string& file, int threads) {
+  RunOutput out;
+  LoadResult r = load_shipped(file);
+  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
+  if (!r.ok()) return out;
+  RuntimeOptions ro;
+  ro.threads = threads;
+  auto rt = Runtime::create(r.pipeline, ro);
+  EXPECT_TRUE(rt.ok()) << rt.status().message();
+  if (!rt.ok()) return out;
+  Status s = rt.value()->run_schedule();
+  EXPECT_TRUE(s.ok()) << s.message();
+  const EpisodeReporter* log = reporter(*rt.value());
+  EXPECT_NE(log, nullptr);
+  if (log == nullptr) return out;
+  out.columns = log->columns();
+  out.num_rows = log->num_rows();
+  for (int64_t i = 0; i < log->num_rows(); ++i)
+    out.rows.insert(out.rows.end(), log->row(i), log->row(i) + log->columns().size());
+  EXPECT_TRUE(rt.value()->save_state(out.state).ok());
+  return out;
+}
+
+void expect_thread_independent(const std::string& file, int64_t expected_rows) {
+  RunOutput one = run(file, 1);
+  RunOutput two = run(file, 2);
+  ASSERT_EQ(one.num_rows, expected_rows) << file;
+  ASSERT_EQ(one.columns, two.columns);
+  ASSERT_EQ(one.num_rows, two.num_rows);
+  ASSERT_EQ(one.rows.size(), two.rows.size());
+  EXPECT_EQ(std::memcmp(one.rows.data(), two.rows.data(), one.rows.size() * sizeof(double)), 0)
+      << file << ": episode logs differ between 1 and 2 threads";
+  // The trained networks too.
+  int tensors = 0;
+  for (const auto& [key, t] : one.state.tensors) {
+    if (key.rfind("resources.actor.", 0) != 0 && key.rfind("resources.critic.", 0) != 0) continue;
+    auto it = two.state.tensors.find(key);
+    ASSERT_NE(it, two.state.tensors.end()) << key;
+    EXPECT_TRUE(t.bitwise_equal(it->second)) << file << ": " << key;
+    ++tensors;
+  }
+  EXPECT_GT(tensors, 0);
+}
+
+TEST(PpoSmoke, MappoLogsIdenticalEpisodesWithOneAndTwoThreads) {
+  expect_thread_independent("mappo_smoke.json", 8 * 4);
+}
+
+TEST(PpoSmoke, IppoLogsIdenticalEpisodesWithOneAndTwoThreads) {
+  expect_thread_independent("ippo_smoke.json", 8 * 4);
+}
+
+TEST(PpoSmoke, TrainingChangesTheActor) {
+  LoadResult r = load_shipped("mappo_smoke.json");
+  ASSERT_TRUE(r.ok()) << diagnostics_text(r);
+  auto rt = Runtime::create(r.pipeline);
+  ASSERT_TRUE(rt.ok()) << rt.status().message();
+  StateDict before, after;
+  ASSERT_TRUE(rt.value()->resource("actor")->save_state(before).ok());
+  ASSERT_TRUE(rt.value()->run_schedule().ok());
+  ASSERT_TRUE(rt.value()->resource("actor")->save_state(after).ok());
+  int changed = 0;
+  for (const auto& [key, t] : before.tensors)
+    if (key.rfind("params/", 0) == 0 && !t.bitwise_equal(after.tensors.at(key))) ++changed;
+  EXPECT_GT(changed, 0);
+}
+
+}  // namespace
+}  // namespace mf::test

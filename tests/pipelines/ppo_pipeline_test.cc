@@ -1,0 +1,145 @@
+// Graph-level learning (pipelines/mappo_learn.json beats random; with lr 0 through --set it does
+// not) and an IPPO -> MAPPO swap at an episode boundary that keeps the actor.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "graph/plugin_swap.h"
+#include "tests/pipelines/pipeline_env.h"
+
+namespace mf::test {
+namespace {
+
+constexpr double kRandomReturn25 = -26.30;  // per agent, 25 steps (docs/results.md)
+constexpr double kMargin = 5.0;
+
+double learn_tail_return(const std::vector<std::string>& sets, const char* label) {
+  LoadResult r = load_shipped("mappo_learn.json", sets);
+  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
+  if (!r.ok()) return -1e9;
+  auto rt = Runtime::create(r.pipeline);
+  EXPECT_TRUE(rt.ok()) << rt.status().message();
+  if (!rt.ok()) return -1e9;
+  Status s = rt.value()->run_schedule();
+  EXPECT_TRUE(s.ok()) << s.message();
+  const EpisodeReporter* log = reporter(*rt.value());
+  EXPECT_NE(log, nullptr);
+  if (log == nullptr) return -1e9;
+  EXPECT_EQ(log->num_rows(), 64 * 60);
+  const double ret = tail_mean(*log, "raw_return", 64 * 5);  // the last 5 schedule episodes
+  std::printf("%s: mean raw_return of the last 320 training episodes %.2f (random %.2f)\n", label,
+              ret, kRandomReturn25);
+  return ret;
+}
+
+TEST(PpoPipelineLearning, MappoBeatsRandomAndLrZeroDoesNot) {
+  const double trained = learn_tail_return({}, "mappo_learn");
+  EXPECT_GT(trained, kRandomReturn25 + kMargin);
+  const double frozen = learn_tail_return(
+      {"resources.actor.params.lr=0", "resources.critic.params.lr=0"}, "mappo_learn lr=0");
+  EXPECT_FALSE(frozen > kRandomReturn25 + kMargin) << frozen;
+}
+
+// Runs one schedule episode (curriculum, reset, the step graph max_cycles times, update).
+Status run_episode(Runtime& rt, int64_t episode, int64_t steps) {
+  MF_RETURN_IF_ERROR(rt.run_graph("curriculum", episode, 0));
+  MF_RETURN_IF_ERROR(rt.run_graph("reset", episode, 0));
+  MF_RETURN_IF_ERROR(rt.run_ticks("step", steps, episode));
+  return rt.run_graph("update", episode, 0);
+}
+
+bool same_tensors(const StateDict& a, const StateDict& b) {
+  if (a.tensors.size() != b.tensors.size() || a.scalars != b.scalars) return false;
+  for (const auto& [k, t] : a.tensors) {
+    auto it = b.tensors.find(k);
+    if (it == b.tensors.end() || !t.bitwise_equal(it->second)) return false;
+  }
+  return true;
+}
+
+// IPPO trains two episodes; at the boundary its actor / critic / rollout resources are moved
+// onto MAPPO's through PluginLoader::hot_swap (state handed over by save_state -> load_state),
+// then a MAPPO runtime takes the swapped resources' state and trains on.
+TEST(PpoPipelineSwap, IppoToMappoKeepsTheActorAndRebuildsTheCritic) {
+  LoadResult ippo = load_shipped("ippo_smoke.json");
+  ASSERT_TRUE(ippo.ok()) << diagnostics_text(ippo);
+  auto a = Runtime::create(ippo.pipeline);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  const int64_t steps = 25;
+  for (int64_t e = 0; e < 2; ++e) ASSERT_TRUE(run_episode(*a.value(), e, steps).ok());
+
+  // Live resource slots holding IPPO's trained state.
+  PipelineEnv& env = PipelineEnv::get();
+  const Pipeline& p = *ippo.pipeline;
+  std::deque<ResourceSlot> slots;
+  SwapTarget target;
+  StateDict actor_before;
+  for (const char* name : {"actor", "critic", "rollout"}) {
+    const ResourceSpec& spec = p.resources[static_cast<size_t>(p.resource_index(name))];
+    ResourceSlot& s = slots.emplace_back();
+    s.entry = env.registry.acquire_resource(spec.type);
+    ASSERT_NE(s.entry, nullptr) << spec.type;
+    s.context.name = name;
+    s.context.type_key = spec.type;
+    s.context.params = &spec.params;
+    s.context.seed = p.seed;
+    s.context.pipeline = &p.canonical;
+    auto made = s.entry->factory(s.context);
+    ASSERT_TRUE(made.ok()) << made.status().message();
+    s.resource = std::move(made).value();
+    ASSERT_TRUE(s.resource->open(s.context).ok()) << name;
+    StateDict st;
+    ASSERT_TRUE(a.value()->resource(name)->save_state(st).ok());
+    ASSERT_TRUE(s.resource->load_state(st).ok()) << name;
+    if (std::string(name) == "actor") actor_before = st;
+    target.resources.push_back(&s);
+  }
+  StateDict critic_before;
+  ASSERT_TRUE(slots[1].resource->save_state(critic_before).ok());
+  EXPECT_EQ(critic_before.strings.at("critic_kind"), "independent");
+
+  TickInfo tick;
+  tick.seed = p.seed;
+  tick.episode = 2;
+  auto swapped = env.loader.hot_swap("ippo", "mappo", target, tick);
+  ASSERT_TRUE(swapped.ok()) << swapped.status().message();
+  ASSERT_EQ(swapped.value().resources.size(), 3u);
+  EXPECT_EQ(slots[0].entry->contract.type_key, "mappo.actor");
+  EXPECT_EQ(slots[1].entry->contract.type_key, "mappo.critic");
+
+  // The actor is bit-for-bit the trained IPPO actor; the critic is a fresh centralised one.
+  StateDict actor_after, critic_after;
+  ASSERT_TRUE(slots[0].resource->save_state(actor_after).ok());
+  ASSERT_TRUE(slots[1].resource->save_state(critic_after).ok());
+  EXPECT_TRUE(same_tensors(actor_before, actor_after));
+  EXPECT_EQ(critic_after.strings.at("critic_kind"), "centralised");
+  EXPECT_NE(critic_after.tensors.size(), 0u);
+  EXPECT_FALSE(same_tensors(critic_before, critic_after));
+
+  // MAPPO takes over from episode 2 with the swapped state.
+  LoadResult mappo = load_shipped("mappo_smoke.json");
+  ASSERT_TRUE(mappo.ok()) << diagnostics_text(mappo);
+  auto b = Runtime::create(mappo.pipeline);
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  ASSERT_TRUE(b.value()->resource("actor")->load_state(actor_after).ok());
+  ASSERT_TRUE(b.value()->resource("critic")->load_state(critic_after).ok());
+  StateDict actor_loaded;
+  ASSERT_TRUE(b.value()->resource("actor")->save_state(actor_loaded).ok());
+  EXPECT_TRUE(same_tensors(actor_before, actor_loaded));
+  for (int64_t e = 2; e < 4; ++e) {
+    Status s = run_episode(*b.value(), e, steps);
+    ASSERT_TRUE(s.ok()) << s.message();
+  }
+  const EpisodeReporter* log = reporter(*b.value());
+  ASSERT_NE(log, nullptr);
+  EXPECT_EQ(log->num_rows(), 2 * 8);
+  StateDict actor_trained;
+  ASSERT_TRUE(b.value()->resource("actor")->save_state(actor_trained).ok());
+  EXPECT_FALSE(same_tensors(actor_before, actor_trained));  // training went on
+}
+
+}  // namespace
+}  // namespace mf::test
