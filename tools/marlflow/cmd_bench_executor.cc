@@ -54,13 +54,13 @@ void add_bench_executor_command(CLI::App& app) {
               << nodes << " nodes: " << runs_per_s << " runs/s, " << us_per_node
               << " us per node run\n";
     if (*json) {
-      nlohmann::json j = {{"bench", "executor"},
-                          {"executor", *serial ? "serial" : "tbb"},
-                          {"threads", *threads},
-                          {"nodes", nodes},
-                          {"runs", *runs},
-                          {"runs_per_s", runs_per_s},
-                          {"us_per_node_run", us_per_node}};
+      nlohmann::ordered_json j = {{"bench", "executor"},
+                                  {"threads", *threads},
+                                  {"nodes", nodes},
+                                  {"executor", *serial ? "serial" : "tbb"},
+                                  {"runs", *runs},
+                                  {"runs_per_s", runs_per_s},
+                                  {"us_per_node_run", us_per_node}};
       std::cout << j.dump() << "\n";
     }
   });
