@@ -12,7 +12,9 @@ namespace mf {
 Executor::~Executor() = default;
 
 GraphInstance::GraphInstance(const GraphSpec& spec, int graph_index)
-    : spec_(spec), graph_index_(graph_index) {}
+    : spec_(spec), graph_index_(graph_index) {
+  for (const NodeSpec& ns : spec_.nodes) entries_.push_back(ns.entry);
+}
 
 GraphInstance::~GraphInstance() {
   (void)close();

@@ -48,6 +48,14 @@ class GraphInstance {
   const NodeStats& stats(int n) const { return stats_[static_cast<size_t>(n)]; }
   void clear_stats();
 
+  // Hot swap (Runtime::hot_swap): the live parts of node n that a swap may replace. The entry
+  // starts as the pipeline's and is replaced together with the operator instance.
+  NodeBinding& binding(int n) { return bindings_[static_cast<size_t>(n)]; }
+  std::unique_ptr<Operator>& op_slot(int n) { return ops_[static_cast<size_t>(n)]; }
+  std::shared_ptr<const OperatorEntry>& entry_slot(int n) {
+    return entries_[static_cast<size_t>(n)];
+  }
+
  private:
   const GraphSpec& spec_;
   int graph_index_;
@@ -58,6 +66,7 @@ class GraphInstance {
   std::vector<std::pair<const Value*, Value*>> delay_copies_;
   std::vector<NodeStats> stats_;
   std::vector<bool> opened_;
+  std::vector<std::shared_ptr<const OperatorEntry>> entries_;  // live entry per node
 };
 
 class Executor {

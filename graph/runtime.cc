@@ -48,6 +48,8 @@ Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline>
       st = Status::error(std::string("open threw: ") + e.what());
     }
     rt->resources_.push_back(std::move(made.value()));
+    rt->resource_contexts_.push_back(ctx);
+    rt->resource_entries_.push_back(rs.entry);
     rt->resource_open_.push_back(st.ok());
     if (!st.ok()) return st.with_prefix(prefix);
   }
@@ -111,6 +113,57 @@ Status Runtime::run_schedule(const std::function<Status(int64_t)>& after_episode
     if (after_episode) MF_RETURN_IF_ERROR(after_episode(ep));
   }
   return Status();
+}
+
+Result<SwapReport> Runtime::swap_with(const SwapFn& swap) {
+  // Lend every live slot to the swap, then take them back: each slot then holds either the old
+  // instance (nothing matched, or the swap failed and rolled back) or its replacement.
+  std::vector<ResourceSlot> rslots(resources_.size());
+  for (size_t i = 0; i < resources_.size(); ++i) {
+    rslots[i].context = resource_contexts_[i];
+    rslots[i].entry = resource_entries_[i];
+    rslots[i].resource = std::move(resources_[i]);
+  }
+  std::vector<std::vector<NodeSlot>> nslots(graphs_.size());
+  SwapTarget target;
+  for (auto& r : rslots) target.resources.push_back(&r);
+  for (size_t g = 0; g < graphs_.size(); ++g) {
+    GraphInstance& gi = *graphs_[g];
+    nslots[g].resize(gi.size());
+    for (size_t n = 0; n < gi.size(); ++n) {
+      NodeSlot& slot = nslots[g][n];
+      slot.binding = &gi.binding(static_cast<int>(n));
+      slot.entry = gi.entry_slot(static_cast<int>(n));
+      slot.op = std::move(gi.op_slot(static_cast<int>(n)));
+      target.nodes.push_back(&slot);
+    }
+  }
+  TickInfo tick{pipeline_->seed, 0, 0, tick_, "hot_swap"};
+  Result<SwapReport> report = Status::error("swap function threw");
+  try {
+    report = swap(target, tick);
+  } catch (const std::exception& e) {
+    report = Status::error(std::string("swap threw: ") + e.what());
+  }
+  for (size_t i = 0; i < resources_.size(); ++i) {
+    resources_[i] = std::move(rslots[i].resource);
+    resource_entries_[i] = rslots[i].entry;
+  }
+  for (size_t g = 0; g < graphs_.size(); ++g) {
+    GraphInstance& gi = *graphs_[g];
+    for (size_t n = 0; n < gi.size(); ++n) {
+      gi.op_slot(static_cast<int>(n)) = std::move(nslots[g][n].op);
+      gi.entry_slot(static_cast<int>(n)) = nslots[g][n].entry;
+    }
+  }
+  return report;
+}
+
+Result<SwapReport> Runtime::hot_swap(const NameMap& map, const Registry& registry) {
+  return swap_with([&](SwapTarget& target, const TickInfo& tick) {
+    return swap_nodes(target, map, registry_operator_lookup(registry),
+                      registry_resource_lookup(registry), tick);
+  });
 }
 
 Resource* Runtime::resource(const std::string& name) const {

@@ -13,6 +13,7 @@
 
 #include "graph/executor.h"
 #include "graph/pipeline.h"
+#include "graph/plugin_swap.h"
 #include "graph/resource.h"
 #include "graph/state_dict.h"
 #include "graph/status.h"
@@ -62,6 +63,17 @@ class Runtime {
   Status save_state(StateDict& out) const;
   Status load_state(const StateDict& in);
 
+  // Hot swap at a tick boundary (between run_graph calls, never during one). `swap` receives
+  // every live node and resource slot of this runtime; whatever it leaves in a slot (the old
+  // instance, or its replacement) runs from the next tick on. Use it with
+  // PluginLoader::hot_swap (another plugin, or a rebuilt library at a new path) or swap_nodes.
+  using SwapFn = std::function<Result<SwapReport>(SwapTarget&, const TickInfo&)>;
+  Result<SwapReport> swap_with(const SwapFn& swap);
+  // Renames operators and resources by `map` and takes the new entries from `registry`; state
+  // is handed over through save_state/load_state, nodes bound to a replaced resource are
+  // re-opened against it, and on any error the old instances keep running.
+  Result<SwapReport> hot_swap(const NameMap& map, const Registry& registry);
+
   // Per-node table: graph, node, op, calls, total ms, mean us.
   void print_stats(std::ostream& os) const;
   nlohmann::json stats_json() const;
@@ -75,6 +87,8 @@ class Runtime {
   std::shared_ptr<const Pipeline> pipeline_;
   int threads_ = 1;
   std::vector<std::unique_ptr<Resource>> resources_;
+  std::vector<ResourceContext> resource_contexts_;  // what each resource was opened with
+  std::vector<std::shared_ptr<const ResourceEntry>> resource_entries_;  // live entries
   std::vector<bool> resource_open_;
   std::vector<std::unique_ptr<GraphInstance>> graphs_;
   std::shared_ptr<TbbArena> arena_;

@@ -1,6 +1,6 @@
 // Test plugin "test_beta": the same operators as test_alpha, distinguishable by their results
-// (scale: y = factor * x + 1000; apply_gain: y = gain * x + 1000), and an incompatible
-// test_beta.shift (output shape [N, 2]) for refused swaps.
+// (source: y = 1..n; scale: y = factor * x + 1000; apply_gain: y = gain * x + 1000), and an
+// incompatible test_beta.shift (output shape [N, 2]) for refused swaps.
 #include "graph/plugin_api.h"
 
 namespace {
@@ -105,7 +105,22 @@ class ApplyGain : public mf::Operator {
   Gain* gain_ = nullptr;
 };
 
+// y = [1, 2, ..., n], as test_alpha.source, so that whole pipelines can swap alpha for beta.
+class Source : public mf::Operator {
+ public:
+  Status open(mf::OpenContext& ctx) override {
+    MF_RETURN_IF_ERROR(ctx.allocate_output(0));
+    for (int64_t i = 0; i < ctx.out(0).numel(); ++i)
+      ctx.out(0).f32()[i] = static_cast<float>(i + 1);
+    return Status();
+  }
+  Status process(mf::ProcessContext&) override { return Status(); }
+};
+
 Status register_beta(mf::Registry& registry, const mf::PluginOwner* owner) {
+  mf::OperatorContract src = vector_contract("test_beta.source", {"N"});
+  src.inputs.clear();
+  MF_RETURN_IF_ERROR(registry.add_operator(src, mf::operator_factory_of<Source>(), owner));
   MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_beta.scale", {"N"}),
                                            mf::operator_factory_of<Scale>(), owner));
   MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_beta.shift", {"N", "2"}),
