@@ -1,5 +1,6 @@
 // Graph-level learning (pipelines/mappo_learn.json beats random; with lr 0 through --set it does
-// not) and an IPPO -> MAPPO swap at an episode boundary that keeps the actor.
+// not) and IPPO -> MAPPO swaps at an episode boundary (over resource slots, and in place in a
+// running Runtime via swap_with) that keep the actor and rebuild the critic.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -139,6 +140,48 @@ TEST(PpoPipelineSwap, IppoToMappoKeepsTheActorAndRebuildsTheCritic) {
   StateDict actor_trained;
   ASSERT_TRUE(b.value()->resource("actor")->save_state(actor_trained).ok());
   EXPECT_FALSE(same_tensors(actor_before, actor_trained));  // training went on
+}
+
+// The same swap inside one running pipeline (Runtime::swap_with over its live slots): the IPPO
+// runtime trains two episodes, swaps to MAPPO at the boundary and trains two more.
+TEST(PpoPipelineSwap, IppoRuntimeSwapsToMappoInPlaceAtAnEpisodeBoundary) {
+  LoadResult ippo = load_shipped("ippo_smoke.json");
+  ASSERT_TRUE(ippo.ok()) << diagnostics_text(ippo);
+  auto made = Runtime::create(ippo.pipeline);
+  ASSERT_TRUE(made.ok()) << made.status().message();
+  Runtime& rt = *made.value();
+  const int64_t steps = 25;
+  for (int64_t e = 0; e < 2; ++e) ASSERT_TRUE(run_episode(rt, e, steps).ok());
+  StateDict actor_before, critic_before;
+  ASSERT_TRUE(rt.resource("actor")->save_state(actor_before).ok());
+  ASSERT_TRUE(rt.resource("critic")->save_state(critic_before).ok());
+  EXPECT_EQ(critic_before.strings.at("critic_kind"), "independent");
+
+  PluginLoader& loader = PipelineEnv::get().loader;
+  auto report = rt.swap_with([&](SwapTarget& target, const TickInfo& tick) {
+    return loader.hot_swap("ippo", "mappo", target, tick);
+  });
+  ASSERT_TRUE(report.ok()) << report.status().message();
+  EXPECT_EQ(report.value().resources.size(), 3u);  // actor, critic, rollout
+  EXPECT_GE(report.value().nodes.size(),
+            7u);  // act, value, store, bootstrap, advantages, 2 updates
+
+  StateDict actor_after, critic_after;
+  ASSERT_TRUE(rt.resource("actor")->save_state(actor_after).ok());
+  ASSERT_TRUE(rt.resource("critic")->save_state(critic_after).ok());
+  EXPECT_TRUE(same_tensors(actor_before, actor_after));
+  EXPECT_EQ(critic_after.strings.at("critic_kind"), "centralised");
+
+  for (int64_t e = 2; e < 4; ++e) {
+    Status s = run_episode(rt, e, steps);
+    ASSERT_TRUE(s.ok()) << s.message();
+  }
+  const EpisodeReporter* log = reporter(rt);
+  ASSERT_NE(log, nullptr);
+  EXPECT_EQ(log->num_rows(), 4 * 8);
+  StateDict actor_trained;
+  ASSERT_TRUE(rt.resource("actor")->save_state(actor_trained).ok());
+  EXPECT_FALSE(same_tensors(actor_before, actor_trained));
 }
 
 }  // namespace
