@@ -43,8 +43,13 @@ size_t edit_distance(std::string_view a, std::string_view b) {
 
 std::vector<std::string> nearest_names(std::string_view name,
                                        const std::vector<std::string>& candidates, int k) {
-  std::vector<std::pair<size_t, std::string>> scored;
-  for (const auto& c : candidates) scored.emplace_back(edit_distance(name, c), c);
+  // Ranked by edit distance, then by how much of the candidate lies past the shared prefix.
+  std::vector<std::pair<std::pair<size_t, size_t>, std::string>> scored;
+  for (const auto& c : candidates) {
+    size_t common = 0;
+    while (common < c.size() && common < name.size() && c[common] == name[common]) ++common;
+    scored.push_back({{edit_distance(name, c), c.size() - common}, c});
+  }
   std::stable_sort(scored.begin(), scored.end(),
                    [](const auto& a, const auto& b) { return a.first < b.first; });
   std::vector<std::string> out;

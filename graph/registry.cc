@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <exception>
 
+#include "graph/json_util.h"
+
 namespace mf {
 
 Registry& Registry::global() {
@@ -78,46 +80,22 @@ std::shared_ptr<const ResourceEntry> Registry::acquire_resource(std::string_view
 }
 
 namespace {
-size_t edit_distance(std::string_view a, std::string_view b) {
-  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (size_t j = 1; j <= b.size(); ++j) {
-      size_t sub = prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1);
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
-    }
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
-
 template <class Map>
-std::vector<std::string> nearest(const Map& m, std::string_view name, int k) {
-  std::vector<std::pair<std::pair<size_t, size_t>, std::string>> scored;
-  for (const auto& [n, e] : m) {
-    size_t common = 0;
-    while (common < n.size() && common < name.size() && n[common] == name[common]) ++common;
-    scored.push_back({{edit_distance(name, n), n.size() - common}, n});
-  }
-  std::sort(scored.begin(), scored.end());
+std::vector<std::string> keys_of(const Map& m) {
   std::vector<std::string> out;
-  for (const auto& s : scored) {
-    if (static_cast<int>(out.size()) >= k) break;
-    out.push_back(s.second);
-  }
+  for (const auto& [n, e] : m) out.push_back(n);
   return out;
 }
 }  // namespace
 
 std::vector<std::string> Registry::nearest_operator_names(std::string_view name, int k) const {
   std::lock_guard<std::mutex> lock(mu_);
-  return nearest(ops_, name, k);
+  return nearest_names(name, keys_of(ops_), k);
 }
 
 std::vector<std::string> Registry::nearest_resource_names(std::string_view name, int k) const {
   std::lock_guard<std::mutex> lock(mu_);
-  return nearest(resources_, name, k);
+  return nearest_names(name, keys_of(resources_), k);
 }
 
 std::vector<std::string> Registry::operator_names() const {
