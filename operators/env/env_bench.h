@@ -11,7 +11,10 @@ namespace mf::env {
 
 class SimpleSpread;
 
-inline constexpr int kBenchBlockEnvs = 256;
+// Envs per parallel block: fixed, never derived from the thread count. 1024 rather than the
+// executor's default block_rows (256): at E = 16384, N = 3 the per-block hand-off costs ~9 % at
+// 256 (3.95e7 vs 4.3e7 env-steps/s on 2 threads, docs/performance.md).
+inline constexpr int kBenchBlockEnvs = 1024;
 
 struct EnvBenchResult {
   int agents = 0;
