@@ -76,6 +76,19 @@ struct Schedule {
   std::vector<EveryEntry> every;
 };
 
+// The "evaluation" section (docs/schema.md): how the evaluation pipeline of the protocol in
+// ../shared/spec/metrics.md is derived from this pipeline (see load_evaluation_pipeline).
+struct EvaluationSpec {
+  bool present = false;            // the pipeline has an "evaluation" section
+  int64_t episodes = 100;          // single-env evaluation episodes
+  int64_t max_envs = 100;          // envs of the evaluation pipeline = min(episodes, max_envs)
+  std::vector<std::string> carry;  // resources whose state is copied from the trained runtime
+  std::vector<std::pair<std::string, nlohmann::json>> sets;  // dotted path -> value, key order
+  std::string envs;         // dotted path of the env count ("" = left as it is)
+  nlohmann::json schedule;  // replacement {"episode": [...]}; null = the pipeline's
+  std::string log;          // the reporter resource ("" = the only one)
+};
+
 struct Pipeline {
   std::string name;
   std::string file;  // path as given ("" for in-memory)
@@ -87,6 +100,7 @@ struct Pipeline {
   std::vector<ResourceSpec> resources;
   std::vector<GraphSpec> graphs;
   Schedule schedule;
+  EvaluationSpec evaluation;
   nlohmann::json canonical;  // the pipeline with every default filled in
 
   int graph_index(const std::string& name) const;
@@ -94,6 +108,8 @@ struct Pipeline {
 };
 
 // A "path=value" override; the value is parsed as JSON, else taken as a string.
+// A part that is not a number, met on an array of objects with "id", selects the element with that
+// id: "graphs.step.act.params.greedy" (an unknown id names the ids present).
 struct Override {
   std::string path;  // dotted, array indices as numbers: "resources.env.params.agents"
   std::string value;
@@ -122,6 +138,24 @@ LoadResult load_pipeline_file(const std::string& path, Registry& registry,
 LoadResult load_pipeline_json(const nlohmann::json& j, Registry& registry,
                               const LoadOptions& options = {}, const std::string& file = "",
                               const std::string& dir = ".");
+
+// How an evaluation pipeline splits its episodes.
+struct EvaluationLayout {
+  int64_t episodes = 0;           // single-env episodes reported (the first rows of the log)
+  int64_t envs = 0;               // env count set through the section's "envs" (0: not set)
+  int64_t schedule_episodes = 0;  // ceil(episodes / envs); `episodes` when envs is not set
+  uint64_t seed = 0;              // seed of the evaluation pipeline
+};
+
+// The evaluation pipeline of `trained` (which must have an "evaluation" section): its canonical
+// JSON without "evaluation", then the section's "set" overrides (as --set, node ids allowed),
+// the env count min(episodes, max_envs) at "envs", the schedule (the section's "episode" list or
+// the pipeline's, no "every", ceil(episodes / envs) episodes), name "<name>-evaluation" and
+// `seed`; then `options.threads` and `options.sets`; validated as a full pipeline (plugins through
+// options.load_plugin). episodes <= 0: the section's. options.seed is ignored (use `seed`).
+LoadResult load_evaluation_pipeline(const Pipeline& trained, Registry& registry, int64_t episodes,
+                                    uint64_t seed, const LoadOptions& options = {},
+                                    EvaluationLayout* layout = nullptr);
 
 // Parses "a.b=value" (for --set); false on a missing '='.
 bool parse_override(const std::string& text, Override* out);
