@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,17 @@ class EpisodeReporter {
   virtual const double* row(int64_t i) const = 0;
   // Drops every row (columns stay).
   virtual void clear() = 0;
+};
+
+// CounterSource: a resource that counts work done (`marlflow train` sums them into its
+// counters). add_counters adds this resource's totals to `out` under fixed names:
+// "env_steps" (one env step = every agent of one env acts once), "agent_steps" and
+// "gradient_steps" (optimiser steps). Totals belong to the resource's state, so a resumed run
+// continues them. Tools find sources with dynamic_cast<const CounterSource*>(resource).
+class CounterSource {
+ public:
+  virtual ~CounterSource() = default;
+  virtual void add_counters(std::map<std::string, int64_t>& out) const = 0;
 };
 
 }  // namespace mf

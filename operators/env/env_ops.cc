@@ -123,6 +123,7 @@ class StepOp : public Operator {
   Status open(OpenContext& ctx) override {
     auto r = require_env(ctx);
     if (!r.ok()) return r.status();
+    res_ = r.value();
     env_ = &r.value()->env();
     const bool discrete_in = ctx.has_input(0), continuous_in = ctx.has_input(1);
     if (discrete_in == continuous_in)
@@ -152,6 +153,7 @@ class StepOp : public Operator {
         return Status::error(m);
       env_->step_continuous_rows(b, e, a.f32());
     }
+    res_->count_steps(b, e);
     const int n = env_->agents();
     const int64_t q0 = static_cast<int64_t>(b) * n, q1 = static_cast<int64_t>(e) * n;
     float* reward = ctx.out(kReward).f32();
@@ -191,6 +193,7 @@ class StepOp : public Operator {
     return Status();
   }
 
+  SimpleSpreadResource* res_ = nullptr;
   env::SimpleSpread* env_ = nullptr;
   int port_ = 0;
   Shape expected_;
@@ -209,7 +212,22 @@ Status SimpleSpreadResource::open(const ResourceContext& ctx) {
   c.continuous = ctx.param_bool("continuous");
   if (std::string m = env::SimpleSpread::validate(c); !m.empty()) return Status::error(m);
   env_ = std::make_unique<env::SimpleSpread>(c);
+  row_steps_.assign(static_cast<size_t>(c.envs), 0);
   return Status();
+}
+
+int64_t SimpleSpreadResource::env_steps() const {
+  int64_t n = 0;
+  for (int64_t s : row_steps_) n += s;
+  return n;
+}
+
+void SimpleSpreadResource::add_counters(std::map<std::string, int64_t>& out) const {
+  if (!env_) return;
+  const int64_t n = env_steps();
+  out["env_steps"] += n;
+  out["agent_steps"] += n * env_->agents();
+  out["episodes"] += n / env_->max_cycles();  // finished single-env episodes (no termination)
 }
 
 Status SimpleSpreadResource::save_state(StateDict& out) const {
@@ -231,6 +249,7 @@ Status SimpleSpreadResource::save_state(StateDict& out) const {
   out.ints["agents"] = n;
   out.ints["envs"] = e;
   out.ints["max_cycles"] = s.max_cycles;
+  out.ints["env_steps"] = env_steps();
   return Status();
 }
 
@@ -258,6 +277,10 @@ Status SimpleSpreadResource::load_state(const StateDict& in) {
   if (auto it = in.ints.find("max_cycles"); it != in.ints.end())
     s.max_cycles = static_cast<int>(it->second);
   if (std::string m = env_->load_state(s); !m.empty()) return Status::error(m);
+  // The loaded total goes on row 0 (only the sum is observable).
+  row_steps_.assign(row_steps_.size(), 0);
+  if (auto it = in.ints.find("env_steps"); it != in.ints.end() && !row_steps_.empty())
+    row_steps_[0] = it->second;
   return Status();
 }
 

@@ -3,9 +3,14 @@
 // mf::env::SimpleSpread; these classes only map ports, params and row blocks onto it.
 #pragma once
 
+#include <cstdint>
+#include <map>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "graph/registry.h"
+#include "graph/report.h"
 #include "graph/resource.h"
 #include "operators/env/simple_spread.h"
 
@@ -17,8 +22,11 @@ Status register_env_operators(Registry& registry);
 // Resource "env.simple_spread": one vectorised SimpleSpread of `envs` x `agents`.
 // State dict: doubles are stored bit-exactly as pairs of i32 words ("agent_pos", "agent_vel",
 // "landmark_pos": i32 [E, N, 2, 2]), plus "step_count" and "ready" (i32 [E]) and the scalar
-// "local_ratio".
-class SimpleSpreadResource : public Resource {
+// "local_ratio", and the counters "env_steps" / "agent_steps" (ints).
+// CounterSource: env_steps = env rows stepped (every agent of one env acting once), agent_steps =
+// env_steps x agents, episodes = env_steps / max_cycles (simple_spread only truncates); counted
+// per env row by env.step (no shared counter on the hot path).
+class SimpleSpreadResource : public Resource, public CounterSource {
  public:
   Status open(const ResourceContext& ctx) override;
   Status save_state(StateDict& out) const override;
@@ -28,8 +36,16 @@ class SimpleSpreadResource : public Resource {
   const env::SimpleSpread& env() const { return *env_; }
   bool is_open() const { return env_ != nullptr; }
 
+  void add_counters(std::map<std::string, int64_t>& out) const override;
+  // Rows [b, e) took one step (called by env.step; shards own disjoint rows).
+  void count_steps(int b, int e) {
+    for (int r = b; r < e; ++r) ++row_steps_[static_cast<size_t>(r)];
+  }
+
  private:
+  int64_t env_steps() const;
   std::unique_ptr<env::SimpleSpread> env_;
+  std::vector<int64_t> row_steps_;  // steps per env row since the start (or the loaded total)
 };
 
 }  // namespace mf

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "graph/operator.h"
+#include "graph/report.h"
 #include "graph/resource.h"
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
@@ -107,7 +109,7 @@ Status from_nn(const nn::Status& s) {
 
 // ---- resources ---------------------------------------------------------------------------
 
-class ActorResource : public Resource {
+class ActorResource : public Resource, public CounterSource {
  public:
   explicit ActorResource(ppo::CriticKind kind) : kind_(kind) {}
   Status open(const ResourceContext& ctx) override {
@@ -130,14 +132,23 @@ class ActorResource : public Resource {
     nn::StateDict d;
     actor_->save_state(d, "");
     to_graph_state(d, out);
+    out.ints["gradient_steps"] = gradient_steps_;
     return Status();
   }
   Status load_state(const StateDict& in) override {
     if (!actor_) return Status::error("actor is not open");
     nn::StateDict d;
     MF_RETURN_IF_ERROR(from_graph_state(in, d));
-    return from_nn(actor_->load_state(d, ""));
+    MF_RETURN_IF_ERROR(from_nn(actor_->load_state(d, "")));
+    auto g = in.ints.find("gradient_steps");
+    gradient_steps_ = g == in.ints.end() ? 0 : g->second;
+    return Status();
   }
+  // CounterSource: optimiser steps taken by this actor (part of the state).
+  void add_counters(std::map<std::string, int64_t>& out) const override {
+    out["gradient_steps"] += gradient_steps_;
+  }
+  void count_gradient_steps(int64_t n) { gradient_steps_ += n; }
   ppo::PpoActor& actor() { return *actor_; }
   const ppo::TaskShape& shape() const { return shape_; }
 
@@ -145,9 +156,10 @@ class ActorResource : public Resource {
   ppo::CriticKind kind_;
   ppo::TaskShape shape_;
   std::unique_ptr<ppo::PpoActor> actor_;
+  int64_t gradient_steps_ = 0;
 };
 
-class CriticResource : public Resource {
+class CriticResource : public Resource, public CounterSource {
  public:
   explicit CriticResource(ppo::CriticKind kind) : kind_(kind) {}
   Status open(const ResourceContext& ctx) override {
@@ -176,10 +188,14 @@ class CriticResource : public Resource {
     critic_->save_state(d, "");
     to_graph_state(d, out);
     out.strings["critic_kind"] = kind_name(kind_);
+    out.ints["gradient_steps"] = gradient_steps_;
     return Status();
   }
   Status load_state(const StateDict& in) override {
     if (!critic_) return Status::error("critic is not open");
+    // The run's optimiser-step count carries over even when the critic is rebuilt.
+    auto g = in.ints.find("gradient_steps");
+    gradient_steps_ = g == in.ints.end() ? 0 : g->second;
     auto it = in.strings.find("critic_kind");
     if (it != in.strings.end() && it->second != kind_name(kind_)) {
       // Another algorithm's critic (e.g. IPPO -> MAPPO swap): its input differs, so keep the
@@ -194,6 +210,11 @@ class CriticResource : public Resource {
     MF_RETURN_IF_ERROR(from_graph_state(in, d));
     return from_nn(critic_->load_state(d, ""));
   }
+  // CounterSource: optimiser steps taken by this critic (part of the state).
+  void add_counters(std::map<std::string, int64_t>& out) const override {
+    out["gradient_steps"] += gradient_steps_;
+  }
+  void count_gradient_steps(int64_t n) { gradient_steps_ += n; }
   ppo::PpoCritic& critic() { return *critic_; }
   const ppo::TaskShape& shape() const { return shape_; }
 
@@ -202,6 +223,7 @@ class CriticResource : public Resource {
   std::string name_;
   ppo::TaskShape shape_;
   std::unique_ptr<ppo::PpoCritic> critic_;
+  int64_t gradient_steps_ = 0;
 };
 
 class RolloutResource : public Resource {
@@ -481,6 +503,7 @@ class UpdateActorOp : public Operator {
     const ppo::ActorStats s =
         a.train(b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode));
     a.commit_input_stats();
+    actor_->count_gradient_steps(s.minibatches);
     MetricRecord& m = ctx.out_metrics(0);
     m.set(0, s.policy_loss);
     m.set(1, s.entropy);
@@ -519,6 +542,7 @@ class UpdateCriticOp : public Operator {
     const ppo::CriticStats s =
         c.train(b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode));
     c.commit_input_stats();
+    critic_->count_gradient_steps(s.minibatches);
     MetricRecord& m = ctx.out_metrics(0);
     m.set(0, s.value_loss);
     m.set(1, s.grad_norm);
