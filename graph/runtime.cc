@@ -100,16 +100,22 @@ Status Runtime::run_ticks(const std::string& name, int64_t n, int64_t episode) {
   return Status();
 }
 
+Status Runtime::run_episode(int64_t ep) {
+  const Schedule& s = pipeline_->schedule;
+  for (const auto& e : s.episode)
+    for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
+  for (const auto& every : s.every) {
+    if ((ep + 1) % every.episodes != 0) continue;
+    for (const auto& e : every.run)
+      for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
+  }
+  return Status();
+}
+
 Status Runtime::run_schedule(const std::function<Status(int64_t)>& after_episode) {
   const Schedule& s = pipeline_->schedule;
   for (int64_t ep = 0; ep < s.episodes; ++ep) {
-    for (const auto& e : s.episode)
-      for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
-    for (const auto& every : s.every) {
-      if ((ep + 1) % every.episodes != 0) continue;
-      for (const auto& e : every.run)
-        for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
-    }
+    MF_RETURN_IF_ERROR(run_episode(ep));
     if (after_episode) MF_RETURN_IF_ERROR(after_episode(ep));
   }
   return Status();

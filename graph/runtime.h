@@ -49,7 +49,12 @@ class Runtime {
   // The whole schedule. `after_episode(e)` runs after episode e (and its every-K graphs);
   // returning an error stops the run.
   Status run_schedule(const std::function<Status(int64_t episode)>& after_episode = {});
+  // Schedule episode `episode` alone: its "episode" entries, then the "every" entries due after
+  // it ((episode + 1) % K == 0). run_schedule is this for episodes 0..episodes-1.
+  Status run_episode(int64_t episode);
   int64_t ticks() const { return tick_; }
+  // Restores the global tick counter (TickInfo::tick) when resuming from a checkpoint.
+  void set_ticks(int64_t ticks) { tick_ = ticks; }
 
   Resource* resource(const std::string& name) const;
   // Tap: the current value of an output port (valid for the runtime's life).

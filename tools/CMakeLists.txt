@@ -24,13 +24,16 @@ ${mf_cmd_calls}}
 }  // namespace mf::cli
 ")
 
+# mf_train (tools/train/): training sessions, run directories, checkpoints, evaluation.
+add_subdirectory(train)
+
 add_executable(marlflow
   marlflow/main.cc
   marlflow/common.cc
   marlflow/builtins.cc
   ${mf_cmd_sources}
   ${mf_cmd_gen})
-target_link_libraries(marlflow PRIVATE mf_graph mf_core_ops CLI11::CLI11)
+target_link_libraries(marlflow PRIVATE mf_graph mf_core_ops mf_train CLI11::CLI11)
 target_compile_options(marlflow PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 if(TARGET mf_graph_testing)
   target_link_libraries(marlflow PRIVATE mf_graph_testing)
@@ -40,3 +43,28 @@ foreach(f ${mf_cmd_cmake})
   include(${f})
 endforeach()
 install(TARGETS marlflow RUNTIME DESTINATION bin)
+
+# Build facts for `marlflow train`'s manifest.json, taken at configure time.
+find_package(Git QUIET)
+set(mf_git_revision "unknown")
+set(mf_git_dirty 0)
+if(GIT_FOUND)
+  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    OUTPUT_VARIABLE mf_git_out RESULT_VARIABLE mf_git_rc OUTPUT_STRIP_TRAILING_WHITESPACE
+    ERROR_QUIET)
+  if(mf_git_rc EQUAL 0)
+    set(mf_git_revision "${mf_git_out}")
+    execute_process(COMMAND ${GIT_EXECUTABLE} status --porcelain --untracked-files=no
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE mf_git_status ERROR_QUIET)
+    if(NOT "${mf_git_status}" STREQUAL "")
+      set(mf_git_dirty 1)
+    endif()
+  endif()
+endif()
+string(TOUPPER "${CMAKE_BUILD_TYPE}" mf_build_type_upper)
+set(mf_cxx_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${mf_build_type_upper}}")
+string(STRIP "${mf_cxx_flags}" mf_cxx_flags)
+set_property(SOURCE marlflow/cmd_train.cc APPEND PROPERTY COMPILE_DEFINITIONS
+  MF_GIT_REVISION="${mf_git_revision}" MF_GIT_DIRTY=${mf_git_dirty}
+  MF_CXX_FLAGS="${mf_cxx_flags}" MF_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+  MF_CXX_COMPILER_ID="${CMAKE_CXX_COMPILER_ID}")

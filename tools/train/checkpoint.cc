@@ -1,0 +1,230 @@
+#include "tools/train/checkpoint.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "tools/train/run_dir.h"
+
+namespace mf::train {
+
+namespace {
+
+constexpr char kMagic[9] = "MFCKPT01";
+constexpr size_t kAlign = 64;
+
+std::string hex64(uint64_t v) {
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+  return b;
+}
+
+void put_u64(std::string& out, uint64_t v) {
+  for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+}
+
+uint64_t get_u64(const char* p) {
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i)
+    v |= static_cast<uint64_t>(static_cast<unsigned char>(p[i])) << (8 * i);
+  return v;
+}
+
+bool host_is_little_endian() {
+  const uint16_t x = 1;
+  unsigned char c;
+  std::memcpy(&c, &x, 1);
+  return c == 1;
+}
+
+Status sys_error(const std::string& what, const std::string& path) {
+  return Status::error(what + " '" + path + "': " + std::strerror(errno));
+}
+
+}  // namespace
+
+Status write_file_atomic(const std::string& path, const std::string& bytes) {
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const std::string tmp =
+      (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return sys_error("cannot create", tmp);
+  size_t done = 0;
+  while (done < bytes.size()) {
+    ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      Status s = sys_error("cannot write", tmp);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return s;
+    }
+    done += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0) {
+    Status s = sys_error("cannot fsync", tmp);
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return s;
+  }
+  ::close(fd);
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    Status s = sys_error("cannot rename " + tmp + " to", path);
+    ::unlink(tmp.c_str());
+    return s;
+  }
+  int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);
+    ::close(dfd);
+  }
+  return Status();
+}
+
+Status write_checkpoint(const std::string& path, const StateDict& state) {
+  if (!host_is_little_endian()) return Status::error("checkpoints need a little-endian host");
+  nlohmann::ordered_json h;
+  h["format"] = "marlflow-checkpoint";
+  h["version"] = kCheckpointVersion;
+  nlohmann::ordered_json tensors = nlohmann::ordered_json::array();
+  uint64_t offset = 0;
+  for (const auto& [name, t] : state.tensors) {
+    const size_t bytes = t.bytes();
+    tensors.push_back({{"name", name},
+                       {"dtype", t.dtype() == DType::kF32 ? "f32" : "i32"},
+                       {"shape", t.shape().to_vector()},
+                       {"offset", offset},
+                       {"bytes", bytes},
+                       {"xxh64", hex64(XXH64(t.data<std::byte>(), bytes, 0))}});
+    offset += (bytes + kAlign - 1) / kAlign * kAlign;
+  }
+  h["tensors"] = std::move(tensors);
+  nlohmann::ordered_json scalars = nlohmann::ordered_json::object();
+  for (const auto& [name, v] : state.scalars) {
+    uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    scalars[name] = bits;  // bit pattern: exact, NaN and inf included
+  }
+  h["scalars"] = std::move(scalars);
+  h["ints"] = state.ints;
+  h["strings"] = state.strings;
+  h["data_bytes"] = offset;
+  const std::string header = h.dump();
+  std::string out;
+  out.reserve(32 + header.size() + offset);
+  out.append(kMagic, 8);
+  put_u64(out, header.size());
+  out += header;
+  put_u64(out, XXH64(header.data(), header.size(), 0));
+  const size_t data0 = out.size();
+  out.resize(data0 + offset, '\0');
+  size_t at = data0;
+  for (const auto& [name, t] : state.tensors) {
+    if (t.bytes()) std::memcpy(out.data() + at, t.data<std::byte>(), t.bytes());
+    at += (t.bytes() + kAlign - 1) / kAlign * kAlign;
+  }
+  return write_file_atomic(path, out);
+}
+
+Result<StateDict> read_checkpoint(const std::string& path) {
+  auto bad = [&](const std::string& why) -> Status {
+    return Status::error("checkpoint '" + path + "': " + why);
+  };
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return bad("cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string all = ss.str();
+  if (all.size() < 16) return bad("truncated (" + std::to_string(all.size()) + " bytes)");
+  if (std::memcmp(all.data(), kMagic, 6) != 0) return bad("not a marlflow checkpoint (bad magic)");
+  if (std::memcmp(all.data(), kMagic, 8) != 0)
+    return bad("unsupported format version '" + all.substr(6, 2) + "' (this build reads '01')");
+  const uint64_t hlen = get_u64(all.data() + 8);
+  if (hlen > all.size() || 16 + hlen + 8 > all.size())
+    return bad("truncated (header of " + std::to_string(hlen) + " bytes, file has " +
+               std::to_string(all.size()) + ")");
+  const std::string header = all.substr(16, hlen);
+  if (get_u64(all.data() + 16 + hlen) != XXH64(header.data(), header.size(), 0))
+    return bad("header checksum mismatch (corrupted file)");
+  nlohmann::json h;
+  try {
+    h = nlohmann::json::parse(header);
+  } catch (const std::exception& e) {
+    return bad(std::string("header is not JSON: ") + e.what());
+  }
+  try {
+    if (h.value("format", "") != "marlflow-checkpoint")
+      return bad("header format is not marlflow-checkpoint");
+    const int version = h.value("version", -1);
+    if (version != kCheckpointVersion)
+      return bad("version " + std::to_string(version) + ", this build reads version " +
+                 std::to_string(kCheckpointVersion));
+    const uint64_t data0 = 16 + hlen + 8;
+    const uint64_t dbytes = h.at("data_bytes").get<uint64_t>();
+    if (data0 + dbytes != all.size())
+      return bad(all.size() < data0 + dbytes
+                     ? "truncated (" + std::to_string(all.size()) + " bytes, expected " +
+                           std::to_string(data0 + dbytes) + ")"
+                     : "trailing bytes after the data");
+    StateDict d;
+    for (const auto& t : h.at("tensors")) {
+      const std::string name = t.at("name").get<std::string>();
+      const std::string dt = t.at("dtype").get<std::string>();
+      if (dt != "f32" && dt != "i32") return bad("tensor '" + name + "' has dtype " + dt);
+      const Shape shape = Shape::from(t.at("shape").get<std::vector<int64_t>>());
+      Tensor x(dt == "f32" ? DType::kF32 : DType::kI32, shape);
+      const uint64_t off = t.at("offset").get<uint64_t>(), n = t.at("bytes").get<uint64_t>();
+      if (n != x.bytes() || off + n > dbytes) return bad("tensor '" + name + "' is out of bounds");
+      if (n) std::memcpy(x.data<std::byte>(), all.data() + data0 + off, n);
+      if (hex64(XXH64(x.data<std::byte>(), n, 0)) != t.at("xxh64").get<std::string>())
+        return bad("checksum mismatch in tensor '" + name + "' (corrupted file)");
+      d.tensors[name] = std::move(x);
+    }
+    for (const auto& [name, v] : h.at("scalars").items()) {
+      const uint64_t bits = v.get<uint64_t>();
+      double x;
+      std::memcpy(&x, &bits, sizeof x);
+      d.scalars[name] = x;
+    }
+    for (const auto& [name, v] : h.at("ints").items()) d.ints[name] = v.get<int64_t>();
+    for (const auto& [name, v] : h.at("strings").items()) d.strings[name] = v.get<std::string>();
+    return d;
+  } catch (const std::exception& e) {
+    return bad(std::string("malformed header: ") + e.what());
+  }
+}
+
+std::string checkpoint_path(const std::string& run_dir, int64_t episodes_done) {
+  char b[32];
+  std::snprintf(b, sizeof b, "episode-%06lld.ckpt", static_cast<long long>(episodes_done));
+  return (std::filesystem::path(run_dir) / "checkpoints" / b).string();
+}
+
+Result<std::string> latest_checkpoint(const std::string& run_dir) {
+  namespace fs = std::filesystem;
+  const fs::path latest = fs::path(run_dir) / "checkpoints" / "LATEST";
+  std::ifstream f(latest);
+  if (!f) return Status::error("'" + run_dir + "' has no checkpoint (no " + latest.string() + ")");
+  std::string name;
+  std::getline(f, name);
+  while (!name.empty() && (name.back() == '\n' || name.back() == '\r' || name.back() == ' '))
+    name.pop_back();
+  if (name.empty() || name.find('/') != std::string::npos)
+    return Status::error("'" + latest.string() + "' does not name a checkpoint file");
+  const fs::path p = fs::path(run_dir) / "checkpoints" / name;
+  if (!fs::exists(p))
+    return Status::error("'" + latest.string() + "' names " + p.string() + ", which is missing");
+  return p.string();
+}
+
+}  // namespace mf::train

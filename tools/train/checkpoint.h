@@ -1,0 +1,30 @@
+// Checkpoint files: one StateDict in a binary, checksummed, versioned format.
+//
+//   bytes 0..7    magic "MFCKPT01"
+//   bytes 8..15   header length H (u64 little-endian)
+//   H bytes       header: JSON {"format": "marlflow-checkpoint", "version": 1,
+//                 "tensors": [{"name", "dtype" ("f32"|"i32"), "shape", "offset", "bytes",
+//                 "xxh64"}], "scalars": {name: u64 bit pattern}, "ints": {...}, "strings": {...},
+//                 "data_bytes": D}
+//   8 bytes       xxh64 of the header bytes (u64 little-endian)
+//   D bytes       tensor data, raw little-endian, each tensor at its offset (64-byte aligned)
+//
+// Reading refuses a wrong magic/version, a truncated file, and a bad header or tensor checksum,
+// with a message naming the file. Writing is atomic: a temp file in the same directory, fsync,
+// rename over the target, fsync of the directory.
+#pragma once
+
+#include <string>
+
+#include "graph/state_dict.h"
+#include "graph/status.h"
+
+namespace mf::train {
+
+inline constexpr int kCheckpointVersion = 1;
+
+Status write_checkpoint(const std::string& path, const StateDict& state);
+// Writes `bytes` to `path` atomically (temp + fsync + rename + directory fsync).
+Status write_file_atomic(const std::string& path, const std::string& bytes);
+
+}  // namespace mf::train

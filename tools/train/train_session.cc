@@ -1,0 +1,184 @@
+#include "tools/train/train_session.h"
+
+#include <chrono>
+#include <map>
+
+#include "graph/report.h"
+#include "tools/train/checkpoint.h"
+#include "tools/train/run_dir.h"
+
+namespace mf::train {
+
+Result<std::unique_ptr<TrainSession>> TrainSession::create(std::shared_ptr<const Pipeline> pipeline,
+                                                           const SessionOptions& options) {
+  if (!pipeline) return Status::error("no pipeline");
+  RuntimeOptions ro;
+  ro.threads = options.threads;
+  ro.executor = options.executor;
+  auto rt = Runtime::create(pipeline, ro);
+  if (!rt.ok()) return rt.status();
+  std::unique_ptr<TrainSession> s(new TrainSession());
+  s->pipeline_ = std::move(pipeline);
+  s->runtime_ = std::move(rt.value());
+  return s;
+}
+
+int64_t TrainSession::total_episodes() const {
+  return pipeline_->schedule.episodes;
+}
+
+Status TrainSession::run_episode() {
+  if (done())
+    return Status::error("the schedule is finished (" + std::to_string(total_episodes()) +
+                         " episodes)");
+  const auto t0 = std::chrono::steady_clock::now();
+  Status st = runtime_->run_episode(next_);
+  train_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!st.ok()) return st.with_prefix("schedule episode " + std::to_string(next_));
+  ++next_;
+  return Status();
+}
+
+Counters TrainSession::counters() const {
+  std::map<std::string, int64_t> c;
+  for (const auto& rs : pipeline_->resources) {
+    const Resource* r = runtime_->resource(rs.name);
+    if (const auto* src = dynamic_cast<const CounterSource*>(r)) src->add_counters(c);
+  }
+  Counters out;
+  out.env_steps = c["env_steps"];
+  out.agent_steps = c["agent_steps"];
+  out.gradient_steps = c["gradient_steps"];
+  out.episodes = c["episodes"];
+  return out;
+}
+
+Status TrainSession::save_state(StateDict& out, const StateDict* extra) const {
+  MF_RETURN_IF_ERROR(runtime_->save_state(out));
+  StateDict s;
+  s.ints["next_episode"] = next_;
+  s.ints["ticks"] = runtime_->ticks();
+  s.scalars["train_seconds"] = train_seconds_;
+  s.strings["pipeline"] = pipeline_->name;
+  out.merge_prefixed("session", s);
+  if (extra) out.merge_prefixed("run", *extra);
+  return Status();
+}
+
+Status TrainSession::load_state(const StateDict& in, StateDict* extra) {
+  const StateDict s = in.sub("session");
+  auto ne = s.ints.find("next_episode");
+  auto tk = s.ints.find("ticks");
+  if (ne == s.ints.end() || tk == s.ints.end())
+    return Status::error("the state has no session entries (session.next_episode, session.ticks)");
+  if (ne->second < 0 || ne->second > total_episodes())
+    return Status::error("the state is at schedule episode " + std::to_string(ne->second) +
+                         ", outside this pipeline's " + std::to_string(total_episodes()));
+  MF_RETURN_IF_ERROR(runtime_->load_state(in));
+  next_ = ne->second;
+  runtime_->set_ticks(tk->second);
+  auto ts = s.scalars.find("train_seconds");
+  train_seconds_ = ts == s.scalars.end() ? 0.0 : ts->second;
+  if (extra) *extra = in.sub("run");
+  return Status();
+}
+
+Status TrainSession::save_checkpoint(const std::string& path, const StateDict* extra) const {
+  StateDict d;
+  MF_RETURN_IF_ERROR(save_state(d, extra));
+  return write_checkpoint(path, d);
+}
+
+Status TrainSession::load_checkpoint(const std::string& path, StateDict* extra) {
+  auto d = read_checkpoint(path);
+  if (!d.ok()) return d.status();
+  return load_state(d.value(), extra).with_prefix("checkpoint '" + path + "'");
+}
+
+Result<SwapReport> TrainSession::swap_with(const Runtime::SwapFn& swap) {
+  return runtime_->swap_with(swap);
+}
+
+namespace {
+
+void rename_in(nlohmann::json& j, const std::string& from, const std::string& to) {
+  if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      if ((it.key() == "type" || it.key() == "op") && it.value().is_string()) {
+        const std::string v = it.value().get<std::string>();
+        if (v.rfind(from + ".", 0) == 0) it.value() = to + v.substr(from.size());
+      } else {
+        rename_in(it.value(), from, to);
+      }
+    }
+  } else if (j.is_array()) {
+    for (auto& x : j) rename_in(x, from, to);
+  }
+}
+
+bool same_state(const StateDict& a, const StateDict& b) {
+  if (a.tensors.size() != b.tensors.size() || a.scalars != b.scalars || a.ints != b.ints)
+    return false;
+  for (const auto& [k, t] : a.tensors) {
+    auto it = b.tensors.find(k);
+    if (it == b.tensors.end() || !t.bitwise_equal(it->second)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+nlohmann::json rename_plugin(const nlohmann::json& pipeline, const std::string& from,
+                             const std::string& to) {
+  nlohmann::json j = pipeline;
+  rename_in(j, from, to);
+  if (j.contains("plugins") && j["plugins"].is_array())
+    for (auto& p : j["plugins"])
+      if (p.is_string() && p.get<std::string>() == from) p = to;
+  return j;
+}
+
+std::string SwapLine::text() const {
+  if (what.rfind("node ", 0) == 0) return what + ": operator swapped";
+  if (what.rfind("resource ", 0) != 0) return what;
+  if (stateless) return what + ": swapped (no state)";
+  return what + (kept ? ": kept (state carried)" : ": rebuilt (inputs differ)");
+}
+
+Result<std::vector<SwapLine>> swap_plugin(TrainSession& session, PluginLoader& loader,
+                                          const std::string& from, const std::string& to) {
+  Runtime& rt = session.runtime();
+  const Pipeline& p = session.pipeline();
+  // Resource states before the swap (the runtime's pipeline keeps its original names).
+  std::map<std::string, StateDict> before;
+  for (const auto& rs : p.resources) {
+    StateDict d;
+    MF_RETURN_IF_ERROR(rt.resource(rs.name)->save_state(d));
+    before[rs.name] = std::move(d);
+  }
+  auto report = session.swap_with([&](SwapTarget& target, const TickInfo& tick) {
+    return loader.hot_swap(from, to, target, tick);
+  });
+  if (!report.ok()) return report.status().with_prefix("swap " + from + " -> " + to);
+  std::vector<SwapLine> lines;
+  for (const std::string& r : report.value().resources) {
+    SwapLine l;
+    const std::string name = r.substr(0, r.find(':'));
+    l.what = "resource '" + name + "'" + r.substr(r.find(':'));
+    StateDict after;
+    if (Resource* res = rt.resource(name)) MF_RETURN_IF_ERROR(res->save_state(after));
+    const StateDict& b = before[name];
+    l.stateless = b.empty() && after.empty();
+    StateDict b2 = b, a2 = after;  // counters and kind tags are not weights
+    b2.strings.clear();
+    a2.strings.clear();
+    l.kept = same_state(b2, a2);
+    lines.push_back(std::move(l));
+  }
+  for (const std::string& n : report.value().nodes) lines.push_back(SwapLine{"node " + n});
+  for (const std::string& w : report.value().warnings)
+    lines.push_back(SwapLine{"warning: " + w, false, true});
+  return lines;
+}
+
+}  // namespace mf::train
