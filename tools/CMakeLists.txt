@@ -62,7 +62,9 @@ if(GIT_FOUND)
   endif()
 endif()
 string(TOUPPER "${CMAKE_BUILD_TYPE}" mf_build_type_upper)
-set(mf_cxx_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${mf_build_type_upper}}")
+get_directory_property(mf_dir_options COMPILE_OPTIONS)
+list(JOIN mf_dir_options " " mf_dir_options)
+set(mf_cxx_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${mf_build_type_upper}} ${mf_dir_options}")
 string(STRIP "${mf_cxx_flags}" mf_cxx_flags)
 set_property(SOURCE marlflow/cmd_train.cc APPEND PROPERTY COMPILE_DEFINITIONS
   MF_GIT_REVISION="${mf_git_revision}" MF_GIT_DIRTY=${mf_git_dirty}

@@ -101,18 +101,36 @@ Result<SwapReport> TrainSession::swap_with(const Runtime::SwapFn& swap) {
 
 namespace {
 
-void rename_in(nlohmann::json& j, const std::string& from, const std::string& to) {
+void rename_in(nlohmann::json& j, const std::string& from, const std::string& to,
+               const Registry* registry) {
   if (j.is_object()) {
-    for (auto it = j.begin(); it != j.end(); ++it) {
-      if ((it.key() == "type" || it.key() == "op") && it.value().is_string()) {
-        const std::string v = it.value().get<std::string>();
-        if (v.rfind(from + ".", 0) == 0) it.value() = to + v.substr(from.size());
-      } else {
-        rename_in(it.value(), from, to);
+    for (const char* key : {"type", "op"}) {
+      auto it = j.find(key);
+      if (it == j.end() || !it->is_string()) continue;
+      const std::string v = it->get<std::string>();
+      if (v.rfind(from + ".", 0) != 0) continue;
+      const std::string renamed = to + v.substr(from.size());
+      *it = renamed;
+      // Parameters the new entry does not know (e.g. IPPO's critic agent_id) are dropped.
+      auto params = j.find("params");
+      if (registry == nullptr || params == j.end() || !params->is_object()) continue;
+      const std::vector<ParamSpec>* specs = nullptr;
+      if (std::string(key) == "op") {
+        if (const OperatorEntry* e = registry->find_operator(renamed)) specs = &e->contract.params;
+      } else if (const ResourceEntry* e = registry->find_resource(renamed)) {
+        specs = &e->contract.params;
+      }
+      if (specs == nullptr) continue;
+      for (auto p = params->begin(); p != params->end();) {
+        bool known = false;
+        for (const ParamSpec& ps : *specs) known = known || ps.name == p.key();
+        p = known ? std::next(p) : params->erase(p);
       }
     }
+    for (auto& [k, v] : j.items())
+      if (v.is_structured()) rename_in(v, from, to, registry);
   } else if (j.is_array()) {
-    for (auto& x : j) rename_in(x, from, to);
+    for (auto& x : j) rename_in(x, from, to, registry);
   }
 }
 
@@ -129,9 +147,9 @@ bool same_state(const StateDict& a, const StateDict& b) {
 }  // namespace
 
 nlohmann::json rename_plugin(const nlohmann::json& pipeline, const std::string& from,
-                             const std::string& to) {
+                             const std::string& to, const Registry* registry) {
   nlohmann::json j = pipeline;
-  rename_in(j, from, to);
+  rename_in(j, from, to, registry);
   if (j.contains("plugins") && j["plugins"].is_array())
     for (auto& p : j["plugins"])
       if (p.is_string() && p.get<std::string>() == from) p = to;

@@ -14,6 +14,7 @@
 #include "graph/pipeline.h"
 #include "graph/plugin_loader.h"
 #include "graph/plugin_swap.h"
+#include "graph/registry.h"
 #include "graph/runtime.h"
 #include "graph/state_dict.h"
 #include "graph/status.h"
@@ -69,9 +70,10 @@ class TrainSession {
 };
 
 // The pipeline JSON with every "type"/"op" "<from>.x" renamed to "<to>.x" and `from` replaced
-// by `to` in "plugins" (what runs after a swap from plugin `from` to `to`).
+// by `to` in "plugins" (what runs after a swap from plugin `from` to `to`). With a registry (that
+// holds `to`'s entries), parameters a renamed entry does not declare are dropped.
 nlohmann::json rename_plugin(const nlohmann::json& pipeline, const std::string& from,
-                             const std::string& to);
+                             const std::string& to, const Registry* registry = nullptr);
 
 // One line per swapped resource / operator of a plugin swap.
 struct SwapLine {
