@@ -1,0 +1,263 @@
+// marlflow bench train PIPELINE: training throughput and time to a target evaluation return, one
+// forked child process per thread count (so peak RSS is per run); each child trains, evaluates
+// every K schedule episodes with the evaluation protocol (tools/train/evaluator.h) and reports one
+// JSON line back through a pipe. Evaluation time is excluded from every training rate and time.
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "graph/runtime.h"
+#include "tools/marlflow/commands.h"
+#include "tools/train/evaluator.h"
+#include "tools/train/train_session.h"
+
+namespace mf::cli {
+namespace {
+
+using ojson = nlohmann::ordered_json;
+
+struct BenchTrainArgs {
+  PipelineArgs pipeline;
+  std::optional<double> target;
+  int64_t check_every = 10;
+  std::string threads_list = "1,2";
+  std::optional<int64_t> episodes;
+  int eval_episodes = 0;
+  bool json = false;
+};
+
+ojson nullable(bool has, double v) {
+  return has && std::isfinite(v) ? ojson(v) : ojson(nullptr);
+}
+
+// The child's whole run; returns its JSON report (or {"error": ...}).
+ojson bench_child(const BenchTrainArgs& a, int threads) {
+  PipelineArgs pa = a.pipeline;
+  pa.threads = threads;
+  if (a.episodes) pa.sets.push_back("schedule.episodes=" + std::to_string(*a.episodes));
+  LoadResult r = load_pipeline(pa);
+  if (!r.ok()) return {{"threads", threads}, {"error", "pipeline does not validate"}};
+  const Pipeline& p = *r.pipeline;
+  auto made = train::TrainSession::create(r.pipeline);
+  if (!made.ok()) return {{"threads", threads}, {"error", made.status().message()}};
+  train::TrainSession& session = *made.value();
+  const Runtime& rt = session.runtime();
+  train::EvalOptions eo;
+  eo.episodes = a.eval_episodes;
+  eo.threads = threads;
+  eo.load_plugin = plugin_loader();
+  auto ev = train::Evaluator::create(p, registry(), eo);
+  if (!ev.ok()) return {{"threads", threads}, {"error", ev.status().message()}};
+
+  double eval_s = 0, ttr = 0, final_mean = NAN, final_std = NAN;
+  int64_t etr = 0, evaluations = 0, env_episodes_at_target = 0;
+  bool reached = false;
+  ojson curve = ojson::array();
+  const int64_t total = p.schedule.episodes;
+  for (int64_t ep = 0; ep < total; ++ep) {
+    Status st = session.run_episode();  // timed inside: evaluation time is not counted
+    if (!st.ok()) return {{"threads", threads}, {"error", st.message()}};
+    const double train_s = session.train_seconds();
+    const bool check = (a.check_every > 0 && (ep + 1) % a.check_every == 0) || ep + 1 == total;
+    if (!check) continue;
+    auto res = ev.value()->evaluate(rt);
+    if (!res.ok()) return {{"threads", threads}, {"error", res.status().message()}};
+    ++evaluations;
+    eval_s += res.value().seconds;
+    final_mean = res.value().metrics.at("raw_return").mean;
+    final_std = res.value().metrics.at("raw_return").std;
+    curve.push_back({{"episode", ep + 1}, {"train_s", train_s}, {"raw_return", final_mean}});
+    if (a.target && !reached && final_mean >= *a.target) {
+      reached = true;
+      ttr = train_s;
+      etr = ep + 1;
+      env_episodes_at_target = session.counters().episodes;
+    }
+  }
+  const train::Counters counters = session.counters();
+  const double env_steps = static_cast<double>(counters.env_steps);
+  const double train_s = session.train_seconds();
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  ojson out;
+  out["threads"] = threads;
+  out["schedule_episodes"] = total;
+  out["training_episodes"] = counters.episodes;
+  out["env_steps"] = counters.env_steps;
+  out["gradient_steps"] = counters.gradient_steps;
+  out["train_s"] = train_s;
+  out["env_steps_per_s"] = nullable(train_s > 0, env_steps / train_s);
+  out["time_to_return_s"] = nullable(reached, ttr);
+  out["episodes_to_return"] = reached ? ojson(etr) : ojson(nullptr);
+  out["training_episodes_to_return"] = reached ? ojson(env_episodes_at_target) : ojson(nullptr);
+  out["peak_rss_mb"] = static_cast<double>(ru.ru_maxrss) / 1024.0;
+  out["final_return"] = nullable(true, final_mean);
+  out["final_return_std"] = nullable(true, final_std);
+  out["eval_episodes"] = ev.value()->layout().episodes;
+  out["evaluations"] = evaluations;
+  out["eval_s"] = eval_s;
+  out["curve"] = curve;
+  return out;
+}
+
+// Forks a child for one thread count; its report comes back as one line on a pipe.
+ojson run_in_child(const BenchTrainArgs& a, int threads) {
+  int fds[2];
+  if (pipe(fds) != 0) return {{"threads", threads}, {"error", "pipe failed"}};
+  std::cout.flush();
+  std::cerr.flush();
+  pid_t pid = fork();
+  if (pid < 0) {
+    close(fds[0]);
+    close(fds[1]);
+    return {{"threads", threads}, {"error", "fork failed"}};
+  }
+  if (pid == 0) {
+    close(fds[0]);
+    std::string line;
+    try {
+      line = bench_child(a, threads).dump() + "\n";
+    } catch (const std::exception& e) {
+      line = ojson{{"threads", threads}, {"error", e.what()}}.dump() + "\n";
+    }
+    size_t done = 0;
+    while (done < line.size()) {
+      ssize_t n = write(fds[1], line.data() + done, line.size() - done);
+      if (n <= 0) break;
+      done += static_cast<size_t>(n);
+    }
+    close(fds[1]);
+    _exit(0);
+  }
+  close(fds[1]);
+  std::string text;
+  char buf[4096];
+  for (;;) {
+    ssize_t n = read(fds[0], buf, sizeof buf);
+    if (n <= 0) break;
+    text.append(buf, static_cast<size_t>(n));
+  }
+  close(fds[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  try {
+    return ojson::parse(text);
+  } catch (const std::exception&) {
+    std::ostringstream os;
+    os << "child exited without a report (status " << status << ")";
+    return {{"threads", threads}, {"error", os.str()}};
+  }
+}
+
+std::vector<int> parse_threads_list(const std::string& s) {
+  std::vector<int> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      size_t used = 0;
+      int t = std::stoi(item, &used);
+      if (used != item.size() || t < 1 || t > 256) return {};
+      out.push_back(t);
+    } catch (const std::exception&) {
+      return {};
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void add_bench_train_command(CLI::App& app) {
+  auto a = std::make_shared<BenchTrainArgs>();
+  CLI::App* cmd = bench_command(app)->add_subcommand(
+      "train",
+      "training env-steps/s and time to a target evaluation return, one child per thread count");
+  cmd->add_option("file", a->pipeline.file, "pipeline JSON file (with an evaluation section)")
+      ->required();
+  cmd->add_option("--seed", a->pipeline.seed, "override the pipeline seed");
+  cmd->add_option("--set", a->pipeline.sets,
+                  "override a value: dotted.path=value (JSON, else string); repeatable");
+  cmd->add_option("--target", a->target,
+                  "evaluation raw_return mean to reach (time_to_return_s is null if never)");
+  cmd->add_option("--check-every", a->check_every,
+                  "evaluate every K schedule episodes (and after the last); 0: only at the end")
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
+  cmd->add_option("--threads-list", a->threads_list, "comma-separated thread counts, e.g. 1,2");
+  cmd->add_option("--episodes", a->episodes, "schedule episodes to train (default: the pipeline's)")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 40));
+  cmd->add_option("--eval-episodes", a->eval_episodes,
+                  "evaluation episodes (default: the pipeline's evaluation.episodes)")
+      ->check(CLI::Range(0, 10000000));
+  cmd->add_flag("--json", a->json, "end with a JSON summary line");
+  cmd->callback([a] {
+    const std::vector<int> threads = parse_threads_list(a->threads_list);
+    if (threads.empty()) {
+      std::cerr << "error: --threads-list must be comma-separated ints in [1, 256]\n";
+      throw Exit{1};
+    }
+    {
+      LoadResult r = load_pipeline(a->pipeline);  // diagnostics before any child starts
+      if (!r.ok()) throw Exit{1};
+      if (!r.pipeline->evaluation.present) {
+        std::cerr << "error: pipeline '" << r.pipeline->name
+                  << "' has no \"evaluation\" section (docs/schema.md)\n";
+        throw Exit{1};
+      }
+    }
+    ojson runs = ojson::array();
+    bool failed = false;
+    double rate1 = NAN, rate2 = NAN;
+    for (int t : threads) {
+      ojson run = run_in_child(*a, t);
+      if (run.contains("error")) {
+        std::cerr << "error (threads " << t << "): " << run["error"].get<std::string>() << "\n";
+        failed = true;
+      } else {
+        const double rate =
+            run["env_steps_per_s"].is_number() ? run["env_steps_per_s"].get<double>() : NAN;
+        if (t == 1) rate1 = rate;
+        if (t == 2) rate2 = rate;
+        std::cout << "threads " << t << ": " << std::fixed << std::setprecision(0) << rate
+                  << " env-steps/s over " << run["schedule_episodes"] << " schedule episodes ("
+                  << std::setprecision(2) << run["train_s"].get<double>() << " s training, "
+                  << run["eval_s"].get<double>() << " s evaluating), final eval raw_return "
+                  << (run["final_return"].is_number() ? run["final_return"].get<double>() : NAN)
+                  << ", time to return "
+                  << (run["time_to_return_s"].is_null() ? std::string("never")
+                                                        : run["time_to_return_s"].dump() + " s")
+                  << ", peak RSS " << std::setprecision(1) << run["peak_rss_mb"].get<double>()
+                  << " MB\n"
+                  << std::defaultfloat;
+      }
+      runs.push_back(run);
+    }
+    const bool scaled = std::isfinite(rate1) && std::isfinite(rate2) && rate1 > 0;
+    if (scaled) std::cout << "scaling (2 threads / 1 thread): " << rate2 / rate1 << "\n";
+    if (a->json) {
+      ojson j;
+      j["bench"] = "train";
+      j["pipeline"] = a->pipeline.file;
+      j["target"] = a->target ? ojson(*a->target) : ojson(nullptr);
+      j["check_every"] = a->check_every;
+      j["eval_episodes"] = runs.empty() || !runs[0].contains("eval_episodes")
+                               ? ojson(a->eval_episodes)
+                               : runs[0]["eval_episodes"];
+      j["runs"] = runs;
+      j["scaling"] = scaled ? ojson(rate2 / rate1) : ojson(nullptr);
+      std::cout << j.dump() << "\n";
+    }
+    if (failed) throw Exit{1};
+  });
+}
+
+}  // namespace mf::cli
