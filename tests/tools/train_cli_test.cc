@@ -1,0 +1,336 @@
+// `marlflow train` as the real binary on the smoke pipelines, in temporary directories:
+// metrics.csv identical with 1 and 2 threads, halt/SIGKILL and resume end with the numbers of an
+// uninterrupted run, the run directory's contents, --swap-at (IPPO -> MAPPO), and refusals.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "operators/metrics/episode_metrics.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const std::string kBin = MF_MARLFLOW_BIN;
+
+std::string pipeline(const std::string& name) {
+  return std::string(MF_SOURCE_DIR) + "/pipelines/" + name;
+}
+
+std::string read_all(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+json read_json(const fs::path& p) {
+  return json::parse(read_all(p));
+}
+
+struct Outcome {
+  int code = -1;
+  std::string err;  // stderr
+};
+
+pid_t spawn(const std::vector<std::string>& args, const fs::path& err_file) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    int fd = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    int null = ::open("/dev/null", O_WRONLY);
+    if (fd >= 0) ::dup2(fd, 2);
+    if (null >= 0) ::dup2(null, 1);
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(kBin.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    ::setenv("MARLFLOW_PLUGIN_PATH", MF_ALGO_PLUGIN_DIR, 1);
+    ::execv(kBin.c_str(), argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+int wait_code(pid_t pid) {
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  return 128 + WTERMSIG(status);
+}
+
+class TrainCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    tmp_ = fs::temp_directory_path() /
+           ("mf_train_cli_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  void TearDown() override { fs::remove_all(tmp_); }
+
+  Outcome train(const std::vector<std::string>& args) {
+    std::vector<std::string> a = {"train"};
+    a.insert(a.end(), args.begin(), args.end());
+    const fs::path err = tmp_ / ("stderr_" + std::to_string(runs_++) + ".txt");
+    Outcome r;
+    r.code = wait_code(spawn(a, err));
+    r.err = read_all(err);
+    return r;
+  }
+  std::string dir(const std::string& name) const { return (tmp_ / name).string(); }
+
+  fs::path tmp_;
+  int runs_ = 0;
+};
+
+TEST_F(TrainCli, MetricsCsvIsIdenticalWithOneAndTwoThreads) {
+  for (const char* p : {"mappo_smoke.json", "ippo_smoke.json"}) {
+    const std::string a = dir(std::string(p) + "_t1"), b = dir(std::string(p) + "_t2");
+    Outcome ra = train({pipeline(p), "--threads", "1", "--out", a, "--quiet"});
+    Outcome rb = train({pipeline(p), "--threads", "2", "--out", b, "--quiet"});
+    ASSERT_EQ(ra.code, 0) << ra.err;
+    ASSERT_EQ(rb.code, 0) << rb.err;
+    const std::string ca = read_all(fs::path(a) / "metrics.csv");
+    EXPECT_GT(ca.size(), 100u);
+    EXPECT_EQ(ca, read_all(fs::path(b) / "metrics.csv")) << p;
+    EXPECT_EQ(read_all(fs::path(a) / "eval.csv"), read_all(fs::path(b) / "eval.csv")) << p;
+    const json sa = read_json(fs::path(a) / "summary.json");
+    const json sb = read_json(fs::path(b) / "summary.json");
+    EXPECT_EQ(sa["eval"]["metrics"], sb["eval"]["metrics"]) << p;
+    EXPECT_EQ(sa["threads"], 1);
+    EXPECT_EQ(sb["threads"], 2);
+  }
+}
+
+TEST_F(TrainCli, HaltAndResumeEndWithTheNumbersOfAnUninterruptedRun) {
+  const std::string full = dir("full"), cut = dir("cut");
+  Outcome r =
+      train({pipeline("mappo_smoke.json"), "--out", full, "--checkpoint-every", "2", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  // Halted after episode 3: not on a checkpoint boundary (the checkpoint is at 2).
+  Outcome h = train({pipeline("mappo_smoke.json"), "--out", cut, "--checkpoint-every", "2",
+                     "--threads", "2", "--quiet", "--halt-after-episode", "3"});
+  EXPECT_EQ(h.code, 75) << h.err;
+  EXPECT_FALSE(fs::exists(fs::path(cut) / "summary.json"));
+  EXPECT_EQ(read_all(fs::path(cut) / "checkpoints" / "LATEST"), "episode-000002.ckpt\n");
+  Outcome res = train({"--resume", cut, "--threads", "1", "--quiet"});
+  ASSERT_EQ(res.code, 0) << res.err;
+  EXPECT_EQ(read_all(fs::path(full) / "metrics.csv"), read_all(fs::path(cut) / "metrics.csv"));
+  const json a = read_json(fs::path(full) / "summary.json");
+  const json b = read_json(fs::path(cut) / "summary.json");
+  EXPECT_EQ(a["eval"]["metrics"], b["eval"]["metrics"]);
+  for (const char* k : {"env_steps", "agent_steps", "gradient_steps", "episodes"})
+    EXPECT_EQ(a[k], b[k]) << k;
+  EXPECT_EQ(read_all(fs::path(full) / "eval.csv"), read_all(fs::path(cut) / "eval.csv"));
+}
+
+TEST_F(TrainCli, SigkillThenResumeEndsWithTheNumbersOfAnUninterruptedRun) {
+  const std::vector<std::string> common = {pipeline("mappo_smoke.json"),
+                                           "--set",
+                                           "schedule.episodes=120",
+                                           "--checkpoint-every",
+                                           "5",
+                                           "--quiet",
+                                           "--no-eval"};
+  const std::string full = dir("full"), killed = dir("killed");
+  std::vector<std::string> a = common;
+  a.insert(a.end(), {"--out", full});
+  Outcome r = train(a);
+  ASSERT_EQ(r.code, 0) << r.err;
+
+  std::vector<std::string> b = {"train"};
+  b.insert(b.end(), common.begin(), common.end());
+  b.insert(b.end(), {"--out", killed});
+  const pid_t pid = spawn(b, tmp_ / "killed_stderr.txt");
+  const fs::path latest = fs::path(killed) / "checkpoints" / "LATEST";
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(latest) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  ASSERT_TRUE(fs::exists(latest));
+  ::kill(pid, SIGKILL);
+  EXPECT_EQ(wait_code(pid), 128 + SIGKILL);
+  EXPECT_FALSE(fs::exists(fs::path(killed) / "summary.json"));  // killed mid-run
+
+  Outcome res = train({"--resume", killed, "--quiet"});
+  ASSERT_EQ(res.code, 0) << res.err;
+  EXPECT_EQ(read_all(fs::path(full) / "metrics.csv"), read_all(fs::path(killed) / "metrics.csv"));
+  const json sa = read_json(fs::path(full) / "summary.json");
+  const json sb = read_json(fs::path(killed) / "summary.json");
+  for (const char* k : {"env_steps", "agent_steps", "gradient_steps", "episodes"})
+    EXPECT_EQ(sa[k], sb[k]) << k;
+  // Only the last two checkpoints (+ LATEST) are kept.
+  int ckpts = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(killed) / "checkpoints"))
+    ckpts += e.path().extension() == ".ckpt";
+  EXPECT_EQ(ckpts, 2);
+}
+
+std::vector<std::string> split(const std::string& line, char sep) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  std::string x;
+  while (std::getline(ss, x, sep)) out.push_back(x);
+  return out;
+}
+
+TEST_F(TrainCli, RunDirectoryHoldsEveryFileColumnAndCounter) {
+  const std::string out = dir("run");
+  Outcome r = train({pipeline("mappo_smoke.json"), "--out", out, "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const fs::path d(out);
+  for (const char* f : {"pipeline.json", "run.json", "manifest.json", "metrics.csv", "summary.json",
+                        "eval.csv", "checkpoints/LATEST"})
+    EXPECT_TRUE(fs::exists(d / f)) << f;
+  EXPECT_FALSE(fs::exists(d / "pipeline_final.json"));
+
+  const json p = read_json(d / "pipeline.json");
+  const json& res = p.at("resources");
+  const int64_t envs = res["env"]["params"]["envs"], steps = res["env"]["params"]["max_cycles"];
+  const int64_t agents = res["env"]["params"]["agents"];
+  const int64_t episodes = p["schedule"]["episodes"];
+  auto updates = [&](const char* who) {
+    return res[who]["params"]["epochs"].get<int64_t>() *
+           res[who]["params"]["minibatches"].get<int64_t>();
+  };
+
+  // metrics.csv: every metric of metrics.md plus the curriculum values, one row per episode.
+  std::ifstream csv(d / "metrics.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  const std::vector<std::string> cols = split(header, ',');
+  const std::set<std::string> colset(cols.begin(), cols.end());
+  EXPECT_EQ(cols.at(0), "episode");
+  EXPECT_EQ(cols.at(1), "env");
+  for (mf::metrics::Metric m : mf::metrics::all_metrics())
+    EXPECT_TRUE(colset.count(std::string(mf::metrics::metric_name(m)))) << metric_name(m);
+  for (const auto& [k, v] : res["curriculum"]["params"].items())
+    if (v.is_array()) {
+      EXPECT_TRUE(colset.count(k)) << "curriculum value " << k;
+    }
+  int64_t rows = 0;
+  std::string last;
+  while (std::getline(csv, line)) {
+    EXPECT_EQ(split(line, ',').size(), cols.size());
+    ++rows;
+    last = line;
+  }
+  EXPECT_EQ(rows, envs * episodes);
+  EXPECT_EQ(split(last, ',').at(0), std::to_string(episodes - 1));
+
+  const json s = read_json(d / "summary.json");
+  for (const char* k : {"pipeline", "pipeline_hash", "seed", "threads", "episodes", "env_steps",
+                        "agent_steps", "gradient_steps", "wall_s", "train_s", "env_steps_per_s",
+                        "peak_rss_mb", "eval", "train_tail"})
+    EXPECT_TRUE(s.contains(k)) << k;
+  EXPECT_EQ(s["pipeline"], p["pipeline"]);
+  EXPECT_EQ(s["env_steps"].get<int64_t>(), envs * episodes * steps);
+  EXPECT_EQ(s["agent_steps"].get<int64_t>(), agents * envs * episodes * steps);
+  EXPECT_EQ(s["episodes"].get<int64_t>(), envs * episodes);
+  EXPECT_EQ(s["gradient_steps"].get<int64_t>(), episodes * (updates("actor") + updates("critic")));
+  EXPECT_GT(s["env_steps_per_s"].get<double>(), 0.0);
+  EXPECT_GT(s["peak_rss_mb"].get<double>(), 1.0);
+  EXPECT_GE(s["wall_s"].get<double>(), s["train_s"].get<double>());
+  EXPECT_EQ(s["pipeline_hash"].get<std::string>().size(), 16u);
+  for (mf::metrics::Metric m : mf::metrics::all_metrics()) {
+    const json& e = s["eval"]["metrics"][std::string(mf::metrics::metric_name(m))];
+    EXPECT_TRUE(e.contains("mean") && e.contains("std") && e.contains("n")) << metric_name(m);
+    EXPECT_GT(e["n"].get<int64_t>(), 0);
+  }
+  const json m = read_json(d / "manifest.json");
+  for (const char* k : {"marlflow_revision", "dirty", "compiler", "compiler_version", "cxx_flags",
+                        "build_type", "cpu_model", "threads", "hostname"})
+    EXPECT_TRUE(m.contains(k)) << k;
+  const json run = read_json(d / "run.json");
+  for (const char* k :
+       {"version", "file", "seed", "threads", "sets", "swap_at", "checkpoint_every"})
+    EXPECT_TRUE(run.contains(k)) << k;
+}
+
+TEST_F(TrainCli, SwapAtKeepsTheActorRebuildsTheCriticAndResumesAcrossTheSwap) {
+  const std::string full = dir("full"), cut = dir("cut");
+  Outcome r =
+      train({pipeline("ippo_smoke.json"), "--out", full, "--swap-at", "2=mappo", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("resource 'actor': ippo.actor -> mappo.actor: kept (state carried)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("resource 'critic': ippo.critic -> mappo.critic: rebuilt (inputs differ)"),
+            std::string::npos)
+      << r.err;
+  const std::string final_text = read_all(fs::path(full) / "pipeline_final.json");
+  EXPECT_EQ(final_text.find("\"ippo."), std::string::npos);
+  EXPECT_NE(final_text.find("\"mappo.actor\""), std::string::npos);
+  EXPECT_NE(final_text.find("\"mappo.update_critic\""), std::string::npos);
+  EXPECT_EQ(read_json(fs::path(full) / "run.json")["swap_at"][0]["plugin"], "mappo");
+
+  // Halted after the swap (episode 3, checkpoint at 2 taken before the swap): the resume creates
+  // IPPO, performs the swap still ahead, and ends where the uninterrupted swapped run did.
+  Outcome h = train({pipeline("ippo_smoke.json"), "--out", cut, "--swap-at", "2=mappo",
+                     "--checkpoint-every", "2", "--quiet", "--halt-after-episode", "3"});
+  EXPECT_EQ(h.code, 75) << h.err;
+  Outcome res = train({"--resume", cut, "--quiet"});
+  ASSERT_EQ(res.code, 0) << res.err;
+  EXPECT_EQ(read_all(fs::path(full) / "metrics.csv"), read_all(fs::path(cut) / "metrics.csv"));
+  EXPECT_EQ(read_all(fs::path(full) / "eval.csv"), read_all(fs::path(cut) / "eval.csv"));
+
+  // A checkpoint after the swap: the resume re-applies it (create, swap, load state).
+  const std::string cut2 = dir("cut2");
+  Outcome h2 = train({pipeline("ippo_smoke.json"), "--out", cut2, "--swap-at", "1=mappo",
+                      "--checkpoint-every", "2", "--quiet", "--halt-after-episode", "3"});
+  EXPECT_EQ(h2.code, 75) << h2.err;
+  Outcome res2 = train({"--resume", cut2, "--quiet"});
+  ASSERT_EQ(res2.code, 0) << res2.err;
+  const std::string full2 = dir("full2");
+  Outcome r2 =
+      train({pipeline("ippo_smoke.json"), "--out", full2, "--swap-at", "1=mappo", "--quiet"});
+  ASSERT_EQ(r2.code, 0) << r2.err;
+  EXPECT_EQ(read_all(fs::path(full2) / "metrics.csv"), read_all(fs::path(cut2) / "metrics.csv"));
+}
+
+TEST_F(TrainCli, RefusesBadSwapsForeignDirectoriesAndCorruptedCheckpoints) {
+  auto refused = [&](const std::vector<std::string>& args, const std::string& says) {
+    Outcome r = train(args);
+    EXPECT_EQ(r.code, 1) << r.err;
+    EXPECT_NE(r.err.find(says), std::string::npos) << r.err;
+  };
+  const std::string ippo = pipeline("ippo_smoke.json");
+  refused({ippo, "--out", dir("x1"), "--swap-at", "two=mappo"}, "not an integer");
+  refused({ippo, "--out", dir("x2"), "--swap-at", "2mappo"}, "must be EPISODE=PLUGIN");
+  refused({ippo, "--out", dir("x3"), "--swap-at", "0=mappo"}, "must be in [1, 3]");
+  refused({ippo, "--out", dir("x4"), "--swap-at", "4=mappo"}, "must be in [1, 3]");
+  refused({ippo, "--out", dir("x5"), "--swap-at", "2=no_such_plugin"}, "unknown plugin");
+  EXPECT_FALSE(fs::exists(dir("x3")));  // refused before anything is written
+  refused({"--resume", tmp_.string()}, "not a marlflow train run directory");
+
+  const std::string run = dir("run");
+  Outcome ok = train({pipeline("mappo_smoke.json"), "--out", run, "--quiet", "--no-eval",
+                      "--checkpoint-every", "2", "--halt-after-episode", "3"});
+  ASSERT_EQ(ok.code, 75) << ok.err;
+  // A non-empty --out that holds this pipeline's run: points at --resume.
+  refused({pipeline("mappo_smoke.json"), "--out", run}, "--resume");
+  const fs::path ckpt = fs::path(run) / "checkpoints" / "episode-000002.ckpt";
+  std::string bytes = read_all(ckpt);
+  ASSERT_GT(bytes.size(), 100u);
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x10);
+  {
+    std::ofstream f(ckpt, std::ios::binary | std::ios::trunc);
+    f << bytes;
+  }
+  refused({"--resume", run}, ckpt.string());
+}
+
+}  // namespace

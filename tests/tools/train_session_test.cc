@@ -1,0 +1,259 @@
+// TrainSession on the smoke pipelines: counters, checkpoint round trip (a restored session ends
+// bitwise where an uninterrupted one does), the checkpoint format's refusals, and an IPPO -> MAPPO
+// swap that keeps the actor's weights bit for bit and rebuilds the critic.
+#include "tools/train/train_session.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "tests/pipelines/pipeline_env.h"
+#include "tools/train/checkpoint.h"
+#include "tools/train/run_dir.h"
+
+namespace mf::test {
+namespace {
+
+namespace fs = std::filesystem;
+using train::TrainSession;
+
+std::unique_ptr<TrainSession> session_of(const std::string& file, int threads = 1) {
+  LoadResult r = load_shipped(file);
+  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
+  if (!r.ok()) return nullptr;
+  train::SessionOptions o;
+  o.threads = threads;
+  auto s = TrainSession::create(r.pipeline, o);
+  EXPECT_TRUE(s.ok()) << s.status().message();
+  return s.ok() ? std::move(s.value()) : nullptr;
+}
+
+int64_t param(const Pipeline& p, const std::string& res, const std::string& name) {
+  return p.canonical.at("resources").at(res).at("params").at(name).get<int64_t>();
+}
+
+bool same_tensors(const StateDict& a, const StateDict& b) {
+  if (a.tensors.size() != b.tensors.size()) return false;
+  for (const auto& [k, t] : a.tensors) {
+    auto it = b.tensors.find(k);
+    if (it == b.tensors.end() || !t.bitwise_equal(it->second)) return false;
+  }
+  return true;
+}
+
+bool same_state(const StateDict& a, const StateDict& b) {
+  return same_tensors(a, b) && a.ints == b.ints && a.strings == b.strings &&
+         a.scalars.size() == b.scalars.size();
+}
+
+StateDict runtime_state(const TrainSession& s) {
+  StateDict d;
+  EXPECT_TRUE(s.runtime().save_state(d).ok());
+  return d;
+}
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("mf_train_session_" + std::to_string(::getpid()));
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+std::string read_all(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+void write_all(const fs::path& p, const std::string& s) {
+  std::ofstream f(p, std::ios::binary | std::ios::trunc);
+  f << s;
+}
+
+TEST(TrainSession, CountersFollowThePipeline) {
+  auto s = session_of("mappo_smoke.json");
+  ASSERT_NE(s, nullptr);
+  const Pipeline& p = s->pipeline();
+  EXPECT_EQ(s->total_episodes(), p.schedule.episodes);
+  ASSERT_TRUE(s->run_episode().ok());
+  ASSERT_TRUE(s->run_episode().ok());
+  const int64_t envs = param(p, "env", "envs"), steps = param(p, "env", "max_cycles");
+  const int64_t agents = param(p, "env", "agents");
+  const int64_t per_update = param(p, "actor", "epochs") * param(p, "actor", "minibatches") +
+                             param(p, "critic", "epochs") * param(p, "critic", "minibatches");
+  const train::Counters c = s->counters();
+  EXPECT_EQ(s->next_episode(), 2);
+  EXPECT_EQ(c.env_steps, 2 * envs * steps);
+  EXPECT_EQ(c.agent_steps, agents * c.env_steps);
+  EXPECT_EQ(c.episodes, 2 * envs);
+  EXPECT_EQ(c.gradient_steps, 2 * per_update);
+}
+
+TEST(TrainSession, RestoredCheckpointEndsBitwiseWhereAnUninterruptedRunDoes) {
+  TempDir tmp;
+  auto a = session_of("mappo_smoke.json", 1);
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->run_episode().ok());
+  ASSERT_TRUE(a->run_episode().ok());
+  const std::string ckpt = (tmp.path / "two.ckpt").string();
+  StateDict extra;
+  extra.ints["metrics_csv_bytes"] = 1234;
+  ASSERT_TRUE(a->save_checkpoint(ckpt, &extra).ok());
+  while (!a->done()) ASSERT_TRUE(a->run_episode().ok());
+
+  auto b = session_of("mappo_smoke.json", 2);  // another thread count: same numbers
+  ASSERT_NE(b, nullptr);
+  StateDict back;
+  Status st = b->load_checkpoint(ckpt, &back);
+  ASSERT_TRUE(st.ok()) << st.message();
+  EXPECT_EQ(back.ints.at("metrics_csv_bytes"), 1234);
+  EXPECT_EQ(b->next_episode(), 2);
+  EXPECT_EQ(b->counters().env_steps, a->counters().env_steps / 2);
+  while (!b->done()) ASSERT_TRUE(b->run_episode().ok());
+  EXPECT_TRUE(same_state(runtime_state(*a), runtime_state(*b)));
+  EXPECT_EQ(a->counters().gradient_steps, b->counters().gradient_steps);
+  EXPECT_EQ(a->runtime().ticks(), b->runtime().ticks());
+}
+
+TEST(Checkpoint, RoundTripsEveryKindOfEntryExactly) {
+  TempDir tmp;
+  StateDict d;
+  Tensor f(DType::kF32, Shape{2, 3});
+  for (int i = 0; i < 6; ++i) f.f32()[i] = 0.1f * static_cast<float>(i) - 0.25f;
+  Tensor i32(DType::kI32, Shape{5});
+  for (int i = 0; i < 5; ++i) i32.i32()[i] = -7 * i;
+  d.tensors["a.f"] = f;
+  d.tensors["b.i"] = i32;
+  d.tensors["c.empty"] = Tensor(DType::kF32, Shape{0});
+  d.scalars["pi"] = 3.141592653589793;
+  d.scalars["nan"] = std::numeric_limits<double>::quiet_NaN();
+  d.ints["big"] = (int64_t{1} << 62) + 5;
+  d.strings["s"] = "hello, \"world\"";
+  const std::string path = (tmp.path / "x.ckpt").string();
+  ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+  auto r = train::read_checkpoint(path);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_TRUE(same_tensors(d, r.value()));
+  EXPECT_EQ(r.value().scalars.at("pi"), 3.141592653589793);
+  EXPECT_TRUE(std::isnan(r.value().scalars.at("nan")));
+  EXPECT_EQ(r.value().ints, d.ints);
+  EXPECT_EQ(r.value().strings, d.strings);
+  // No temp file is left beside it.
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(tmp.path)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1);
+}
+
+TEST(Checkpoint, RefusesTruncationCorruptionAndAnotherVersionNamingTheFile) {
+  TempDir tmp;
+  auto s = session_of("mappo_smoke.json");
+  ASSERT_NE(s, nullptr);
+  ASSERT_TRUE(s->run_episode().ok());
+  const fs::path good = tmp.path / "good.ckpt";
+  ASSERT_TRUE(s->save_checkpoint(good.string()).ok());
+  const std::string bytes = read_all(good);
+  ASSERT_GT(bytes.size(), 1000u);
+
+  auto expect_refused = [&](const std::string& name, const std::string& content,
+                            const std::string& why) {
+    const fs::path p = tmp.path / name;
+    write_all(p, content);
+    auto r = train::read_checkpoint(p.string());
+    ASSERT_FALSE(r.ok()) << name;
+    EXPECT_NE(r.status().message().find(p.string()), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find(why), std::string::npos) << r.status().message();
+  };
+  expect_refused("truncated.ckpt", bytes.substr(0, bytes.size() - 100), "truncated");
+  std::string flipped = bytes;
+  flipped[flipped.size() - 50] = static_cast<char>(flipped[flipped.size() - 50] ^ 0x01);
+  expect_refused("flipped.ckpt", flipped, "checksum mismatch");
+  std::string header_flip = bytes;
+  header_flip[20] = static_cast<char>(header_flip[20] ^ 0x20);
+  expect_refused("header.ckpt", header_flip, "header checksum");
+  std::string version = bytes;
+  version[7] = '2';  // "MFCKPT02"
+  expect_refused("version.ckpt", version, "version");
+  expect_refused("other.ckpt", "not a checkpoint at all, just text", "bad magic");
+  // And the session refuses to load it.
+  auto s2 = session_of("mappo_smoke.json");
+  ASSERT_NE(s2, nullptr);
+  EXPECT_FALSE(s2->load_checkpoint((tmp.path / "flipped.ckpt").string()).ok());
+}
+
+TEST(Checkpoint, LatestNamesTheNewestFile) {
+  TempDir tmp;
+  EXPECT_FALSE(train::latest_checkpoint(tmp.path.string()).ok());
+  fs::create_directories(tmp.path / "checkpoints");
+  const std::string p = train::checkpoint_path(tmp.path.string(), 42);
+  EXPECT_EQ(fs::path(p).filename().string(), "episode-000042.ckpt");
+  ASSERT_TRUE(train::write_checkpoint(p, StateDict{}).ok());
+  ASSERT_TRUE(train::write_file_atomic((tmp.path / "checkpoints" / "LATEST").string(),
+                                       "episode-000042.ckpt\n")
+                  .ok());
+  auto l = train::latest_checkpoint(tmp.path.string());
+  ASSERT_TRUE(l.ok()) << l.status().message();
+  EXPECT_EQ(l.value(), p);
+}
+
+// The graph-level swap: IPPO trains two episodes, swaps to MAPPO at the boundary (the actor's
+// weights carried bit for bit, the critic rebuilt), and trains on.
+TEST(TrainSessionSwap, IppoToMappoKeepsTheActorBitwiseAndRebuildsTheCritic) {
+  auto s = session_of("ippo_smoke.json");
+  ASSERT_NE(s, nullptr);
+  ASSERT_TRUE(s->run_episode().ok());
+  ASSERT_TRUE(s->run_episode().ok());
+  StateDict actor_before, critic_before;
+  ASSERT_TRUE(s->runtime().resource("actor")->save_state(actor_before).ok());
+  ASSERT_TRUE(s->runtime().resource("critic")->save_state(critic_before).ok());
+  auto lines = train::swap_plugin(*s, PipelineEnv::get().loader, "ippo", "mappo");
+  ASSERT_TRUE(lines.ok()) << lines.status().message();
+  bool actor_kept = false, critic_rebuilt = false;
+  for (const auto& l : lines.value()) {
+    const std::string t = l.text();
+    if (t.find("resource 'actor'") == 0 && t.find("kept (state carried)") != std::string::npos)
+      actor_kept = true;
+    if (t.find("resource 'critic'") == 0 && t.find("rebuilt") != std::string::npos)
+      critic_rebuilt = true;
+  }
+  EXPECT_TRUE(actor_kept);
+  EXPECT_TRUE(critic_rebuilt);
+  StateDict actor_after, critic_after;
+  ASSERT_TRUE(s->runtime().resource("actor")->save_state(actor_after).ok());
+  ASSERT_TRUE(s->runtime().resource("critic")->save_state(critic_after).ok());
+  EXPECT_TRUE(same_tensors(actor_before, actor_after));
+  EXPECT_EQ(actor_before.ints, actor_after.ints);
+  EXPECT_EQ(critic_after.strings.at("critic_kind"), "centralised");
+  EXPECT_FALSE(same_tensors(critic_before, critic_after));
+  // The optimiser-step count goes on across the rebuild.
+  EXPECT_EQ(critic_after.ints.at("gradient_steps"), critic_before.ints.at("gradient_steps"));
+  while (!s->done()) {
+    Status st = s->run_episode();
+    ASSERT_TRUE(st.ok()) << st.message();
+  }
+  StateDict actor_trained;
+  ASSERT_TRUE(s->runtime().resource("actor")->save_state(actor_trained).ok());
+  EXPECT_FALSE(same_tensors(actor_after, actor_trained));
+
+  // The renamed pipeline validates and names only mappo entries.
+  const nlohmann::json j =
+      train::rename_plugin(s->pipeline().canonical, "ippo", "mappo", &PipelineEnv::get().registry);
+  const std::string text = j.dump();
+  EXPECT_EQ(text.find("\"ippo."), std::string::npos);
+  EXPECT_NE(text.find("\"mappo.critic\""), std::string::npos);
+  LoadOptions lo;
+  lo.load_plugin = PipelineEnv::get().loader.pipeline_hook();
+  LoadResult r = load_pipeline_json(j, PipelineEnv::get().registry, lo);
+  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
+}
+
+}  // namespace
+}  // namespace mf::test
