@@ -257,7 +257,10 @@ class Progress {
   void update(const TrainSession& s, const EpisodeReporter* log, bool last) {
     if (quiet_) return;
     const auto now = std::chrono::steady_clock::now();
-    if (!tty_ && !last && printed_ && now - last_print_ < std::chrono::seconds(5)) return;
+    // Plain lines every ~5 s off a terminal; the rewritten line at most ~10 times a second.
+    if (!last && printed_ &&
+        now - last_print_ < (tty_ ? std::chrono::milliseconds(100) : std::chrono::seconds(5)))
+      return;
     last_print_ = now;
     const train::Counters c = s.counters();
     const double secs = s.train_seconds();
@@ -289,12 +292,11 @@ class Progress {
     else
       std::fprintf(stderr, "%s\n", line);
     std::fflush(stderr);
-    printed_ = !last;
+    printed_ = true;
   }
   // Ends a rewritten line before other output.
   void interrupt() {
     if (tty_ && printed_ && !quiet_) std::fprintf(stderr, "\n");
-    printed_ = false;
   }
 
  private:
@@ -498,6 +500,9 @@ void run_train(const TrainArgs& args) {
       for (const auto& l : lines.value()) std::cerr << "  " << l.text() << "\n";
     }
     current = s.plugin;
+    // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
+    // finds what ran.
+    write_json((dir / "pipeline_final.json").string(), ojson(final_pipeline->canonical));
   };
 
   EpisodeReporter* log = find_reporter(session.runtime());
@@ -593,9 +598,6 @@ void run_train(const TrainArgs& args) {
     if (session.next_episode() % every == 0 || session.done()) checkpoint();
   }
   std::fclose(csv);
-
-  if (!swaps.empty())
-    write_json((dir / "pipeline_final.json").string(), ojson(final_pipeline->canonical));
 
   const train::Counters c = session.counters();
   ojson summary;
