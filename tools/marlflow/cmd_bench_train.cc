@@ -1,17 +1,21 @@
 // marlflow bench train PIPELINE: training throughput and time to a target evaluation return, one
 // forked child process per thread count (so peak RSS is per run); each child trains, evaluates
 // every K schedule episodes with the evaluation protocol (tools/train/evaluator.h) and reports one
-// JSON line back through a pipe. Evaluation time is excluded from every training rate and time.
+// JSON object back through shared memory. Evaluation time is excluded from every training rate and
+// time.
+#include <sys/mman.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -109,53 +113,59 @@ ojson bench_child(const BenchTrainArgs& a, int threads) {
   return out;
 }
 
-// Forks a child for one thread count; its report comes back as one line on a pipe.
-ojson run_in_child(const BenchTrainArgs& a, int threads) {
-  int fds[2];
-  if (pipe(fds) != 0) return {{"threads", threads}, {"error", "pipe failed"}};
+// Children report through one shared anonymous mapping made before the first fork, and the
+// parent does nothing between forks but wait: every child starts from the same parent memory
+// image (heap layout included), so runs differ only in what they are asked to do.
+constexpr size_t kReportBytes = size_t{8} << 20;  // per child: u64 length + JSON text
+
+// Runs one child per thread count, one after another; returns their reports.
+std::vector<ojson> run_children(const BenchTrainArgs& a, const std::vector<int>& threads) {
+  const size_t n = threads.size();
+  void* map =
+      mmap(nullptr, n * kReportBytes, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  std::vector<ojson> out;
+  if (map == MAP_FAILED) {
+    for (int t : threads) out.push_back({{"threads", t}, {"error", "mmap failed"}});
+    return out;
+  }
+  char* base = static_cast<char*>(map);
+  std::vector<int> status(n, -1);
   std::cout.flush();
   std::cerr.flush();
-  pid_t pid = fork();
-  if (pid < 0) {
-    close(fds[0]);
-    close(fds[1]);
-    return {{"threads", threads}, {"error", "fork failed"}};
+  for (size_t i = 0; i < n; ++i) {
+    pid_t pid = fork();
+    if (pid < 0) break;
+    if (pid == 0) {
+      std::string line;
+      try {
+        line = bench_child(a, threads[i]).dump();
+      } catch (const std::exception& e) {
+        line = ojson{{"threads", threads[i]}, {"error", e.what()}}.dump();
+      }
+      if (line.size() + sizeof(uint64_t) > kReportBytes)
+        line = ojson{{"threads", threads[i]}, {"error", "report too large"}}.dump();
+      const uint64_t len = line.size();
+      std::memcpy(base + i * kReportBytes + sizeof len, line.data(), line.size());
+      std::memcpy(base + i * kReportBytes, &len, sizeof len);
+      _exit(0);
+    }
+    waitpid(pid, &status[i], 0);
   }
-  if (pid == 0) {
-    close(fds[0]);
-    std::string line;
+  for (size_t i = 0; i < n; ++i) {
+    uint64_t len = 0;
+    std::memcpy(&len, base + i * kReportBytes, sizeof len);
+    ojson r;
     try {
-      line = bench_child(a, threads).dump() + "\n";
-    } catch (const std::exception& e) {
-      line = ojson{{"threads", threads}, {"error", e.what()}}.dump() + "\n";
+      if (len == 0 || len + sizeof len > kReportBytes) throw std::runtime_error("no report");
+      r = ojson::parse(std::string(base + i * kReportBytes + sizeof len, len));
+    } catch (const std::exception&) {
+      r = {{"threads", threads[i]},
+           {"error", "child exited without a report (status " + std::to_string(status[i]) + ")"}};
     }
-    size_t done = 0;
-    while (done < line.size()) {
-      ssize_t n = write(fds[1], line.data() + done, line.size() - done);
-      if (n <= 0) break;
-      done += static_cast<size_t>(n);
-    }
-    close(fds[1]);
-    _exit(0);
+    out.push_back(std::move(r));
   }
-  close(fds[1]);
-  std::string text;
-  char buf[4096];
-  for (;;) {
-    ssize_t n = read(fds[0], buf, sizeof buf);
-    if (n <= 0) break;
-    text.append(buf, static_cast<size_t>(n));
-  }
-  close(fds[0]);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  try {
-    return ojson::parse(text);
-  } catch (const std::exception&) {
-    std::ostringstream os;
-    os << "child exited without a report (status " << status << ")";
-    return {{"threads", threads}, {"error", os.str()}};
-  }
+  munmap(map, n * kReportBytes);
+  return out;
 }
 
 std::vector<int> parse_threads_list(const std::string& s) {
@@ -217,8 +227,10 @@ void add_bench_train_command(CLI::App& app) {
     ojson runs = ojson::array();
     bool failed = false;
     double rate1 = NAN, rate2 = NAN;
-    for (int t : threads) {
-      ojson run = run_in_child(*a, t);
+    const std::vector<ojson> reports = run_children(*a, threads);
+    for (size_t i = 0; i < threads.size(); ++i) {
+      const int t = threads[i];
+      ojson run = reports[i];
       if (run.contains("error")) {
         std::cerr << "error (threads " << t << "): " << run["error"].get<std::string>() << "\n";
         failed = true;
