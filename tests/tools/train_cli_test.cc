@@ -196,6 +196,8 @@ TEST_F(TrainCli, RunDirectoryHoldsEveryFileColumnAndCounter) {
                         "eval.csv", "checkpoints/LATEST"})
     EXPECT_TRUE(fs::exists(d / f)) << f;
   EXPECT_FALSE(fs::exists(d / "pipeline_final.json"));
+  // Always a checkpoint after the last episode.
+  EXPECT_EQ(read_all(d / "checkpoints" / "LATEST"), "episode-000004.ckpt\n");
 
   const json p = read_json(d / "pipeline.json");
   const json& res = p.at("resources");
@@ -322,6 +324,16 @@ TEST_F(TrainCli, RefusesBadSwapsForeignDirectoriesAndCorruptedCheckpoints) {
   ASSERT_EQ(ok.code, 75) << ok.err;
   // A non-empty --out that holds this pipeline's run: points at --resume.
   refused({pipeline("mappo_smoke.json"), "--out", run}, "--resume");
+  // A non-empty directory that is not a run is refused too; --force starts over in a run dir.
+  const fs::path foreign = tmp_ / "foreign";
+  fs::create_directories(foreign);
+  { std::ofstream(foreign / "notes.txt") << "mine"; }
+  refused({pipeline("mappo_smoke.json"), "--out", foreign.string()}, "not a marlflow train run");
+  Outcome forced = train(
+      {pipeline("mappo_smoke.json"), "--out", foreign.string(), "--force", "--quiet", "--no-eval"});
+  EXPECT_EQ(forced.code, 0) << forced.err;
+  EXPECT_EQ(read_all(foreign / "notes.txt"), "mine");  // only run-directory entries are removed
+  EXPECT_TRUE(fs::exists(foreign / "summary.json"));
   const fs::path ckpt = fs::path(run) / "checkpoints" / "episode-000002.ckpt";
   std::string bytes = read_all(ckpt);
   ASSERT_GT(bytes.size(), 100u);
