@@ -10,3 +10,7 @@ add_library(marlflow::ppo ALIAS mf_ppo)
 add_library(mf_ppo_train STATIC trainer.cc)
 target_link_libraries(mf_ppo_train PUBLIC mf_ppo mf_env mf_metrics mf_curriculum PRIVATE TBB::tbb)
 set_target_properties(mf_ppo_train PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# Experiment driver for docs/learning.md (key=value arguments; not used by tests).
+add_executable(mf_ppo_lab ppo_lab.cc)
+target_link_libraries(mf_ppo_lab PRIVATE mf_ppo_train)

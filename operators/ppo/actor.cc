@@ -36,6 +36,9 @@ PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t see
     : config_(config),
       shape_(shape),
       in_dim_(actor_input_dim(config, shape)),
+      in_ln_(config.feature_norm ? std::optional<nn::LayerNorm<float>>(std::in_place, store_,
+                                                                       "actor.in_ln", in_dim_)
+                                 : std::nullopt),
       net_(store_, "actor", actor_mlp(config, in_dim_, shape.actions),
            rng::StreamKey::make(seed, rng::stream_id("ppo.actor.init"), 0, 0)),
       opt_(store_, adam(config.lr_actor, config.adam_eps)),
@@ -46,8 +49,15 @@ nn::CMatMap<float> PpoActor::logits_rows(int begin, int end, const float* input,
                                          nn::Workspace<float>& ws) const {
   const size_t n_in = static_cast<size_t>(end - begin) * in_dim_;
   const float* src = input + static_cast<size_t>(begin) * in_dim_;
-  // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input.
+  // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input, slot 4 the
+  // LayerNorm output.
   const float* xin = config_.normalize_inputs ? normalized(src, end - begin, ws.get(2, n_in)) : src;
+  if (in_ln_) {  // slot 4: the LayerNorm output
+    float* y = ws.get(4, n_in);
+    in_ln_->infer(nn::CMatMap<float>(xin, end - begin, in_dim_),
+                  nn::MatMap<float>(y, end - begin, in_dim_));
+    xin = y;
+  }
   nn::CMatMap<float> x(xin, end - begin, in_dim_);
   return net_.infer(x, ws);
 }
@@ -97,6 +107,7 @@ ActorStats PpoActor::compute_gradients(const float* input, int rows, const int32
   const auto clip = static_cast<float>(config_.clip);
   const float* xin = normalized(input, rows, mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
   nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
+  if (in_ln_) x = in_ln_->forward(t, x);
   nn::Var logits = net_.forward(t, x);
   std::span<const int32_t> acts(actions, static_cast<size_t>(rows));
   nn::Var logp = t.categorical_log_prob(logits, acts);

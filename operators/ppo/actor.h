@@ -82,6 +82,7 @@ class PpoActor {
   TaskShape shape_;
   int in_dim_;
   nn::ParamStore<float> store_;
+  std::optional<nn::LayerNorm<float>> in_ln_;  // config().feature_norm
   nn::Mlp<float> net_;
   nn::Adam<float> opt_;
   nn::Tape<float> tape_;

@@ -25,17 +25,29 @@ struct PpoConfig {
   bool actor_agent_id = false;    // append a one-hot agent id to the actor's observation
   bool critic_agent_id = false;   // IPPO only (MAPPO's centralised critic always has it)
   double policy_out_gain = 0.01;  // orthogonal gain of the policy logits layer
-  // Running mean/std normalisation of network inputs (per feature, clipped to +-10). Statistics
-  // are frozen during a rollout and its update, then the rollout's inputs are folded in
-  // (observe_inputs / commit_input_stats), so acting and updating see the same transform.
-  bool normalize_inputs = true;
+  // Input normalisation. Both are off by default: simple_spread's observations are already O(1)
+  // (positions in [-1, 1], velocities below ~2), and each normaliser measurably hurt
+  // (docs/learning.md, experiments g8, g9, L1-L3):
+  //  - feature_norm: MAPPO's feature normalisation, a LayerNorm (learned gain and bias, per-row
+  //    statistics) on the actor and critic inputs. Stable, but it divides every observation by
+  //    its own spread, hiding how far the agent is from everything; it learned more slowly.
+  //  - normalize_inputs: running mean/std per feature (clipped to +-10), frozen during a rollout
+  //    and its update, then the rollout's inputs are folded in (observe_inputs /
+  //    commit_input_stats). Each commit moves the policy outside PPO's trust region; with 16
+  //    envs per update MAPPO collapsed with it.
+  bool feature_norm = false;
+  bool normalize_inputs = false;
 
   double lr_actor = 7e-4;
   double lr_critic = 7e-4;
   double adam_eps = 1e-5;
   double clip = 0.2;        // surrogate ratio clip
   double value_clip = 0.2;  // value clipping around the rollout's values (normalised scale)
-  bool use_value_clip = true;
+  // Off by default: with ValueNorm, clipping around values predicted under the previous
+  // statistics let IPPO's critic fall behind its moving targets and the policy collapse
+  // (agents flying off); without it MAPPO learns as well and IPPO stably (docs/learning.md,
+  // experiments g4-g7). Andrychowicz et al. 2021 also found value clipping unhelpful.
+  bool use_value_clip = false;
   double huber_delta = 10.0;
   bool use_value_norm = true;
   double entropy_coef = 0.01;

@@ -41,6 +41,9 @@ PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t s
     : config_(config),
       shape_(shape),
       in_dim_(critic_input_dim(config, shape)),
+      in_ln_(config.feature_norm ? std::optional<nn::LayerNorm<float>>(std::in_place, store_,
+                                                                       "critic.in_ln", in_dim_)
+                                 : std::nullopt),
       net_(store_, "critic", critic_mlp(config, in_dim_),
            rng::StreamKey::make(seed, rng::stream_id("ppo.critic.init"), 0, 0)),
       opt_(store_, adam(config.lr_critic, config.adam_eps)),
@@ -53,8 +56,15 @@ void PpoCritic::values_rows(int begin, int end, const float* input, float* value
   if (end <= begin) return;
   const size_t n_in = static_cast<size_t>(end - begin) * in_dim_;
   const float* src = input + static_cast<size_t>(begin) * in_dim_;
-  // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input.
+  // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input, slot 4 the
+  // LayerNorm output.
   const float* xin = config_.normalize_inputs ? normalized(src, end - begin, ws.get(2, n_in)) : src;
+  if (in_ln_) {  // slot 4: the LayerNorm output
+    float* y = ws.get(4, n_in);
+    in_ln_->infer(nn::CMatMap<float>(xin, end - begin, in_dim_),
+                  nn::MatMap<float>(y, end - begin, in_dim_));
+    xin = y;
+  }
   nn::CMatMap<float> x(xin, end - begin, in_dim_);
   nn::CMatMap<float> v = net_.infer(x, ws);
   for (int k = 0; k < end - begin; ++k) values[begin + k] = v(k, 0);
@@ -73,10 +83,11 @@ CriticStats PpoCritic::compute_gradients(const float* input, int rows, const flo
   const auto d = static_cast<float>(config_.huber_delta);
   const float* xin = normalized(input, rows, mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
   nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
+  if (in_ln_) x = in_ln_->forward(t, x);
   nn::Var v = net_.forward(t, x);
   nn::Var target = t.input(nn::CMatMap<float>(targets, rows, 1));
   nn::Var h = huber_elementwise(t, t.sub(target, v), d);
-  nn::Var h_clipped{};
+  nn::Var h_unclipped = h, h_clipped{};
   if (config_.use_value_clip) {
     const auto c = static_cast<float>(config_.value_clip);
     nn::Var old = t.input(nn::CMatMap<float>(old_values, rows, 1));
@@ -89,10 +100,12 @@ CriticStats PpoCritic::compute_gradients(const float* input, int rows, const flo
   CriticStats st;
   st.value_loss = t.scalar(loss);
   if (config_.use_value_clip) {
-    auto hv = t.value(h);
+    // Rows where the clipped loss is strictly the larger one (the value left the clip range on
+    // the wrong side, so its gradient is cut).
+    auto hu = t.value(h_unclipped);
     auto hc = t.value(h_clipped);
     double n_clip = 0.0;
-    for (int r = 0; r < rows; ++r) n_clip += hc(r, 0) == hv(r, 0) && hc(r, 0) > 0.0f ? 1.0 : 0.0;
+    for (int r = 0; r < rows; ++r) n_clip += hc(r, 0) > hu(r, 0) ? 1.0 : 0.0;
     st.clip_fraction = rows ? n_clip / rows : 0.0;
   }
   st.minibatches = 1;
@@ -111,6 +124,9 @@ CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t 
   const int64_t samples = buffer.samples();
   CriticStats total;
   if (samples == 0) return total;
+  // MAPPO's order: the rollout's returns join ValueNorm, then the targets are normalised with
+  // the updated statistics. The rollout's values (for value clipping) stay in the scale they
+  // were predicted in, as in MAPPO's implementation.
   if (config_.use_value_norm) norm_.update(buffer.returns(), samples);
   if (!sampler_ || sampler_->samples() != samples ||
       sampler_->minibatch_count() != config_.minibatches)

@@ -23,7 +23,7 @@ namespace mf::ppo {
 struct CriticStats {
   double value_loss = 0.0;
   double grad_norm = 0.0;      // before clipping
-  double clip_fraction = 0.0;  // rows whose clipped loss was the larger one
+  double clip_fraction = 0.0;  // rows whose clipped loss was strictly the larger one
   int64_t minibatches = 0;
 };
 
@@ -74,6 +74,7 @@ class PpoCritic {
   TaskShape shape_;
   int in_dim_;
   nn::ParamStore<float> store_;
+  std::optional<nn::LayerNorm<float>> in_ln_;  // config().feature_norm
   nn::Mlp<float> net_;
   nn::Adam<float> opt_;
   rl::RunningNorm norm_;

@@ -15,6 +15,10 @@ namespace {
 constexpr double kRandomReturn25 = -26.30;
 constexpr double kMargin = 5.0;
 
+// 32 envs x 250 iterations x 25 steps = 200,000 env steps (EPyMARL's 200k-step budget), 5 epochs
+// x 4 minibatches, library defaults otherwise (LayerNorm inputs, no value clipping). Measured
+// greedy returns at seeds 1-3 are listed in docs/learning.md (experiment L1): about -18.5 to -19,
+// i.e. 2-3 per agent (5+ standard errors of the 100-episode mean) above the bar of -21.3.
 TrainConfig smoke(CriticKind kind, double lr) {
   TrainConfig c;
   c.ppo.critic = kind;
@@ -23,10 +27,11 @@ TrainConfig smoke(CriticKind kind, double lr) {
   c.ppo.epochs = 5;
   c.ppo.minibatches = 4;
   c.agents = 3;
-  c.envs = 64;
+  c.envs = 32;
   c.max_cycles = 25;
-  c.iterations = 60;
+  c.iterations = 250;
   c.seed = 1;
+  c.threads = 2;  // bitwise the same result as 1 thread (tests/operators/ppo), only faster
   c.eval_episodes = 100;
   return c;
 }

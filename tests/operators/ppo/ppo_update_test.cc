@@ -2,6 +2,7 @@
 // state save/load, and input building.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -142,9 +143,34 @@ TEST(PpoActor, GreedyActsArgmaxAndSamplingFollowsTheStream) {
   EXPECT_GT(agree, rows / 3);
 }
 
+TEST(PpoActor, FeatureNormMakesTheLogitsInvariantToEachRowsScaleAndShift) {
+  PpoConfig c;
+  c.policy_out_gain = 1.0;
+  TaskShape s = small_shape();
+  const int rows = 16;
+  for (bool ln : {true, false}) {
+    c.feature_norm = ln;
+    PpoActor actor(c, s, 21);
+    auto in = make_inputs(rows, actor.input_dim(), 6);
+    std::vector<float> moved(in.size());
+    for (size_t k = 0; k < in.size(); ++k) moved[k] = 3.0f * in[k] + 0.5f;
+    nn::Workspace<float> w1, w2;
+    auto a = actor.logits_rows(0, rows, in.data(), w1);
+    auto b = actor.logits_rows(0, rows, moved.data(), w2);
+    double diff = 0.0;
+    for (int r = 0; r < rows; ++r)
+      for (int j = 0; j < 5; ++j) diff = std::max(diff, std::abs(double(a(r, j)) - b(r, j)));
+    if (ln)
+      EXPECT_LT(diff, 1e-4);  // LayerNorm removes the per-row affine change
+    else
+      EXPECT_GT(diff, 1e-2);  // without it the logits see the change
+  }
+}
+
 TEST(PpoCritic, ValueClippingStopsGradientBeyondTheClipRange) {
   PpoConfig c;
   c.use_value_norm = false;
+  c.use_value_clip = true;  // off by default
   TaskShape s = small_shape();
   PpoCritic critic(c, s, 11);
   const int rows = 64;
@@ -169,6 +195,11 @@ TEST(PpoCritic, ValueClippingStopsGradientBeyondTheClipRange) {
   st = critic.compute_gradients(in.data(), rows, ret.data(), old.data());
   EXPECT_GT(grad_sq_norm(critic.params()), 0.0);
   EXPECT_NEAR(st.value_loss, 0.5 * 5.0 * 5.0, 1e-3);
+  EXPECT_DOUBLE_EQ(st.clip_fraction, 0.0);  // the unclipped loss won on every row
+  // Inside the clip range both losses are equal: nothing counts as clipped.
+  for (int r = 0; r < rows; ++r) old[r] = v[r] - 0.1f;
+  st = critic.compute_gradients(in.data(), rows, ret.data(), old.data());
+  EXPECT_DOUBLE_EQ(st.clip_fraction, 0.0);
 }
 
 TEST(PpoCritic, HuberLossIsLinearBeyondDelta) {
