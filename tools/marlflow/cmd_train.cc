@@ -490,23 +490,25 @@ void run_train(const TrainArgs& args) {
   TrainSession& session = *made.value();
   write_json((dir / "manifest.json").string(), manifest_json(session.runtime().threads()));
 
+  EpisodeReporter* log = find_reporter(session.runtime());
+  if (log == nullptr) fail("pipeline '" + pipeline->name + "' has no episode log resource");
   std::string current = pipeline->plugins.size() == 1 ? pipeline->plugins.front() : "";
   size_t next_swap = 0;
-  auto apply_swap = [&](const Swap& s, bool log) {
+  auto apply_swap = [&](const Swap& s, bool print) {
     auto lines = train::swap_plugin(session, loader, current, s.plugin);
     if (!lines.ok()) fail(lines.status().message());
-    if (log) {
+    if (print) {
       std::cerr << "swap at episode " << s.episode << ": " << current << " -> " << s.plugin << "\n";
       for (const auto& l : lines.value()) std::cerr << "  " << l.text() << "\n";
     }
     current = s.plugin;
+    log = find_reporter(session.runtime());  // the log is not a plugin's, but look again
+    if (log == nullptr) fail("the episode log is gone after the swap to " + s.plugin);
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
     // finds what ran.
     write_json((dir / "pipeline_final.json").string(), ojson(final_pipeline->canonical));
   };
 
-  EpisodeReporter* log = find_reporter(session.runtime());
-  if (log == nullptr) fail("pipeline '" + pipeline->name + "' has no episode log resource");
   const std::string csv_path = (dir / "metrics.csv").string();
   int64_t csv_bytes = 0;
   double wall_before = 0;  // wall seconds of earlier processes of this run
