@@ -88,8 +88,12 @@ std::vector<ParamSpec> net_params(const std::string& who) {
       pspec("epochs", ParamKind::kInt, 10, 1, 1000, "PPO epochs per update"),
       pspec("minibatches", ParamKind::kInt, 1, 1, 4096, "minibatches per epoch"),
       pspec("max_grad_norm", ParamKind::kFloat, 10.0, 0.0, 1e9, "gradient-norm clip (0 = off)"),
-      pspec("normalize_inputs", ParamKind::kBool, true, {}, {},
-            "running mean/std input normalisation (frozen per rollout)"),
+      pspec("feature_norm", ParamKind::kBool, false, {}, {},
+            "LayerNorm on the network input (MAPPO's feature normalisation; off by default, "
+            "see docs/learning.md)"),
+      pspec("normalize_inputs", ParamKind::kBool, false, {}, {},
+            "running mean/std input normalisation (frozen per rollout; off by default, see "
+            "docs/learning.md)"),
       pspec("seed_offset", ParamKind::kInt, 0, 0, 1e15, "added to the pipeline seed for the init"),
   };
 }
@@ -100,6 +104,7 @@ void common_config(const ResourceContext& ctx, ppo::PpoConfig& c, ppo::NetConfig
   c.epochs = static_cast<int>(ctx.param_int("epochs"));
   c.minibatches = static_cast<int>(ctx.param_int("minibatches"));
   c.max_grad_norm = ctx.param_double("max_grad_norm");
+  c.feature_norm = ctx.param_bool("feature_norm");
   c.normalize_inputs = ctx.param_bool("normalize_inputs");
 }
 
@@ -592,8 +597,9 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
                   : ": the agent's own observation (+ optional one-hot)") +
              ") with Adam and ValueNorm. Loading another kind's state rebuilds it (logged).";
     rc.params = net_params("critic");
-    rc.params.push_back(pspec("value_clip", ParamKind::kFloat, 0.2, 0.0, 100.0,
-                              "value clipping around the rollout's values (0 = off)"));
+    rc.params.push_back(pspec("value_clip", ParamKind::kFloat, 0.0, 0.0, 100.0,
+                              "value clipping around the rollout's values, normalised scale (0 = "
+                              "off, the default: see docs/learning.md)"));
     rc.params.push_back(pspec("huber_delta", ParamKind::kFloat, 10.0, 1e-6, 1e9, "Huber delta"));
     rc.params.push_back(
         pspec("value_norm", ParamKind::kBool, true, {}, {}, "ValueNorm on the value targets"));

@@ -6,7 +6,8 @@
 // Resources (slot name = suggested resource name):
 //   <p>.actor   PpoActor + Adam. Params: env (name of the env.simple_spread resource whose
 //               `agents` it takes), hidden, layers, lr, clip, entropy_coef, epochs, minibatches,
-//               max_grad_norm, normalize_inputs, seed_offset. State: the library's state dict.
+//               max_grad_norm, feature_norm, normalize_inputs, seed_offset. State: the
+//               library's state dict.
 //   <p>.critic  PpoCritic (centralised for mappo, independent for ippo) + Adam + ValueNorm.
 //               Params as the actor's plus value_clip, huber_delta, value_norm (ippo also
 //               agent_id). State: the library's dict plus string "critic_kind"; loading a dict
