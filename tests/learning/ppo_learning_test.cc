@@ -16,9 +16,9 @@ constexpr double kRandomReturn25 = -26.30;
 constexpr double kMargin = 5.0;
 
 // 32 envs x 250 iterations x 25 steps = 200,000 env steps (EPyMARL's 200k-step budget), 5 epochs
-// x 4 minibatches, library defaults otherwise (LayerNorm inputs, no value clipping). Measured
-// greedy returns at seeds 1-3 are listed in docs/learning.md (experiment L1): about -18.5 to -19,
-// i.e. 2-3 per agent (5+ standard errors of the 100-episode mean) above the bar of -21.3.
+// x 4 minibatches, library defaults otherwise (no input normalisation, no value clipping).
+// Greedy returns at seeds 1-3 (docs/learning.md, experiment L1): -18.4 to -18.9, i.e. 2.4-2.9 per
+// agent (5+ standard errors of the 100-episode mean) above the bar of -21.3; lr 0 gives -30.95.
 TrainConfig smoke(CriticKind kind, double lr) {
   TrainConfig c;
   c.ppo.critic = kind;
