@@ -1,9 +1,12 @@
-// Small fused kernels shared by the tape and the forward-only module paths (internal).
+// Small fused kernels shared by the tape and the forward-only module paths (internal). The
+// transcendental activations run through eigen_unary_fixed, so their bits do not depend on the
+// address of y (see fixed_order.h).
 #pragma once
 
 #include <algorithm>
 #include <cstddef>
 
+#include "operators/nn/fixed_order.h"
 #include "operators/nn/tape.h"
 
 namespace mf::nn::kernels {
@@ -13,21 +16,22 @@ using Arr = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
 
 template <class T>
 inline void apply_act(T* y, size_t n, Act act, T alpha) {
-  Arr<T> a(y, static_cast<Eigen::Index>(n));
   switch (act) {
     case Act::kNone:
       break;
     case Act::kRelu:
-      a = a.max(T(0));
+      for (size_t i = 0; i < n; ++i) y[i] = std::max(y[i], T(0));
       break;
     case Act::kTanh:
-      a = a.tanh();
+      eigen_unary_fixed(y, y, n, [](const auto& a) { return a.tanh(); });
       break;
     case Act::kSigmoid:
-      a = T(1) / (T(1) + (-a).exp());
+      eigen_unary_fixed(y, y, n, [](const auto& a) { return T(1) / (T(1) + (-a).exp()); });
       break;
     case Act::kElu:
-      a = (a > T(0)).select(a, alpha * (a.exp() - T(1)));
+      eigen_unary_fixed(y, y, n, [alpha](const auto& a) {
+        return (a > T(0)).select(a, alpha * (a.exp() - T(1)));
+      });
       break;
   }
 }

@@ -107,11 +107,19 @@ void LayerNorm<T>::infer(ConstRef<T> x, MatMap<T> out) const {
               "LayerNorm::infer: shape mismatch");
   const T* g = gamma.value().data();
   const T* bb = beta.value().data();
+  // The tape's layer_norm arithmetic, in the same order (sequential sums: no Eigen reduction,
+  // whose order would depend on the address of x), so infer and forward agree bit for bit.
+  const int C = dim_;
   for (Eigen::Index r = 0; r < x.rows(); ++r) {
-    T mu = x.row(r).sum() / T(dim_);
-    T var = (x.row(r).array() - mu).square().sum() / T(dim_);
-    T rs = T(1) / std::sqrt(var + eps_);
-    for (int c = 0; c < dim_; ++c) out(r, c) = (x(r, c) - mu) * rs * g[c] + bb[c];
+    const T* xr = x.data() + r * x.outerStride();
+    T mu = 0;
+    for (int c = 0; c < C; ++c) mu += xr[c];
+    mu /= T(C);
+    T var = 0;
+    for (int c = 0; c < C; ++c) var += (xr[c] - mu) * (xr[c] - mu);
+    var /= T(C);
+    const T rs = T(1) / std::sqrt(var + eps_);
+    for (int c = 0; c < C; ++c) out(r, c) = (xr[c] - mu) * rs * g[c] + bb[c];
   }
 }
 

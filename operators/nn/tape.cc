@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 
+#include "operators/nn/fixed_order.h"
 #include "operators/nn/gemm.h"
 #include "operators/nn/kernels.h"
 
@@ -129,8 +130,7 @@ void softmax_rows(const T* x, int N, int C, T* p, T* lse) {
     for (int c = 0; c < C; ++c) pr[c] = xr[c] - mx;
     lse[r] = mx;
   }
-  Arr<T> pa(p, static_cast<Eigen::Index>(N) * C);
-  pa = pa.exp();
+  eigen_unary_fixed(p, p, static_cast<size_t>(N) * C, [](const auto& a) { return a.exp(); });
   for (int r = 0; r < N; ++r) {
     T* pr = p + static_cast<size_t>(r) * C;
     T sum = 0;
@@ -678,7 +678,7 @@ template <class T>
 Var Tape<T>::exp(Var x) {
   Var v = unary(Op::kExp, x);
   Node& n = node(v);
-  n.v().array() = CMatMap<T>(node(x).val, n.rows, n.cols).array().exp();
+  eigen_unary_fixed(node(x).val, n.val, n.size(), [](const auto& a) { return a.exp(); });
   return v;
 }
 
@@ -686,7 +686,7 @@ template <class T>
 Var Tape<T>::log(Var x) {
   Var v = unary(Op::kLog, x);
   Node& n = node(v);
-  n.v().array() = CMatMap<T>(node(x).val, n.rows, n.cols).array().log();
+  eigen_unary_fixed(node(x).val, n.val, n.size(), [](const auto& a) { return a.log(); });
   return v;
 }
 
@@ -706,7 +706,7 @@ Var Tape<T>::clamp(Var x, T lo, T hi) {
 template <class T>
 Var Tape<T>::sum(Var x) {
   Node& n = push(Op::kSum, 1, 1, {x});
-  n.val[0] = value(x).sum();
+  n.val[0] = sum_fixed(node(x).val, node(x).size());
   return var_of(n);
 }
 
@@ -714,7 +714,7 @@ template <class T>
 Var Tape<T>::mean(Var x) {
   Node& n = push(Op::kMean, 1, 1, {x});
   const size_t sz = node(x).size();
-  n.val[0] = sz ? value(x).sum() / T(sz) : T(0);
+  n.val[0] = sz ? sum_fixed(node(x).val, sz) / T(sz) : T(0);
   return var_of(n);
 }
 
@@ -730,7 +730,9 @@ template <class T>
 Var Tape<T>::sum_cols(Var x) {
   const Node& X = node(x);
   Node& n = push(Op::kSumCols, X.rows, 1, {x});
-  n.v() = CMatMap<T>(node(x).val, X.rows, X.cols).rowwise().sum();
+  for (int r = 0; r < X.rows; ++r)
+    n.val[r] =
+        sum_fixed(node(x).val + static_cast<size_t>(r) * X.cols, static_cast<size_t>(X.cols));
   return var_of(n);
 }
 
@@ -739,7 +741,7 @@ Var Tape<T>::mse_loss(Var pred, Var target) {
   MF_NN_CHECK(rows(pred) == rows(target) && cols(pred) == cols(target), "mse_loss: shapes differ");
   Node& n = push(Op::kMse, 1, 1, {pred, target});
   const size_t sz = node(pred).size();
-  n.val[0] = sz ? (value(pred) - value(target)).squaredNorm() / T(sz) : T(0);
+  n.val[0] = sz ? sum_sq_diff_fixed(node(pred).val, node(target).val, sz) / T(sz) : T(0);
   return var_of(n);
 }
 

@@ -5,3 +5,8 @@ foreach(t tape gemm modules optim checkpoint)
   mf_add_test(mf_nn_${t}_test SOURCES ${t}_test.cc LIBS mf_nn)
 endforeach()
 mf_add_test(mf_nn_alloc_test SOURCES alloc_test.cc LIBS mf_nn)
+# Address independence: same inputs at every float offset of a cache line / after junk
+# allocations give the same bits (nn ops, modules, optimisers; rl statistics; PPO training).
+mf_add_test(mf_nn_alignment_invariance_test SOURCES alignment_invariance_test.cc LIBS mf_nn)
+mf_add_test(ppo_alignment_invariance_test SOURCES ppo_alignment_invariance_test.cc
+  LIBS mf_ppo_train mf_rl)

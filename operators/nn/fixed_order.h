@@ -1,0 +1,80 @@
+// Address-independent arithmetic: results depend only on the values and the element count,
+// never on where the data lives. Eigen's vectorised loops peel scalar elements until the first
+// aligned address, so a reduction (sum(), squaredNorm(), ...) over a Map adds in an order that
+// depends on the pointer modulo 64, and an elementwise exp/tanh/log computes some elements with
+// the scalar and others with the packet formula, again depending on the pointer. Every
+// reduction and every vectorised transcendental pass of mf_nn goes through these helpers.
+//
+// sum_fixed: 16 lane partial sums; lane j adds elements 16 b + j of every full block b in
+// order, then the tail elements 16 B + j (j < n mod 16); the lanes are combined by a fixed
+// halving tree ((l0 + l8) + (l4 + l12)) ... . Written in plain C++ with fixed lanes, so the
+// compiler's vectorisation (unaligned loads) cannot change the order.
+//
+// eigen_unary_fixed: applies an Eigen array expression to 64-byte-aligned data only (directly
+// when the output is aligned, else through an aligned stack chunk), so element i always takes
+// the packet path when i < 16 floor(n / 16) and the scalar path otherwise.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+namespace mf::nn {
+
+inline constexpr size_t kFixedLanes = 16;
+
+// sum over i < n of term(i), in the fixed lane order above. term must be pure.
+template <class T, class Term>
+inline T sum_fixed_of(size_t n, Term term) {
+  T acc[kFixedLanes] = {};
+  size_t i = 0;
+  for (; i + kFixedLanes <= n; i += kFixedLanes)
+    for (size_t j = 0; j < kFixedLanes; ++j) acc[j] += term(i + j);
+  for (size_t j = 0; i + j < n; ++j) acc[j] += term(i + j);
+  for (size_t w = kFixedLanes / 2; w > 0; w /= 2)
+    for (size_t j = 0; j < w; ++j) acc[j] += acc[j + w];
+  return acc[0];
+}
+
+template <class T>
+inline T sum_fixed(const T* x, size_t n) {
+  return sum_fixed_of<T>(n, [x](size_t i) { return x[i]; });
+}
+
+// sum of (a[i] - b[i])^2.
+template <class T>
+inline T sum_sq_diff_fixed(const T* a, const T* b, size_t n) {
+  return sum_fixed_of<T>(n, [a, b](size_t i) {
+    const T d = a[i] - b[i];
+    return d * d;
+  });
+}
+
+// y[i] = f(x[i]) for an Eigen array functor f(ArrayMap) -> expression (e.g. exp, tanh); x may
+// equal y. The Eigen pass always runs on a 64-byte-aligned destination, in chunks whose length
+// is a multiple of 16, so the packet/scalar split is a function of i and n only.
+template <class T, class F>
+inline void eigen_unary_fixed(const T* x, T* y, size_t n, F f) {
+  using A = Eigen::Array<T, Eigen::Dynamic, 1>;
+  constexpr size_t kAlign = 64;
+  if (reinterpret_cast<uintptr_t>(y) % kAlign == 0) {
+    Eigen::Map<A, Eigen::Aligned64> ya(y, static_cast<Eigen::Index>(n));
+    Eigen::Map<const A> xa(x, static_cast<Eigen::Index>(n));
+    ya = f(xa);
+    return;
+  }
+  constexpr size_t kChunk = 256;
+  static_assert(kChunk % kFixedLanes == 0);
+  alignas(kAlign) T buf[kChunk];
+  for (size_t i = 0; i < n; i += kChunk) {
+    const size_t m = std::min(kChunk, n - i);
+    std::memcpy(buf, x + i, m * sizeof(T));
+    Eigen::Map<A, Eigen::Aligned64> ba(buf, static_cast<Eigen::Index>(m));
+    ba = f(Eigen::Map<const A, Eigen::Aligned64>(buf, static_cast<Eigen::Index>(m)));
+    std::memcpy(y + i, buf, m * sizeof(T));
+  }
+}
+
+}  // namespace mf::nn
