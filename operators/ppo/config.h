@@ -49,7 +49,13 @@ struct PpoConfig {
   // experiments g4-g7). Andrychowicz et al. 2021 also found value clipping unhelpful.
   bool use_value_clip = false;
   double huber_delta = 10.0;
-  bool use_value_norm = true;
+  // ValueNorm (MAPPO's running normaliser of the value targets, rl::RunningNorm::value_norm()).
+  // Off by default: every return here bootstraps from the critic (all episodes are truncated),
+  // so the normaliser's statistics feed back into the returns it is updated with; once the
+  // critic's normalised outputs spread wider than the targets the statistics grow geometrically
+  // (IPPO seed 1 with a decaying learning rate: std 13 -> 2e7 within 250 updates, NaN at 3.5M
+  // steps). Without it both algorithms learned as well or better (docs/learning.md, section 2).
+  bool use_value_norm = false;
   double entropy_coef = 0.01;
   double value_coef = 1.0;
   double max_grad_norm = 10.0;  // <= 0 disables clipping

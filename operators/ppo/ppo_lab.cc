@@ -3,6 +3,7 @@
 // `log` iterations (training means and update statistics), a greedy evaluation every `eval_every`
 // iterations (training wall time excluded from the clock: `train_s` is the cumulative time spent
 // in iterate()), and a final greedy evaluation with mean +- std over the episodes.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -27,7 +28,8 @@ void usage() {
       "  entropy gamma lambda hidden layers critic_hidden grad_norm value_norm(0/1)\n"
       "  norm_inputs(0/1) feature_norm(0/1) adv_norm(0/1) agent_id(0/1) critic_agent_id(0/1)\n"
       "  local_ratio shaping(0/1) tau curriculum(json) lr_final\n"
-      "  log eval_every eval_episodes target (stop at greedy eval >= target)\n");
+      "  log eval_every eval_episodes target (stop at greedy eval >= target)\n"
+      "  watch_from (print ValueNorm statistics and max |param| from that iteration)\n");
 }
 
 struct Stats {
@@ -66,7 +68,8 @@ int main(int argc, char** argv) {
   TrainConfig c;
   c.iterations = 100;
   int log_every = 10, eval_every = 0;
-  double lr_final = -1.0;  // linear decay of both learning rates to this value (< 0 = off)
+  int64_t watch_from = -1;  // from this iteration on: print ValueNorm stats and max |param|
+  double lr_final = -1.0;   // linear decay of both learning rates to this value (< 0 = off)
   double target = 0.0;
   bool has_target = false;
   c.eval_episodes = 100;
@@ -157,6 +160,8 @@ int main(int argc, char** argv) {
       eval_every = n;
     else if (k == "eval_episodes")
       c.eval_episodes = n;
+    else if (k == "watch_from")
+      watch_from = n;
     else if (k == "target") {
       target = x;
       has_target = true;
@@ -182,6 +187,20 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     mf::ppo::IterationStats st = trainer.iterate();
     train_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (watch_from >= 0 && it + 1 >= watch_from) {
+      auto max_abs = [](const mf::nn::ParamStore<float>& ps) {
+        double m = 0.0;
+        for (size_t j = 0; j < ps.size(); ++j)
+          m = std::max(m, static_cast<double>(std::abs(ps.values()[j])));
+        return m;
+      };
+      const mf::rl::RunningNorm& vn = trainer.critic().value_norm_mut();
+      std::printf(
+          "watch it %ld vn_mean %.4f vn_std %.4f max|actor| %.4g max|critic| %.4g ret %.3f vl "
+          "%.4f\n",
+          static_cast<long>(it + 1), vn.mean(0), vn.stddev(0), max_abs(trainer.actor().params()),
+          max_abs(trainer.critic().params()), st.mean.raw_return, st.critic.value_loss);
+    }
     if (log_every > 0 && ((it + 1) % log_every == 0 || it == 0)) {
       std::printf(
           "it %ld steps %ld train_s %.2f ret %.3f cov %.3f | pl %.4f ent %.3f kl %.4f clipf %.3f "

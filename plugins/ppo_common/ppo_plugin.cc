@@ -602,7 +602,8 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
                               "off, the default: see docs/learning.md)"));
     rc.params.push_back(pspec("huber_delta", ParamKind::kFloat, 10.0, 1e-6, 1e9, "Huber delta"));
     rc.params.push_back(
-        pspec("value_norm", ParamKind::kBool, true, {}, {}, "ValueNorm on the value targets"));
+        pspec("value_norm", ParamKind::kBool, false, {}, {},
+              "ValueNorm on the value targets (off by default: see docs/learning.md)"));
     if (kind == ppo::CriticKind::kIndependent)
       rc.params.push_back(
           pspec("agent_id", ParamKind::kBool, false, {}, {}, "append a one-hot agent id"));

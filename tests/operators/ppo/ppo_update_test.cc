@@ -242,6 +242,7 @@ TEST(PpoCritic, UpdatesMoveValuesTowardReturns) {
 
 TEST(PpoState, SaveLoadRoundTripsActorCriticOptimisersAndValueNorm) {
   PpoConfig c;
+  c.use_value_norm = true;  // off by default; its state must round-trip
   TaskShape s = small_shape();
   PpoActor a1(c, s, 1), a2(c, s, 2);
   PpoCritic c1(c, s, 1), c2(c, s, 2);
