@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -122,6 +123,25 @@ TEST(TrainSession, RestoredCheckpointEndsBitwiseWhereAnUninterruptedRunDoes) {
   EXPECT_TRUE(same_state(runtime_state(*a), runtime_state(*b)));
   EXPECT_EQ(a->counters().gradient_steps, b->counters().gradient_steps);
   EXPECT_EQ(a->runtime().ticks(), b->runtime().ticks());
+}
+
+// Two sessions of the same pipeline in one process, with unrelated allocations in between,
+// end bitwise equal: nothing in the graph path (plugins, operators, executor) keeps state across
+// runtimes or depends on where the heap puts its buffers.
+TEST(TrainSession, ASecondSessionInTheSameProcessRepeatsTheFirstBitwise) {
+  auto run = [](size_t junk_bytes) {
+    std::vector<std::unique_ptr<char[]>> junk;
+    for (size_t n = 8; n <= junk_bytes; n *= 3) junk.push_back(std::make_unique<char[]>(n + 7));
+    auto s = session_of("mappo_learn.json", 2);
+    EXPECT_NE(s, nullptr);
+    if (s == nullptr) return StateDict{};
+    for (int e = 0; e < 12; ++e) EXPECT_TRUE(s->run_episode().ok());
+    return runtime_state(*s);
+  };
+  const StateDict first = run(0);
+  const StateDict second = run(1 << 20);
+  ASSERT_FALSE(first.tensors.empty());
+  EXPECT_TRUE(same_state(first, second));
 }
 
 TEST(Checkpoint, RoundTripsEveryKindOfEntryExactly) {
