@@ -4,6 +4,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 
 #include "operators/nn/fixed_order.h"
@@ -76,6 +77,27 @@ inline void bias_act(T* y, int rows, int cols, const T* b, Act act, T alpha) {
     }
   }
   apply_act(y, static_cast<size_t>(rows) * cols, act, alpha);
+}
+
+// One row of layer normalisation, y = (x - mean) / sqrt(var + eps) * gamma + beta, summed in a
+// fixed sequential order. Shared by the tape's layer_norm and LayerNorm::infer so the two agree
+// bit for bit, whatever the address of x. gamma / beta may be null (1 / 0); xhat (the normalised
+// row, for the backward pass) may be null. Returns 1 / sqrt(var + eps).
+template <class T>
+inline T layer_norm_row(const T* x, int C, T eps, const T* gamma, const T* beta, T* y, T* xhat) {
+  T mu = 0;
+  for (int c = 0; c < C; ++c) mu += x[c];
+  mu /= T(C);
+  T var = 0;
+  for (int c = 0; c < C; ++c) var += (x[c] - mu) * (x[c] - mu);
+  var /= T(C);
+  const T rs = T(1) / std::sqrt(var + eps);
+  for (int c = 0; c < C; ++c) {
+    const T h = (x[c] - mu) * rs;
+    if (xhat != nullptr) xhat[c] = h;
+    y[c] = h * (gamma ? gamma[c] : T(1)) + (beta ? beta[c] : T(0));
+  }
+  return rs;
 }
 
 }  // namespace mf::nn::kernels

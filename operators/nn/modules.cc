@@ -107,20 +107,11 @@ void LayerNorm<T>::infer(ConstRef<T> x, MatMap<T> out) const {
               "LayerNorm::infer: shape mismatch");
   const T* g = gamma.value().data();
   const T* bb = beta.value().data();
-  // The tape's layer_norm arithmetic, in the same order (sequential sums: no Eigen reduction,
-  // whose order would depend on the address of x), so infer and forward agree bit for bit.
-  const int C = dim_;
-  for (Eigen::Index r = 0; r < x.rows(); ++r) {
-    const T* xr = x.data() + r * x.outerStride();
-    T mu = 0;
-    for (int c = 0; c < C; ++c) mu += xr[c];
-    mu /= T(C);
-    T var = 0;
-    for (int c = 0; c < C; ++c) var += (xr[c] - mu) * (xr[c] - mu);
-    var /= T(C);
-    const T rs = T(1) / std::sqrt(var + eps_);
-    for (int c = 0; c < C; ++c) out(r, c) = (xr[c] - mu) * rs * g[c] + bb[c];
-  }
+  // The tape's layer_norm arithmetic (kernels::layer_norm_row), so infer and forward agree bit
+  // for bit.
+  for (Eigen::Index r = 0; r < x.rows(); ++r)
+    kernels::layer_norm_row(x.data() + r * x.outerStride(), dim_, eps_, g, bb,
+                            out.data() + r * out.outerStride(), static_cast<T*>(nullptr));
 }
 
 // ---------------------------------------------------------------- Conv1dEncoder

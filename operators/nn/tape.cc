@@ -371,21 +371,8 @@ Var Tape<T>::layer_norm(Var x, Var gamma, Var beta, T eps) {
   const T* gv = gamma.valid() ? node(gamma).val : nullptr;
   const T* bv = beta.valid() ? node(beta).val : nullptr;
   for (int r = 0; r < n.rows; ++r) {
-    const T* xr = xv + static_cast<size_t>(r) * C;
-    T mu = 0;
-    for (int c = 0; c < C; ++c) mu += xr[c];
-    mu /= T(C);
-    T var = 0;
-    for (int c = 0; c < C; ++c) var += (xr[c] - mu) * (xr[c] - mu);
-    var /= T(C);
-    T rs = T(1) / std::sqrt(var + eps);
-    rstd[r] = rs;
-    T* hr = xhat + static_cast<size_t>(r) * C;
-    T* yr = n.val + static_cast<size_t>(r) * C;
-    for (int c = 0; c < C; ++c) {
-      hr[c] = (xr[c] - mu) * rs;
-      yr[c] = hr[c] * (gv ? gv[c] : T(1)) + (bv ? bv[c] : T(0));
-    }
+    const size_t off = static_cast<size_t>(r) * C;
+    rstd[r] = kernels::layer_norm_row(xv + off, C, eps, gv, bv, n.val + off, xhat + off);
   }
   return var_of(n);
 }
