@@ -212,25 +212,31 @@ std::string csv_header(const EpisodeReporter& r) {
 }
 
 // Means of every value column over the last 10% of metrics.csv's rows (at least one row).
+// Two streaming passes (count, then sum the tail): a 10^7-step run's csv is ~70 MB, which must
+// not be held in memory at once.
 ojson tail_means(const std::string& csv_path, int64_t* rows_used) {
   std::ifstream f(csv_path);
   std::string header;
   std::getline(f, header);
+  const std::streampos body = f.tellg();
   std::vector<std::string> cols;
   {
     std::stringstream hs(header);
     std::string c;
     while (std::getline(hs, c, ',')) cols.push_back(c);
   }
-  std::vector<std::string> lines;
   std::string line;
+  int64_t n = 0;
   while (std::getline(f, line))
-    if (!line.empty()) lines.push_back(line);
-  const int64_t n = static_cast<int64_t>(lines.size());
+    if (!line.empty()) ++n;
   const int64_t take = n == 0 ? 0 : std::max<int64_t>(1, (n + 9) / 10);
+  f.clear();
+  f.seekg(body);
   std::vector<double> sum(cols.size(), 0.0);
-  for (int64_t i = n - take; i < n; ++i) {
-    const char* p = lines[static_cast<size_t>(i)].c_str();
+  for (int64_t i = 0; i < n && std::getline(f, line);) {
+    if (line.empty()) continue;
+    if (i++ < n - take) continue;
+    const char* p = line.c_str();
     for (size_t c = 0; c < cols.size(); ++c) {
       char* end = nullptr;
       sum[c] += std::strtod(p, &end);
