@@ -34,29 +34,31 @@ std::string_view metric_name(Metric m) {
   return "unknown";
 }
 
-double metric_value(const EpisodeMetrics& e, Metric m) {
+double EpisodeMetrics::*metric_member(Metric m) {
   switch (m) {
     case Metric::kRawReturn:
-      return e.raw_return;
+      return &EpisodeMetrics::raw_return;
     case Metric::kTeamReturn:
-      return e.team_return;
+      return &EpisodeMetrics::team_return;
     case Metric::kShapedReturn:
-      return e.shaped_return;
+      return &EpisodeMetrics::shaped_return;
     case Metric::kMinLandmarkDistance:
-      return e.min_landmark_distance;
+      return &EpisodeMetrics::min_landmark_distance;
     case Metric::kMeanLandmarkDistance:
-      return e.mean_landmark_distance;
+      return &EpisodeMetrics::mean_landmark_distance;
     case Metric::kLandmarksCovered:
-      return e.landmarks_covered;
+      return &EpisodeMetrics::landmarks_covered;
     case Metric::kLandmarksCoveredTau:
-      return e.landmarks_covered_tau;
+      return &EpisodeMetrics::landmarks_covered_tau;
     case Metric::kCollisionRate:
-      return e.collision_rate;
+      return &EpisodeMetrics::collision_rate;
     case Metric::kCollisions:
-      return e.collisions;
+      return &EpisodeMetrics::collisions;
   }
-  return 0.0;
+  return &EpisodeMetrics::raw_return;
 }
+
+double metric_value(const EpisodeMetrics& e, Metric m) { return e.*metric_member(m); }
 
 std::vector<double> metric_values(const std::vector<EpisodeMetrics>& episodes, Metric m) {
   std::vector<double> out;

@@ -36,6 +36,8 @@ inline constexpr int kMetricCount = 9;
 const std::vector<Metric>& all_metrics();
 std::string_view metric_name(Metric m);  // "raw_return", ...
 double metric_value(const EpisodeMetrics& e, Metric m);
+// The field of metric m (e.*metric_member(m)), to read or fill an EpisodeMetrics by metric.
+double EpisodeMetrics::*metric_member(Metric m);
 // Values of one metric over a list of episodes.
 std::vector<double> metric_values(const std::vector<EpisodeMetrics>& episodes, Metric m);
 

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -15,6 +16,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "operators/metrics/episode_metrics.h"
@@ -346,3 +348,48 @@ TEST_F(TrainCli, RefusesBadSwapsForeignDirectoriesAndCorruptedCheckpoints) {
 }
 
 }  // namespace
+
+// marlflow report groups finished runs by pipeline (one seed each) and pools their evaluation
+// episodes: the table's mean is the mean over every eval.csv row of the group.
+TEST_F(TrainCli, ReportPoolsTheSeedsOfEachPipelineAndRefusesARepeatedSeed) {
+  const std::string m1 = dir("m1"), m2 = dir("m2"), i1 = dir("i1");
+  for (const auto& [p, seed, out] :
+       {std::tuple{"mappo_smoke.json", "1", m1}, std::tuple{"mappo_smoke.json", "2", m2},
+        std::tuple{"ippo_smoke.json", "1", i1}}) {
+    Outcome r = train({pipeline(p), "--seed", seed, "--out", out, "--quiet"});
+    ASSERT_EQ(r.code, 0) << r.err;
+  }
+  double sum = 0;
+  int n = 0;
+  for (const std::string& d : {m1, m2}) {
+    std::stringstream csv(read_all(fs::path(d) / "eval.csv"));
+    std::string line;
+    std::getline(csv, line);
+    ASSERT_EQ(line.rfind("episode,raw_return,", 0), 0u) << line;
+    while (std::getline(csv, line)) {
+      sum += std::stod(line.substr(line.find(',') + 1));
+      ++n;
+    }
+  }
+  ASSERT_EQ(n, 200);
+  const fs::path table = tmp_ / "results.md";
+  const fs::path err = tmp_ / "report_err.txt";
+  ASSERT_EQ(wait_code(spawn({"report", m1, m2, i1, "--out", table.string()}, err)), 0)
+      << read_all(err);
+  const std::string text = read_all(table);
+  char mean[32];
+  std::snprintf(mean, sizeof mean, "%.3f", sum / n);
+  EXPECT_NE(text.find("| mappo-smoke | raw_return | " + std::string(mean) + " ± "),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find(" | 200 | 2 | "), std::string::npos) << text;  // episodes, seeds
+  EXPECT_NE(text.find("| ippo-smoke | raw_return | "), std::string::npos) << text;
+  EXPECT_NE(text.find(" | 100 | 1 | "), std::string::npos) << text;
+
+  EXPECT_EQ(wait_code(spawn({"report", m1, m1}, err)), 1);
+  EXPECT_NE(read_all(err).find("seed 1"), std::string::npos) << read_all(err);
+  fs::remove(fs::path(m2) / "eval.csv");
+  EXPECT_EQ(wait_code(spawn({"report", m1, m2}, err)), 1);
+  EXPECT_NE(read_all(err).find((fs::path(m2) / "eval.csv").string()), std::string::npos)
+      << read_all(err);
+}
