@@ -85,6 +85,13 @@ std::vector<ParamSpec> net_params(const std::string& who) {
       pspec("hidden", ParamKind::kInt, 64, 1, 4096, "hidden units per layer"),
       pspec("layers", ParamKind::kInt, 2, 1, 16, "hidden layers"),
       pspec("lr", ParamKind::kFloat, 7e-4, 0.0, 1.0, "Adam learning rate of the " + who),
+      pspec("lr_final", ParamKind::kFloat, 0.0, 0.0, 1.0,
+            "learning rate reached after lr_decay_episodes (linear decay, as MAPPO's "
+            "use_linear_lr_decay)"),
+      pspec("lr_decay_episodes", ParamKind::kInt, 0, 0, 1e15,
+            "schedule episodes over which lr decays linearly to lr_final: the update of "
+            "schedule episode e uses lr + (lr_final - lr) min(1, e / lr_decay_episodes); 0 = "
+            "constant lr"),
       pspec("epochs", ParamKind::kInt, 10, 1, 1000, "PPO epochs per update"),
       pspec("minibatches", ParamKind::kInt, 1, 1, 4096, "minibatches per epoch"),
       pspec("max_grad_norm", ParamKind::kFloat, 10.0, 0.0, 1e9, "gradient-norm clip (0 = off)"),
@@ -108,6 +115,23 @@ void common_config(const ResourceContext& ctx, ppo::PpoConfig& c, ppo::NetConfig
   c.normalize_inputs = ctx.param_bool("normalize_inputs");
 }
 
+// The linear learning-rate decay of net_params: a function of the schedule episode only, so a
+// resumed or swapped run needs no extra state.
+struct LrSchedule {
+  double lr = 0, lr_final = 0;
+  int64_t decay_episodes = 0;
+  static LrSchedule of(const ResourceContext& ctx) {
+    return {ctx.param_double("lr"), ctx.param_double("lr_final"),
+            ctx.param_int("lr_decay_episodes")};
+  }
+  double at(int64_t episode) const {
+    if (decay_episodes <= 0) return lr;
+    const double f =
+        std::min(1.0, static_cast<double>(episode) / static_cast<double>(decay_episodes));
+    return lr + (lr_final - lr) * f;
+  }
+};
+
 Status from_nn(const nn::Status& s) {
   return s.ok() ? Status() : Status::error(s.message());
 }
@@ -124,6 +148,7 @@ class ActorResource : public Resource, public CounterSource {
     c.critic = kind_;
     common_config(ctx, c, c.actor_net);
     c.lr_actor = ctx.param_double("lr");
+    lr_ = LrSchedule::of(ctx);
     c.clip = ctx.param_double("clip");
     c.entropy_coef = ctx.param_double("entropy_coef");
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
@@ -156,10 +181,12 @@ class ActorResource : public Resource, public CounterSource {
   void count_gradient_steps(int64_t n) { gradient_steps_ += n; }
   ppo::PpoActor& actor() { return *actor_; }
   const ppo::TaskShape& shape() const { return shape_; }
+  const LrSchedule& lr() const { return lr_; }
 
  private:
   ppo::CriticKind kind_;
   ppo::TaskShape shape_;
+  LrSchedule lr_;
   std::unique_ptr<ppo::PpoActor> actor_;
   int64_t gradient_steps_ = 0;
 };
@@ -175,6 +202,7 @@ class CriticResource : public Resource, public CounterSource {
     c.critic = kind_;
     common_config(ctx, c, c.critic_net);
     c.lr_critic = ctx.param_double("lr");
+    lr_ = LrSchedule::of(ctx);
     c.value_clip = ctx.param_double("value_clip");
     c.use_value_clip = c.value_clip > 0;
     if (!c.use_value_clip) c.value_clip = 0.2;  // unused, keeps check() happy
@@ -222,11 +250,13 @@ class CriticResource : public Resource, public CounterSource {
   void count_gradient_steps(int64_t n) { gradient_steps_ += n; }
   ppo::PpoCritic& critic() { return *critic_; }
   const ppo::TaskShape& shape() const { return shape_; }
+  const LrSchedule& lr() const { return lr_; }
 
  private:
   ppo::CriticKind kind_;
   std::string name_;
   ppo::TaskShape shape_;
+  LrSchedule lr_;
   std::unique_ptr<ppo::PpoCritic> critic_;
   int64_t gradient_steps_ = 0;
 };
@@ -505,6 +535,7 @@ class UpdateActorOp : public Operator {
     ppo::PpoActor& a = actor_->actor();
     const int64_t rows = static_cast<int64_t>(b.config().rows());
     for (int t = 0; t < b.steps_stored(); ++t) a.observe_inputs(b.obs(t), rows);
+    a.set_lr(actor_->lr().at(ctx.tick().episode));
     const ppo::ActorStats s =
         a.train(b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode));
     a.commit_input_stats();
@@ -544,6 +575,7 @@ class UpdateCriticOp : public Operator {
     ppo::PpoCritic& c = critic_->critic();
     const int64_t rows = static_cast<int64_t>(b.config().rows());
     for (int t = 0; t < b.steps_stored(); ++t) c.observe_inputs(b.critic_input(t), rows);
+    c.set_lr(critic_->lr().at(ctx.tick().episode));
     const ppo::CriticStats s =
         c.train(b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode));
     c.commit_input_stats();

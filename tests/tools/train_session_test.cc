@@ -23,8 +23,9 @@ namespace {
 namespace fs = std::filesystem;
 using train::TrainSession;
 
-std::unique_ptr<TrainSession> session_of(const std::string& file, int threads = 1) {
-  LoadResult r = load_shipped(file);
+std::unique_ptr<TrainSession> session_of(const std::string& file, int threads = 1,
+                                         const std::vector<std::string>& sets = {}) {
+  LoadResult r = load_shipped(file, sets);
   EXPECT_TRUE(r.ok()) << diagnostics_text(r);
   if (!r.ok()) return nullptr;
   train::SessionOptions o;
@@ -142,6 +143,35 @@ TEST(TrainSession, ASecondSessionInTheSameProcessRepeatsTheFirstBitwise) {
   const StateDict second = run(1 << 20);
   ASSERT_FALSE(first.tensors.empty());
   EXPECT_TRUE(same_state(first, second));
+}
+
+// The PPO plugin's linear learning-rate decay is a function of the schedule episode: decayed to
+// 0 over one episode, the first update moves the actor and critic and every later one leaves
+// them bitwise unchanged (Adam with lr 0), while the constant-lr run keeps moving.
+TEST(TrainSession, LearningRateDecayToZeroFreezesTheNetworksAfterItsEpisodes) {
+  const std::vector<std::string> decay = {"resources.actor.params.lr_decay_episodes=1",
+                                          "resources.critic.params.lr_decay_episodes=1"};
+  auto decayed = session_of("mappo_smoke.json", 1, decay);
+  auto constant = session_of("mappo_smoke.json", 1);
+  ASSERT_NE(decayed, nullptr);
+  ASSERT_NE(constant, nullptr);
+  auto nets = [](const TrainSession& s) {  // the weights, without the optimiser's moments
+    StateDict d = runtime_state(s), out;
+    for (const char* r : {"actor", "critic"})
+      for (const auto& [k, t] : d.sub(std::string("resources.") + r).tensors)
+        if (k.find("opt/") == std::string::npos) out.tensors.emplace(std::string(r) + "." + k, t);
+    return out;
+  };
+  const StateDict initial = nets(*decayed);
+  ASSERT_TRUE(decayed->run_episode().ok());
+  ASSERT_TRUE(constant->run_episode().ok());
+  const StateDict after_first = nets(*decayed);
+  EXPECT_FALSE(same_tensors(initial, after_first));         // episode 0 trains at the full lr
+  EXPECT_TRUE(same_tensors(after_first, nets(*constant)));  // ... the same lr as constant
+  ASSERT_TRUE(decayed->run_episode().ok());
+  ASSERT_TRUE(constant->run_episode().ok());
+  EXPECT_TRUE(same_tensors(after_first, nets(*decayed)));    // lr 0 from episode 1 on
+  EXPECT_FALSE(same_tensors(after_first, nets(*constant)));  // constant lr keeps training
 }
 
 TEST(Checkpoint, RoundTripsEveryKindOfEntryExactly) {
