@@ -2,18 +2,17 @@
 // per block: counter-based random actions, step_rows, observe_rows (resets when truncated).
 // BM_EnvThreads: run_env_bench (TBB task_arena(threads), parallel_for over the same blocks).
 // items_per_second / env_steps_per_s = env-steps (all N agents act once) per second.
-#include "operators/env/env_bench.h"
-
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
 #include <vector>
 
+#include "bench/env_workload.h"
 #include "operators/env/simple_spread.h"
 
 namespace {
 
-using mf::env::kBenchBlockEnvs;
+using mf::bench::kBenchBlockEnvs;
 
 void BM_EnvStep(benchmark::State& state) {
   const int envs = static_cast<int>(state.range(0));
@@ -35,7 +34,7 @@ void BM_EnvStep(benchmark::State& state) {
     for (int lo = 0; lo < envs; lo += kBenchBlockEnvs) {
       const int hi = std::min(envs, lo + kBenchBlockEnvs);
       if (t == 0) env.reset_rows(lo, hi, 1, episode);
-      mf::env::draw_random_actions(agents, lo, hi, 1, episode, t, actions.data());
+      mf::bench::draw_random_actions(agents, lo, hi, 1, episode, t, actions.data());
       env.step_rows(lo, hi, actions.data());
       env.observe_rows(lo, hi, obs.data());
     }
@@ -55,7 +54,7 @@ void BM_EnvThreads(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(2));
   double rate = 0.0;
   for (auto _ : state) {
-    const mf::env::EnvBenchResult r = mf::env::run_env_bench(agents, envs, threads, 1.0);
+    const mf::bench::EnvBenchResult r = mf::bench::run_env_bench(agents, envs, threads, 1.0);
     rate = r.env_steps_per_s;
     state.counters["cpu_ns_per_env_step"] = r.cpu_ns_per_env_step;
     benchmark::DoNotOptimize(r.checksum);

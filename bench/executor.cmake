@@ -1,5 +1,4 @@
 # Executor overhead: the 10-node graph of trivial operators, serial and TBB at 1 and 2 threads.
-if(TARGET mf_graph_testing)
-  mf_add_bench(executor_bench SOURCES ${CMAKE_CURRENT_LIST_DIR}/executor_bench.cc
-    LIBS mf_graph_testing)
-endif()
+mf_add_bench(executor_bench SOURCES ${CMAKE_CURRENT_LIST_DIR}/executor_bench.cc
+  ${CMAKE_CURRENT_LIST_DIR}/executor_workload.cc LIBS mf_graph mf_core_ops)
+target_compile_options(executor_bench PRIVATE ${MF_GCC12_STRING_WORKAROUND})

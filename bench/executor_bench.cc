@@ -1,16 +1,20 @@
 // Google Benchmark: one run of the 10-node executor benchmark graph per iteration.
 #include <benchmark/benchmark.h>
 
+#include "bench/executor_workload.h"
+#include "graph/core/core_ops.h"
 #include "graph/runtime.h"
-#include "graph/testing/bench_pipelines.h"
-#include "graph/testing/harness.h"
 
 namespace {
 
 void run_bench(benchmark::State& state, mf::ExecutorKind kind) {
   const int threads = static_cast<int>(state.range(0));
-  auto r = mf::load_pipeline_json(mf::testing::executor_bench_pipeline(threads),
-                                  mf::testing::test_registry());
+  mf::Registry registry;
+  if (!mf::register_core_operators(registry).ok()) {
+    state.SkipWithError("core operators did not register");
+    return;
+  }
+  auto r = mf::load_pipeline_json(mf::bench::executor_bench_pipeline(threads), registry);
   if (!r.ok()) {
     state.SkipWithError("invalid bench pipeline");
     return;

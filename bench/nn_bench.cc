@@ -1,14 +1,14 @@
 // MLP 18 -> 64 -> 64 -> 5 (ReLU, float32, one thread): BM_MlpStep = tape forward, cross-entropy,
 // backward, Adam (batch rows); BM_MlpForward = the forward-only acting path.
 // Reference: PyTorch 1.13 360 us (192 rows), 1,280 us (1,200 rows); see docs/performance.md.
-#include "operators/nn/nn_bench.h"
-
 #include <benchmark/benchmark.h>
+
+#include "bench/nn_workload.h"
 
 namespace {
 
 void BM_MlpStep(benchmark::State& state) {
-  mf::nn::MlpBenchProblem p(static_cast<int>(state.range(0)));
+  mf::bench::MlpBenchProblem p(static_cast<int>(state.range(0)));
   for (auto _ : state) {
     p.step();
     benchmark::ClobberMemory();
@@ -19,7 +19,7 @@ void BM_MlpStep(benchmark::State& state) {
 BENCHMARK(BM_MlpStep)->ArgName("rows")->Arg(192)->Arg(1200)->Unit(benchmark::kMicrosecond);
 
 void BM_MlpForward(benchmark::State& state) {
-  mf::nn::MlpBenchProblem p(static_cast<int>(state.range(0)));
+  mf::bench::MlpBenchProblem p(static_cast<int>(state.range(0)));
   for (auto _ : state) benchmark::DoNotOptimize(p.forward_only());
   state.SetItemsProcessed(state.iterations() * state.range(0));
 }

@@ -1,4 +1,4 @@
-# simple_spread_v3 environment library (no dependency on graph/), golden-file replay, benchmark.
+# simple_spread_v3 environment library (no dependency on graph/), golden-file replay.
 add_library(mf_env STATIC simple_spread.cc pettingzoo_rng.cc golden.cc)
 target_link_libraries(mf_env PUBLIC mf_random PRIVATE nlohmann_json::nlohmann_json)
 target_include_directories(mf_env PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
@@ -7,12 +7,6 @@ set_target_properties(mf_env PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # exact-rounded either way; exp/log1p are still glibc calls).
 target_compile_options(mf_env PRIVATE -fno-math-errno)
 add_library(marlflow::env ALIAS mf_env)
-
-# Multi-threaded throughput measurement (backs `marlflow bench env`).
-add_library(mf_env_bench STATIC env_bench.cc)
-target_link_libraries(mf_env_bench PUBLIC mf_env PRIVATE TBB::tbb)
-set_target_properties(mf_env_bench PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(mf_env_bench PRIVATE -fno-math-errno)
 
 # Graph wrappers (env.simple_spread, env.reset, env.observe, env.step).
 add_library(mf_env_ops STATIC env_ops.cc)

@@ -10,8 +10,7 @@ else()
   find_library(mf_xxhash_lib NAMES xxhash REQUIRED)
 endif()
 
-set(mf_nn_sources state_dict.cc params.cc gemm.cc tape.cc init.cc modules.cc optim.cc checkpoint.cc
-  nn_bench.cc)
+set(mf_nn_sources state_dict.cc params.cc gemm.cc tape.cc init.cc modules.cc optim.cc checkpoint.cc)
 
 add_library(mf_nn ${mf_nn_sources})
 target_include_directories(mf_nn PUBLIC

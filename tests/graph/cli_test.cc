@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -107,6 +108,28 @@ TEST(Cli, BenchExecutorEndsWithJsonLine) {
   EXPECT_EQ(j["threads"], 2);
   EXPECT_EQ(j["nodes"], 10);
   EXPECT_GT(j["runs_per_s"].get<double>(), 0.0);
+}
+
+// The last line's keys, in order (scripts parse them; the workloads live in bench/).
+std::vector<std::string> last_line_keys(const std::string& text) {
+  std::string t = text;
+  while (!t.empty() && t.back() == '\n') t.pop_back();
+  auto j = nlohmann::ordered_json::parse(t.substr(t.rfind('\n') + 1));
+  std::vector<std::string> keys;
+  for (const auto& item : j.items()) keys.push_back(item.key());
+  return keys;
+}
+
+TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
+  Out env = run("bench env --envs 64 --threads 2 --seconds 0.05 --json");
+  ASSERT_EQ(env.code, 0) << env.text;
+  EXPECT_EQ(last_line_keys(env.text),
+            (std::vector<std::string>{"bench", "agents", "envs", "threads", "env_steps_per_s"}));
+  Out nn = run("bench nn --repeats 1 --json");
+  ASSERT_EQ(nn.code, 0) << nn.text;
+  EXPECT_EQ(last_line_keys(nn.text),
+            (std::vector<std::string>{"bench", "mlp_step_us_b192", "mlp_step_us_b1200",
+                                      "mlp_forward_us_b96"}));
 }
 
 }  // namespace

@@ -1,7 +1,7 @@
 // marlflow bench env: simple_spread_v3 env-steps/s (random actions, step, observe) on T threads.
 #include <iostream>
 
-#include "operators/env/env_bench.h"
+#include "bench/env_workload.h"
 #include "tools/marlflow/commands.h"
 
 namespace mf::cli {
@@ -20,12 +20,12 @@ void add_bench_env_command(CLI::App& app) {
   cmd->add_option("--seconds", *seconds, "timed duration")->check(CLI::Range(0.01, 3600.0));
   cmd->add_flag("--json", *json, "end with a JSON summary line");
   cmd->callback([agents, envs, threads, seconds, json] {
-    const env::EnvBenchResult r = env::run_env_bench(*agents, *envs, *threads, *seconds);
+    const bench::EnvBenchResult r = bench::run_env_bench(*agents, *envs, *threads, *seconds);
     std::cout << "env simple_spread_v3 N=" << r.agents << " E=" << r.envs
               << " threads=" << r.threads << ": " << r.env_steps_per_s << " env-steps/s, "
               << r.ns_per_env_step << " ns per env-step (wall), " << r.cpu_ns_per_env_step
               << " ns CPU per env-step, " << r.env_steps << " env-steps in " << r.seconds << " s\n";
-    if (*json) std::cout << env::env_bench_json(r) << "\n";
+    if (*json) std::cout << bench::env_bench_json(r) << "\n";
   });
 }
 

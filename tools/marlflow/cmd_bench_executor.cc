@@ -2,8 +2,8 @@
 #include <chrono>
 #include <iostream>
 
+#include "bench/executor_workload.h"
 #include "graph/runtime.h"
-#include "graph/testing/bench_pipelines.h"
 #include "tools/marlflow/commands.h"
 
 namespace mf::cli {
@@ -21,7 +21,7 @@ void add_bench_executor_command(CLI::App& app) {
   cmd->add_flag("--serial", *serial, "serial reference executor instead of TBB");
   cmd->add_flag("--json", *json, "end with a JSON summary line");
   cmd->callback([threads, runs, serial, json] {
-    LoadResult r = load_pipeline_json(testing::executor_bench_pipeline(*threads), registry());
+    LoadResult r = load_pipeline_json(bench::executor_bench_pipeline(*threads), registry());
     if (!r.ok()) {
       std::cerr << format_diagnostics(r.diagnostics);
       throw Exit{1};

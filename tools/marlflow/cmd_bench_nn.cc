@@ -2,7 +2,7 @@
 // 1,200 rows and the forward-only path at 96 rows; medians of several repeats, in microseconds.
 #include <iostream>
 
-#include "operators/nn/nn_bench.h"
+#include "bench/nn_workload.h"
 #include "tools/marlflow/commands.h"
 
 namespace mf::cli {
@@ -16,11 +16,11 @@ void add_bench_nn_command(CLI::App& app) {
       ->check(CLI::Range(1, 100));
   cmd->add_flag("--json", *json, "end with a JSON summary line");
   cmd->callback([repeats, json] {
-    const nn::NnBenchResult r = nn::run_nn_bench(*repeats);
+    const bench::NnBenchResult r = bench::run_nn_bench(*repeats);
     std::cout << "nn MLP 18-64-64-5 float32, 1 thread: step " << r.mlp_step_us_b192
               << " us at 192 rows, " << r.mlp_step_us_b1200 << " us at 1200 rows; forward "
               << r.mlp_forward_us_b96 << " us at 96 rows (medians of " << *repeats << ")\n";
-    if (*json) std::cout << nn::nn_bench_json(r) << "\n";
+    if (*json) std::cout << bench::nn_bench_json(r) << "\n";
   });
 }
 

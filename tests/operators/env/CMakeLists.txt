@@ -1,4 +1,3 @@
 mf_add_test(env_simple_spread_test SOURCES simple_spread_test.cc LIBS mf_env)
 mf_add_test(env_golden_test SOURCES golden_test.cc LIBS mf_env)
-mf_add_test(env_bench_test SOURCES env_bench_test.cc LIBS mf_env_bench)
 add_subdirectory(ops)  # operator wrappers and reference pipelines (mf_*_ops)

@@ -1,8 +1,8 @@
-#include "graph/testing/bench_pipelines.h"
+#include "bench/executor_workload.h"
 
 #include <string>
 
-namespace mf::testing {
+namespace mf::bench {
 
 nlohmann::json executor_bench_pipeline(int threads) {
   using nlohmann::json;
@@ -23,4 +23,4 @@ nlohmann::json executor_bench_pipeline(int threads) {
               {"schedule", {{"episodes", 1}, {"episode", json::array({"bench"})}}}};
 }
 
-}  // namespace mf::testing
+}  // namespace mf::bench

@@ -1,4 +1,4 @@
-#include "operators/env/env_bench.h"
+#include "bench/env_workload.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -14,7 +14,7 @@
 #include "operators/env/simple_spread.h"
 #include "operators/random/counter_rng.h"
 
-namespace mf::env {
+namespace mf::bench {
 namespace {
 double process_cpu_seconds() {
   timespec ts{};
@@ -31,7 +31,8 @@ void draw_actions_kernel(int agents, int begin, int end, const rng::StreamKey ke
   const int n = kN > 0 ? kN : agents;
   for (int e = begin; e < end; ++e) {
     for (int i = 0; i < n; ++i) {
-      actions[static_cast<size_t>(e) * n + i] = static_cast<int32_t>(key.below(kActions, e, i, 0));
+      actions[static_cast<size_t>(e) * n + i] =
+          static_cast<int32_t>(key.below(env::kActions, e, i, 0));
     }
   }
 }
@@ -61,11 +62,11 @@ void draw_random_actions(int agents, int begin, int end, uint64_t seed, uint64_t
 }
 
 EnvBenchResult run_env_bench(int agents, int envs, int threads, double seconds) {
-  SpreadConfig cfg;
+  env::SpreadConfig cfg;
   cfg.agents = agents;
   cfg.envs = envs;
   cfg.max_cycles = 25;
-  SimpleSpread env(cfg);
+  env::SimpleSpread env(cfg);
   const size_t en = static_cast<size_t>(envs) * agents;
   std::vector<int32_t> actions(en, 0);
   std::vector<float> obs(en * env.obs_dim(), 0.0f);
@@ -137,4 +138,4 @@ std::string env_bench_json(const EnvBenchResult& r) {
   return s.str();
 }
 
-}  // namespace mf::env
+}  // namespace mf::bench

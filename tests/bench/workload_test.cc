@@ -1,11 +1,11 @@
-#include "operators/env/env_bench.h"
-
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
-namespace mf::env {
+#include "bench/env_workload.h"
+
+namespace mf::bench {
 namespace {
 
 TEST(EnvBench, RunsAndReportsJsonLine) {
@@ -44,4 +44,4 @@ TEST(EnvBench, RandomActionsAreCounterBasedAndInRange) {
 }
 
 }  // namespace
-}  // namespace mf::env
+}  // namespace mf::bench

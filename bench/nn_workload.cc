@@ -1,22 +1,22 @@
-#include "operators/nn/nn_bench.h"
+#include "bench/nn_workload.h"
 
 #include <algorithm>
 #include <cstdio>
 #include <ctime>
 
-namespace mf::nn {
+namespace mf::bench {
 
 MlpBenchProblem::MlpBenchProblem(int batch, uint64_t seed) : x_(batch, 18), labels_(batch) {
   auto key = rng::StreamKey::make(seed, rng::stream_id("nn.bench"), 0, 0);
-  MlpConfig cfg;
+  nn::MlpConfig cfg;
   cfg.in = 18;
   cfg.hidden = {64, 64};
   cfg.out = 5;
-  cfg.act = Act::kRelu;
-  mlp_ = std::make_unique<Mlp<float>>(store_, "mlp", cfg, key);
-  AdamConfig ac;
+  cfg.act = nn::Act::kRelu;
+  mlp_ = std::make_unique<nn::Mlp<float>>(store_, "mlp", cfg, key);
+  nn::AdamConfig ac;
   ac.lr = 3e-4;
-  adam_ = std::make_unique<Adam<float>>(store_, ac);
+  adam_ = std::make_unique<nn::Adam<float>>(store_, ac);
   for (int i = 0; i < batch; ++i) {
     for (int j = 0; j < 18; ++j) x_(i, j) = 2.0f * key.uniform_f(i, j, 1) - 1.0f;
     labels_[i] = static_cast<int32_t>(key.below(5, i, 0, 2));
@@ -25,8 +25,8 @@ MlpBenchProblem::MlpBenchProblem(int batch, uint64_t seed) : x_(batch, 18), labe
 
 void MlpBenchProblem::step() {
   tape_.reset();
-  Var x = tape_.view(x_.data(), static_cast<int>(x_.rows()), 18);
-  Var loss = tape_.cross_entropy(mlp_->forward(tape_, x), labels_);
+  nn::Var x = tape_.view(x_.data(), static_cast<int>(x_.rows()), 18);
+  nn::Var loss = tape_.cross_entropy(mlp_->forward(tape_, x), labels_);
   tape_.backward(loss);
   loss_ = tape_.scalar(loss);
   adam_->step();
@@ -78,4 +78,4 @@ std::string nn_bench_json(const NnBenchResult& r) {
   return b;
 }
 
-}  // namespace mf::nn
+}  // namespace mf::bench

@@ -1,5 +1,6 @@
-// The nn benchmark behind `marlflow bench nn` and bench/nn_bench.cc: an MLP 18 -> 64 -> 64 -> 5
-// (ReLU, float32, one thread) trained with cross-entropy and Adam, and its forward-only path.
+// The nn workload behind `marlflow bench nn` and bench/nn_bench.cc (compiled into both, linked
+// into no library): an MLP 18 -> 64 -> 64 -> 5 (ReLU, float32, one thread) trained with
+// cross-entropy and Adam, and its forward-only path.
 #pragma once
 
 #include <memory>
@@ -10,7 +11,7 @@
 #include "operators/nn/optim.h"
 #include "operators/nn/tape.h"
 
-namespace mf::nn {
+namespace mf::bench {
 
 struct NnBenchResult {
   double mlp_step_us_b192 = 0;    // forward + backward + Adam, 192 rows
@@ -27,12 +28,12 @@ class MlpBenchProblem {
   float last_loss() const { return loss_; }
 
  private:
-  ParamStore<float> store_;
-  std::unique_ptr<Mlp<float>> mlp_;
-  std::unique_ptr<Adam<float>> adam_;
-  Tape<float> tape_;
-  Workspace<float> ws_;
-  Mat<float> x_;
+  nn::ParamStore<float> store_;
+  std::unique_ptr<nn::Mlp<float>> mlp_;
+  std::unique_ptr<nn::Adam<float>> adam_;
+  nn::Tape<float> tape_;
+  nn::Workspace<float> ws_;
+  nn::Mat<float> x_;
   std::vector<int32_t> labels_;
   float loss_ = 0;
 };
@@ -43,4 +44,4 @@ NnBenchResult run_nn_bench(int repeats = 5);
 // {"bench": "nn", "mlp_step_us_b192": ..., "mlp_step_us_b1200": ..., "mlp_forward_us_b96": ...}
 std::string nn_bench_json(const NnBenchResult& r);
 
-}  // namespace mf::nn
+}  // namespace mf::bench

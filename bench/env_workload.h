@@ -1,15 +1,14 @@
 // Multi-threaded simple_spread_v3 throughput: the loop `marlflow bench env` and bench/env_bench.cc
-// time. Per iteration every fixed-size env block (independent of the thread count) draws random
-// discrete actions from the counter-based stream "bench.actions", steps and observes; truncated
-// envs are reset (counter-based) as part of the loop.
+// time (compiled into both, linked into no library). Per iteration every fixed-size env block
+// (independent of the thread count) draws random discrete actions from the counter-based stream
+// "bench.actions", steps and observes; truncated envs are reset (counter-based) as part of the
+// loop.
 #pragma once
 
 #include <cstdint>
 #include <string>
 
-namespace mf::env {
-
-class SimpleSpread;
+namespace mf::bench {
 
 // Envs per parallel block: fixed, never derived from the thread count. 1024 rather than the
 // executor's default block_rows (256): at E = 16384, N = 3 the per-block hand-off costs ~9 % at
@@ -40,4 +39,4 @@ EnvBenchResult run_env_bench(int agents, int envs, int threads, double seconds);
 // The last line `marlflow bench env --json` prints.
 std::string env_bench_json(const EnvBenchResult& r);
 
-}  // namespace mf::env
+}  // namespace mf::bench
