@@ -1,67 +1,118 @@
-// Learning tests of the shared PPO machinery on simple_spread (N = 3, 25-step episodes).
-// A short seeded run of MAPPO and of IPPO must beat the uniform random policy's raw return by at
-// least 5 per agent, evaluated greedily over 100 episodes whose resets are disjoint from training;
-// the same run with learning rate 0 must not clear that margin (so the test can fail).
+// Learning tests through the graph: the shipped MAPPO and IPPO pipelines, trained in process by
+// train::TrainSession (the loop `marlflow train` runs) and evaluated greedily by train::Evaluator
+// (the pipeline's evaluation section: 100 episodes of 25 steps from an evaluation seed whose
+// resets no training episode starts from), must beat the uniform random policy's raw return by 5
+// per agent; the same runs with learning rate 0 (`--set`) must not, so the tests can fail.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
 
-#include "operators/ppo/trainer.h"
+#include "tests/pipelines/pipeline_env.h"
+#include "tools/train/evaluator.h"
+#include "tools/train/train_session.h"
 
-namespace mf::ppo {
+namespace mf::test {
 namespace {
 
 // Uniform random policy, N = 3, 25 steps, local_ratio 0.5, 1000 episodes (design/targets.md).
 constexpr double kRandomReturn25 = -26.30;
 constexpr double kMargin = 5.0;
+constexpr double kBar = kRandomReturn25 + kMargin;
 
-// 32 envs x 250 iterations x 25 steps = 200,000 env steps (EPyMARL's 200k-step budget), 5 epochs
-// x 4 minibatches, library defaults otherwise (no input normalisation, no value clipping).
-// Greedy returns at seeds 1-3 (docs/learning.md, experiment L1): -18.4 to -18.9, i.e. 2.4-2.9 per
-// agent (5+ standard errors of the 100-episode mean) above the bar of -21.3; lr 0 gives -30.95.
-TrainConfig smoke(CriticKind kind, double lr) {
-  TrainConfig c;
-  c.ppo.critic = kind;
-  c.ppo.lr_actor = lr;
-  c.ppo.lr_critic = lr;
-  c.ppo.epochs = 5;
-  c.ppo.minibatches = 4;
-  c.agents = 3;
-  c.envs = 32;
-  c.max_cycles = 25;
-  c.iterations = 250;
-  c.seed = 1;
-  c.threads = 2;  // bitwise the same result as 1 thread (tests/operators/ppo), only faster
-  c.eval_episodes = 100;
-  return c;
+// 32 envs x 250 schedule episodes x 25 steps = 200,000 env steps (EPyMARL's 200k-step budget),
+// 5 epochs x 4 minibatches, raw reward at local_ratio 0.5, constant learning rate, seed 1.
+// mappo_learn.json is that cut of mappo_converge.json; IPPO gets the same cut of
+// ippo_converge.json through overrides (there is no shipped ippo_learn.json).
+const std::vector<std::string> kIppoLearn = {
+    "schedule.episodes=250", "resources.curriculum.params.episodes=250",
+    "resources.actor.params.lr_decay_episodes=0", "resources.critic.params.lr_decay_episodes=0"};
+const std::vector<std::string> kFrozen = {"resources.actor.params.lr=0",
+                                          "resources.critic.params.lr=0"};
+
+std::vector<std::string> operator+(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
 }
 
-double eval_return(const TrainConfig& c, const char* label) {
-  TrainResult r = train_ppo(c);
-  metrics::EpisodeMetrics m = mean_metrics(r.eval);
-  std::printf("%s: %ld env steps, greedy eval over %zu episodes: raw_return %.2f, covered %.3f\n",
-              label, static_cast<long>(r.env_steps), r.eval.size(), m.raw_return,
-              m.landmarks_covered);
-  EXPECT_EQ(r.eval.size(), 100u);
-  return m.raw_return;
+struct Learned {
+  bool ok = false;
+  int64_t env_steps = 0;
+  int64_t episodes = 0;  // evaluation episodes
+  double mean = 0, se = 0;
+};
+
+// Trains `file` with `sets` to the end of its schedule, then evaluates the trained weights.
+Learned learn_and_evaluate(const std::string& file, const std::vector<std::string>& sets,
+                           const char* label) {
+  Learned out;
+  LoadResult r = load_shipped(file, sets);
+  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
+  if (!r.ok()) return out;
+  train::SessionOptions so;
+  so.threads = 2;  // bitwise the same numbers as 1 thread (tests/pipelines), only faster
+  auto session = train::TrainSession::create(r.pipeline, so);
+  EXPECT_TRUE(session.ok()) << session.status().message();
+  if (!session.ok()) return out;
+  while (!session.value()->done()) {
+    Status s = session.value()->run_episode();
+    EXPECT_TRUE(s.ok()) << s.message();
+    if (!s.ok()) return out;
+  }
+  train::EvalOptions eo;
+  eo.load_plugin = PipelineEnv::get().loader.pipeline_hook();
+  auto ev = train::Evaluator::create(*r.pipeline, PipelineEnv::get().registry, eo);
+  EXPECT_TRUE(ev.ok()) << ev.status().message();
+  if (!ev.ok()) return out;
+  auto res = ev.value()->evaluate(session.value()->runtime());
+  EXPECT_TRUE(res.ok()) << res.status().message();
+  if (!res.ok()) return out;
+  const train::MetricStats& s = res.value().metrics.at("raw_return");
+  out.ok = true;
+  out.env_steps = session.value()->counters().env_steps;
+  out.episodes = s.n;
+  out.mean = s.mean;
+  out.se = s.std / std::sqrt(static_cast<double>(s.n));
+  std::printf(
+      "%s (seed %llu, %lld env steps): greedy raw_return %.2f ± %.2f (se) over %lld episodes "
+      "(evaluation seed %llu); bar %.2f = random %.2f + %.1f, margin %+.2f\n",
+      label, static_cast<unsigned long long>(r.pipeline->seed),
+      static_cast<long long>(out.env_steps), out.mean, out.se, static_cast<long long>(s.n),
+      static_cast<unsigned long long>(ev.value()->pipeline().seed), kBar, kRandomReturn25, kMargin,
+      out.mean - kBar);
+  return out;
+}
+
+void expect_learns(const Learned& l) {
+  ASSERT_TRUE(l.ok);
+  EXPECT_EQ(l.env_steps, 200000);
+  EXPECT_EQ(l.episodes, 100);
+  EXPECT_GT(l.mean, kBar);
+  EXPECT_GT(l.mean - 4 * l.se, kRandomReturn25);  // and by more than four standard errors
+}
+
+void expect_does_not_learn(const Learned& l) {
+  ASSERT_TRUE(l.ok);
+  EXPECT_EQ(l.episodes, 100);
+  EXPECT_FALSE(l.mean > kBar) << l.mean;
 }
 
 TEST(PpoLearning, MappoBeatsRandomByFivePerAgent) {
-  double ret = eval_return(smoke(CriticKind::kCentralised, 7e-4), "mappo");
-  EXPECT_GT(ret, kRandomReturn25 + kMargin);
+  expect_learns(learn_and_evaluate("mappo_learn.json", {}, "mappo_learn"));
 }
 
 TEST(PpoLearning, IppoBeatsRandomByFivePerAgent) {
-  double ret = eval_return(smoke(CriticKind::kIndependent, 7e-4), "ippo");
-  EXPECT_GT(ret, kRandomReturn25 + kMargin);
+  expect_learns(learn_and_evaluate("ippo_converge.json", kIppoLearn, "ippo_converge cut to 200k"));
 }
 
 TEST(PpoLearning, WithLearningRateZeroTheMarginIsNotCleared) {
-  double mappo = eval_return(smoke(CriticKind::kCentralised, 0.0), "mappo lr=0");
-  EXPECT_FALSE(mappo > kRandomReturn25 + kMargin);
-  double ippo = eval_return(smoke(CriticKind::kIndependent, 0.0), "ippo lr=0");
-  EXPECT_FALSE(ippo > kRandomReturn25 + kMargin);
+  expect_does_not_learn(learn_and_evaluate("mappo_learn.json", kFrozen, "mappo_learn lr=0"));
+  expect_does_not_learn(
+      learn_and_evaluate("ippo_converge.json", kIppoLearn + kFrozen, "ippo cut to 200k lr=0"));
 }
 
 }  // namespace
-}  // namespace mf::ppo
+}  // namespace mf::test

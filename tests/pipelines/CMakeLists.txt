@@ -1,5 +1,5 @@
 # Shipped pipelines: validation of every file, MAPPO / IPPO smoke runs (thread-count
-# independence), a graph-level learning check and an IPPO -> MAPPO swap.
+# independence) and an IPPO -> MAPPO swap. Learning through the graph is tests/learning.
 set(mf_pipeline_test_libs mf_graph mf_core_ops mf_env_ops mf_curriculum_ops mf_metrics_ops
   mf_policy_ops)
 mf_add_test(pipelines_test SOURCES pipelines_test.cc pipeline_env.cc LIBS ${mf_pipeline_test_libs})

@@ -1,5 +1,5 @@
-// The evaluation protocol end to end (tools/train/evaluator.h on the shipped pipelines): trained
-// MAPPO beats random under greedy evaluation and lr 0 does not; evaluations are repeatable and
+// The evaluation protocol end to end (tools/train/evaluator.h on the shipped pipelines; that
+// trained pipelines beat random under it is tests/learning): evaluations are repeatable and
 // thread-count independent; evaluation streams are disjoint from training; bad evaluation
 // sections are diagnosed with pointers; the reference policies evaluate to their known levels;
 // `marlflow bench train --json` ends with a parseable summary line.
@@ -32,7 +32,6 @@ using train::Evaluator;
 
 constexpr double kRandomReturn25 = -26.30;  // per agent, 25 steps (docs/results.md, targets.md)
 constexpr double kRandomReturn25Se = 0.25;  // its standard error (1000 episodes)
-constexpr double kMargin = 5.0;
 
 EvalOptions eval_options(int episodes = 0, std::optional<int> threads = std::nullopt) {
   EvalOptions o;
@@ -71,39 +70,6 @@ bool same_episodes(const EvalResult& a, const EvalResult& b) {
       if (metrics::metric_value(a.episodes[i], m) != metrics::metric_value(b.episodes[i], m))
         return false;
   return true;
-}
-
-// Greedy evaluation (100 episodes of 25 steps) of mappo_learn after training.
-EvalResult learn_and_evaluate(const std::vector<std::string>& sets, const char* label) {
-  LoadResult r = load_shipped("mappo_learn.json", sets);
-  auto rt = trained_runtime(r);
-  if (!rt) return {};
-  auto ev = make_evaluator(*r.pipeline, eval_options());
-  if (!ev) return {};
-  auto res = ev->evaluate(*rt);
-  EXPECT_TRUE(res.ok()) << res.status().message();
-  if (!res.ok()) return {};
-  const train::MetricStats& s = res.value().metrics.at("raw_return");
-  std::printf("%s: greedy evaluation raw_return %.2f ± %.2f (n = %lld, se %.2f; random %.2f)\n",
-              label, s.mean, s.std, static_cast<long long>(s.n),
-              standard_error(res.value(), "raw_return"), kRandomReturn25);
-  return res.value();
-}
-
-TEST(Evaluation, TrainedMappoBeatsRandomAndLrZeroDoesNot) {
-  const EvalResult trained = learn_and_evaluate({}, "mappo_learn");
-  ASSERT_EQ(trained.episodes.size(), 100u);
-  EXPECT_EQ(trained.metrics.at("raw_return").n, 100);
-  EXPECT_EQ(trained.episodes[0].steps, 25);  // the pipeline's episode length
-  // Better than random by the margin, and by more than four standard errors.
-  EXPECT_GT(trained.metrics.at("raw_return").mean, kRandomReturn25 + kMargin);
-  EXPECT_GT(trained.metrics.at("raw_return").mean - 4 * standard_error(trained, "raw_return"),
-            kRandomReturn25);
-  const EvalResult frozen = learn_and_evaluate(
-      {"resources.actor.params.lr=0", "resources.critic.params.lr=0"}, "mappo_learn lr=0");
-  ASSERT_EQ(frozen.episodes.size(), 100u);
-  EXPECT_FALSE(frozen.metrics.at("raw_return").mean > kRandomReturn25 + kMargin)
-      << frozen.metrics.at("raw_return").mean;
 }
 
 TEST(Evaluation, RepeatedEvaluationsOfTheSameWeightsAreIdentical) {

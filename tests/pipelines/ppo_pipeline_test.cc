@@ -1,10 +1,8 @@
-// Graph-level learning (pipelines/mappo_learn.json, evaluated greedily, beats random by 5 per
-// agent; with lr 0 through --set it does not) and IPPO -> MAPPO swaps at an episode boundary (over
-// resource slots, and in place in a running Runtime via swap_with) that keep the actor and rebuild
-// the critic.
+// IPPO -> MAPPO swaps at an episode boundary (over resource slots, and in place in a running
+// Runtime via swap_with) that keep the actor and rebuild the critic. (Learning through the graph
+// is tests/learning.)
 #include <gtest/gtest.h>
 
-#include <cstdio>
 #include <deque>
 #include <string>
 #include <vector>
@@ -14,72 +12,6 @@
 
 namespace mf::test {
 namespace {
-
-constexpr double kRandomReturn25 = -26.30;  // per agent, 25 steps (docs/results.md)
-constexpr double kMargin = 5.0;
-
-constexpr int kLearnEnvs = 32, kLearnEpisodes = 250, kLearnSteps = 25;  // mappo_learn.json
-
-// Greedy evaluation of a trained runtime's actor: a second runtime of the same pipeline acting
-// greedily under another seed (so its env resets differ from training's), with the trained
-// actor's state loaded; 4 schedule episodes without the update graph = 128 single-env episodes.
-double greedy_eval_return(const std::vector<std::string>& sets, Runtime& trained) {
-  std::vector<std::string> s = sets;
-  s.push_back("graphs.step.act.params.greedy=true");
-  s.push_back("seed=1000003");
-  LoadResult r = load_shipped("mappo_learn.json", s);
-  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
-  if (!r.ok()) return -1e9;
-  auto rt = Runtime::create(r.pipeline);
-  EXPECT_TRUE(rt.ok()) << rt.status().message();
-  if (!rt.ok()) return -1e9;
-  StateDict actor;
-  EXPECT_TRUE(trained.resource("actor")->save_state(actor).ok());
-  EXPECT_TRUE(rt.value()->resource("actor")->load_state(actor).ok());
-  for (int64_t e = 0; e < 4; ++e) {
-    Status st = rt.value()->run_graph("curriculum", e, 0);
-    if (st.ok()) st = rt.value()->run_graph("reset", e, 0);
-    if (st.ok()) st = rt.value()->run_ticks("step", kLearnSteps, e);
-    EXPECT_TRUE(st.ok()) << st.message();
-    if (!st.ok()) return -1e9;
-  }
-  const EpisodeReporter* log = reporter(*rt.value());
-  EXPECT_NE(log, nullptr);
-  if (log == nullptr) return -1e9;
-  EXPECT_EQ(log->num_rows(), 4 * kLearnEnvs);
-  return tail_mean(*log, "raw_return", log->num_rows());
-}
-
-// Trains pipelines/mappo_learn.json (with `sets`), then evaluates its actor greedily.
-double learn_eval_return(const std::vector<std::string>& sets, const char* label) {
-  LoadResult r = load_shipped("mappo_learn.json", sets);
-  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
-  if (!r.ok()) return -1e9;
-  auto rt = Runtime::create(r.pipeline);
-  EXPECT_TRUE(rt.ok()) << rt.status().message();
-  if (!rt.ok()) return -1e9;
-  Status s = rt.value()->run_schedule();
-  EXPECT_TRUE(s.ok()) << s.message();
-  const EpisodeReporter* log = reporter(*rt.value());
-  EXPECT_NE(log, nullptr);
-  if (log == nullptr) return -1e9;
-  EXPECT_EQ(log->num_rows(), kLearnEnvs * kLearnEpisodes);
-  const double train = tail_mean(*log, "raw_return", kLearnEnvs * 10);  // last 10 episodes
-  const double greedy = greedy_eval_return(sets, *rt.value());
-  std::printf(
-      "%s: mean raw_return of the last 320 training episodes %.2f, greedy evaluation over 128 "
-      "episodes %.2f (random %.2f)\n",
-      label, train, greedy, kRandomReturn25);
-  return greedy;
-}
-
-TEST(PpoPipelineLearning, MappoBeatsRandomAndLrZeroDoesNot) {
-  const double trained = learn_eval_return({}, "mappo_learn");
-  EXPECT_GT(trained, kRandomReturn25 + kMargin);
-  const double frozen = learn_eval_return(
-      {"resources.actor.params.lr=0", "resources.critic.params.lr=0"}, "mappo_learn lr=0");
-  EXPECT_FALSE(frozen > kRandomReturn25 + kMargin) << frozen;
-}
 
 // Runs one schedule episode (curriculum, reset, the step graph max_cycles times, update).
 Status run_episode(Runtime& rt, int64_t episode, int64_t steps) {

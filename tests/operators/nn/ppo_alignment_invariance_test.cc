@@ -1,7 +1,8 @@
 // Address independence of the RL/PPO numerics: the same computation on inputs (and buffers) at
 // different addresses must give the same bits. Inputs are copied to every float offset 0..15 of a
-// 64-byte-aligned buffer; whole trainers are built after junk allocations of different sizes so
-// that every std::vector inside them lands elsewhere (and at another offset modulo 64).
+// 64-byte-aligned buffer; PPO actors, critics, rollout buffers and environments are built after
+// junk allocations of different sizes so that every std::vector inside them lands elsewhere (and
+// at another offset modulo 64), then trained as a pipeline trains them.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,11 +12,15 @@
 #include <memory>
 #include <vector>
 
+#include "operators/env/simple_spread.h"
 #include "operators/nn/tensor.h"
-#include "operators/ppo/trainer.h"
+#include "operators/ppo/actor.h"
+#include "operators/ppo/critic.h"
+#include "operators/ppo/inputs.h"
 #include "operators/random/counter_rng.h"
 #include "operators/rl/advantage_norm.h"
 #include "operators/rl/gae.h"
+#include "operators/rl/rollout_buffer.h"
 #include "operators/rl/running_norm.h"
 
 namespace mf {
@@ -164,55 +169,111 @@ TEST(AlignmentInvariance, RunningNormStatisticsIgnoreTheBufferOffset) {
 
 // ---------------------------------------------------------------- ppo
 
-ppo::TrainConfig tiny(ppo::CriticKind kind) {
-  ppo::TrainConfig c;
-  c.ppo.critic = kind;
-  c.ppo.epochs = 2;
-  c.ppo.minibatches = 2;
-  c.envs = 24;
-  c.block_envs = 8;
-  c.max_cycles = 10;
-  c.iterations = 3;
-  c.seed = 9;
-  return c;
+// PPO training through the actor / critic units, as a pipeline drives them: `updates` rollouts
+// of simple_spread (all envs reset together, `steps` steps, actions sampled from the stream
+// (seed, "test.align.act", update, step), truncation bootstrapped from the critic), each followed
+// by GAE and one PPO update of both networks; then greedy actions on the first inputs of the last
+// rollout. Junk allocated before, between and after the objects moves every std::vector inside.
+struct UnitRun {
+  ppo::PpoConfig ppo;
+  int envs = 24;
+  int steps = 10;
+  int updates = 3;
+  uint64_t seed = 9;
+};
+
+UnitRun tiny(ppo::CriticKind kind) {
+  UnitRun u;
+  u.ppo.critic = kind;
+  u.ppo.epochs = 2;
+  u.ppo.minibatches = 2;
+  return u;
 }
 
 struct Outcome {
   std::vector<float> params;
-  std::vector<double> numbers;  // training returns, losses, eval returns
+  std::vector<double> numbers;  // rollout rewards and advantages, losses, greedy actions
 };
 
-Outcome run_trainer(const ppo::TrainConfig& c, int junk) {
+Outcome train_units(const UnitRun& u, int junk) {
+  const ppo::TaskShape shape;  // N = 3, 18-float observations, 5 actions
+  const int rows = u.envs * shape.agents;
   Junk before(junk);
-  ppo::PpoTrainer t(c);
+  ppo::PpoActor actor(u.ppo, shape, u.seed);
   Junk between(junk + 1);
+  ppo::PpoCritic critic(u.ppo, shape, u.seed);
+  env::SimpleSpread env(env::SpreadConfig{shape.agents, u.envs, u.steps, 0.5, false});
+  rl::RolloutBuffer buffer(
+      rl::RolloutConfig{u.steps, u.envs, shape.agents, actor.input_dim(), 0, critic.input_dim()});
+  Junk after(junk + 2);
+  std::vector<float> obs(static_cast<size_t>(rows) * shape.obs_dim);
+  std::vector<float> post_critic(static_cast<size_t>(rows) * critic.input_dim());
+  nn::Workspace<float> actor_ws, critic_ws;
   Outcome o;
-  for (int64_t i = 0; i < c.iterations; ++i) {
-    std::vector<metrics::EpisodeMetrics> eps;
-    ppo::IterationStats st = t.iterate(&eps);
-    for (const auto& e : eps) o.numbers.push_back(e.raw_return);
-    o.numbers.push_back(st.actor.policy_loss);
-    o.numbers.push_back(st.actor.entropy);
-    o.numbers.push_back(st.actor.grad_norm);
-    o.numbers.push_back(st.critic.value_loss);
-    o.numbers.push_back(st.critic.grad_norm);
+  for (int up = 0; up < u.updates; ++up) {
+    const uint64_t update = static_cast<uint64_t>(up);
+    env.reset(u.seed, update);
+    buffer.clear();
+    for (int t = 0; t < u.steps; ++t) {
+      const rng::StreamKey key = rng::StreamKey::make(u.seed, rng::stream_id("test.align.act"),
+                                                      update, static_cast<uint64_t>(t));
+      env.observe_rows(0, u.envs, obs.data());
+      ppo::build_actor_input_rows(u.ppo, shape, 0, u.envs, obs.data(), buffer.obs(t));
+      ppo::build_critic_input_rows(u.ppo, shape, 0, u.envs, obs.data(), buffer.critic_input(t));
+      actor.act_rows(0, rows, buffer.obs(t), key, false, buffer.actions(t), buffer.log_probs(t),
+                     actor_ws);
+      critic.values_rows(0, rows, buffer.critic_input(t), buffer.values(t), critic_ws);
+      env.step(buffer.actions(t));
+      for (int k = 0; k < rows; ++k) buffer.rewards(t)[k] = static_cast<float>(env.rewards()[k]);
+      bool any_truncated = false;
+      for (int e = 0; e < u.envs; ++e) {
+        buffer.terminated(t)[e] = 0;
+        buffer.truncated(t)[e] = env.truncated()[e];
+        any_truncated |= env.truncated()[e] != 0;
+      }
+      float* trunc_values = buffer.truncation_values(t);
+      if (any_truncated) {
+        env.observe_rows(0, u.envs, obs.data());
+        ppo::build_critic_input_rows(u.ppo, shape, 0, u.envs, obs.data(), post_critic.data());
+        critic.values_rows(0, rows, post_critic.data(), trunc_values, critic_ws);
+      } else {
+        std::fill(trunc_values, trunc_values + rows, 0.0f);
+      }
+      actor.observe_inputs(buffer.obs(t), rows);
+      critic.observe_inputs(buffer.critic_input(t), rows);
+      buffer.commit_step();
+    }
+    std::fill(buffer.last_values(), buffer.last_values() + rows, 0.0f);
+    buffer.compute_advantages(static_cast<float>(u.ppo.gamma), static_cast<float>(u.ppo.gae_lambda),
+                              critic.value_norm());
+    if (u.ppo.normalize_advantages) buffer.normalize_advantages();
+    const ppo::ActorStats a = actor.train(buffer, u.seed, update);
+    const ppo::CriticStats c = critic.train(buffer, u.seed, update);
+    actor.commit_input_stats();
+    critic.commit_input_stats();
+    for (int t = 0; t < u.steps; ++t)
+      o.numbers.insert(o.numbers.end(), buffer.rewards(t), buffer.rewards(t) + rows);
+    o.numbers.insert(o.numbers.end(), buffer.advantages(), buffer.advantages() + buffer.samples());
+    o.numbers.insert(o.numbers.end(),
+                     {a.policy_loss, a.entropy, a.grad_norm, c.value_loss, c.grad_norm});
   }
-  for (const auto& e : t.evaluate(16)) o.numbers.push_back(e.raw_return);
-  const auto& a = t.actor().params();
-  const auto& cr = t.critic().params();
-  o.params.assign(a.values(), a.values() + a.size());
-  o.params.insert(o.params.end(), cr.values(), cr.values() + cr.size());
+  std::vector<int32_t> greedy(static_cast<size_t>(rows));
+  actor.act_rows(0, rows, buffer.obs(0), rng::StreamKey{}, true, greedy.data(), nullptr, actor_ws);
+  o.numbers.insert(o.numbers.end(), greedy.begin(), greedy.end());
+  o.params.assign(actor.params().values(), actor.params().values() + actor.params().size());
+  o.params.insert(o.params.end(), critic.params().values(),
+                  critic.params().values() + critic.params().size());
   return o;
 }
 
-void expect_same_training(const ppo::TrainConfig& c) {
-  const Outcome ref = run_trainer(c, 0);
+void expect_same_training(const UnitRun& u) {
+  const Outcome ref = train_units(u, 0);
   for (int junk = 1; junk < 6; ++junk) {
-    const Outcome o = run_trainer(c, junk);
+    const Outcome o = train_units(u, junk);
     EXPECT_TRUE(same_bits(ref.params, o.params))
         << "junk " << junk << ": max |parameter difference| " << max_abs_diff(ref.params, o.params);
     EXPECT_TRUE(same_bits(ref.numbers, o.numbers))
-        << "junk " << junk << ": max |return/loss difference| "
+        << "junk " << junk << ": max |reward/advantage/loss difference| "
         << max_abs_diff(ref.numbers, o.numbers);
   }
 }
@@ -228,43 +289,34 @@ TEST(AlignmentInvariance, IppoTrainingIgnoresTheHeapLayout) {
 // The LayerNorm input reads the rollout buffer (a std::vector) in place when the running input
 // normaliser is off: this failed before LayerNorm::infer stopped using Eigen's row sums.
 TEST(AlignmentInvariance, TrainingWithFeatureNormIgnoresTheHeapLayout) {
-  ppo::TrainConfig c = tiny(ppo::CriticKind::kCentralised);
-  c.envs = 64;
-  c.block_envs = 16;
-  c.max_cycles = 25;
-  c.iterations = 6;
-  c.ppo.epochs = 4;
-  c.ppo.minibatches = 4;
-  c.seed = 3;
-  c.ppo.feature_norm = true;
-  expect_same_training(c);
+  UnitRun u = tiny(ppo::CriticKind::kCentralised);
+  u.envs = 64;
+  u.steps = 25;
+  u.updates = 6;
+  u.ppo.epochs = 4;
+  u.ppo.minibatches = 4;
+  u.seed = 3;
+  u.ppo.feature_norm = true;
+  expect_same_training(u);
 }
 
 TEST(AlignmentInvariance, TrainingWithEveryNormalisationIgnoresTheHeapLayout) {
-  ppo::TrainConfig c = tiny(ppo::CriticKind::kCentralised);
-  c.ppo.normalize_inputs = true;
-  c.ppo.use_value_norm = true;
-  c.ppo.use_value_clip = true;
-  c.ppo.feature_norm = true;
-  expect_same_training(c);
+  UnitRun u = tiny(ppo::CriticKind::kCentralised);
+  u.ppo.normalize_inputs = true;
+  u.ppo.use_value_norm = true;
+  u.ppo.use_value_clip = true;
+  u.ppo.feature_norm = true;
+  expect_same_training(u);
 }
 
-TEST(AlignmentInvariance, TrainPpoEvalReturnsIgnoreTheHeapLayout) {
-  ppo::TrainConfig c = tiny(ppo::CriticKind::kCentralised);
-  c.eval_episodes = 16;
-  c.eval_envs = 8;
-  std::vector<double> ref;
-  for (int junk = 0; junk < 4; ++junk) {
-    Junk j(junk * 3);
-    ppo::TrainResult r = ppo::train_ppo(c);
-    std::vector<double> got;
-    for (const auto& e : r.eval) got.push_back(e.raw_return);
-    if (junk == 0) {
-      ref = got;
-      continue;
-    }
-    EXPECT_TRUE(same_bits(ref, got)) << "junk " << junk;
-  }
+// The comparison can fail: another seed trains to other bits.
+TEST(AlignmentInvariance, AnotherSeedGivesOtherBits) {
+  UnitRun u = tiny(ppo::CriticKind::kCentralised);
+  const Outcome a = train_units(u, 0);
+  u.seed = 10;
+  const Outcome b = train_units(u, 0);
+  EXPECT_FALSE(same_bits(a.params, b.params));
+  EXPECT_FALSE(same_bits(a.numbers, b.numbers));
 }
 
 }  // namespace

@@ -1,3 +1,2 @@
 mf_add_test(ppo_update_test SOURCES ppo_update_test.cc LIBS mf_ppo)
 mf_add_test(ppo_gradcheck_test SOURCES ppo_gradcheck_test.cc LIBS mf_ppo)
-mf_add_test(ppo_trainer_test SOURCES ppo_trainer_test.cc LIBS mf_ppo_train)
