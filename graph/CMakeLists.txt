@@ -10,6 +10,7 @@ add_library(mf_graph SHARED
   diagnostic.cc
   json_util.cc
   pipeline.cc
+  pipeline_extends.cc
   schema.cc
   trace.cc
   executor.cc

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "graph/json_util.h"
+#include "graph/pipeline_extends.h"
 
 namespace mf {
 
@@ -125,19 +126,6 @@ std::optional<json> parse_json_text(const std::string& text, const std::string& 
 
 // ---------------------------------------------------------------------------------------------
 // Merging and overrides.
-
-void deep_merge(json& base, const json& patch) {
-  if (!base.is_object() || !patch.is_object()) {
-    base = patch;
-    return;
-  }
-  for (auto it = patch.begin(); it != patch.end(); ++it) {
-    if (base.contains(it.key()) && base[it.key()].is_object() && it.value().is_object())
-      deep_merge(base[it.key()], it.value());
-    else
-      base[it.key()] = it.value();
-  }
-}
 
 bool parse_override(const std::string& text, Override* out) {
   auto eq = text.find('=');
@@ -1440,52 +1428,13 @@ bool read_file(const std::string& path, std::string* out) {
   return true;
 }
 
-// Resolves "extends" recursively; returns false when a problem was reported.
-bool resolve_extends(json& j, const std::string& file, const std::string& dir, Diagnostics& out,
-                     std::vector<std::string>& chain) {
-  if (!j.is_object() || !j.contains("extends")) return true;
-  json ext = j["extends"];
-  j.erase("extends");
-  if (!ext.is_string()) {
-    out.push_back(Diagnostic{file, "/extends", "'extends' must be a file name", "string",
-                             ext.dump(), "", "", "", 0, 0});
-    return false;
-  }
-  fs::path base_path = fs::path(dir) / ext.get<std::string>();
-  std::string base_file = base_path.lexically_normal().string();
-  if (std::find(chain.begin(), chain.end(), base_file) != chain.end()) {
-    out.push_back(
-        Diagnostic{file, "/extends",
-                   "'extends' forms a cycle: " + join_names(chain, " -> ") + " -> " + base_file, "",
-                   "", "", "", "", 0, 0});
-    return false;
-  }
-  std::string text;
-  if (!read_file(base_file, &text)) {
-    out.push_back(Diagnostic{file, "/extends", "cannot read base pipeline '" + base_file + "'",
-                             "a readable file", "'" + ext.get<std::string>() + "'", "", "", "", 0,
-                             0});
-    return false;
-  }
-  auto base = parse_json_text(text, base_file, out);
-  if (!base) return false;
-  chain.push_back(base_file);
-  if (!resolve_extends(*base, base_file, base_path.parent_path().string(), out, chain))
-    return false;
-  deep_merge(*base, j);
-  j = std::move(*base);
-  return true;
-}
-
 }  // namespace
 
 LoadResult load_pipeline_json(const json& input, Registry& registry, const LoadOptions& options,
                               const std::string& file, const std::string& dir) {
   LoadResult res;
   json j = input;
-  std::vector<std::string> chain;
-  if (!file.empty()) chain.push_back(fs::path(file).lexically_normal().string());
-  if (!resolve_extends(j, file, dir, res.diagnostics, chain)) return res;
+  if (!resolve_extends(j, file, dir, res.diagnostics)) return res;
   if (j.is_object()) {
     if (options.seed) j["seed"] = *options.seed;
     if (options.threads) j["threads"] = *options.threads;

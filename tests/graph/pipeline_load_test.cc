@@ -13,7 +13,7 @@ using testing::HasDiagnostic;
 
 const std::string kData = MF_SOURCE_DIR "/tests/graph/data/";
 
-TEST(PipelineLoad, ExtendsMergesObjectsAndReplacesArrays) {
+TEST(PipelineLoad, ExtendsMergesObjectsAndNodeListsById) {
   auto r = load_pipeline_file(kData + "child.json", testing::test_registry());
   ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
   const Pipeline& p = *r.pipeline;
@@ -23,8 +23,11 @@ TEST(PipelineLoad, ExtendsMergesObjectsAndReplacesArrays) {
   ASSERT_EQ(p.schedule.episode.size(), 1u);  // kept from the base (object merge)
   EXPECT_EQ(p.schedule.episode[0].repeat, 3);
   ASSERT_EQ(p.graphs.size(), 1u);
-  EXPECT_EQ(p.graphs[0].nodes.size(), 3u);  // array replaced, not merged
+  ASSERT_EQ(p.graphs[0].nodes.size(), 3u);  // merged by id: src overridden, total added
   EXPECT_EQ(p.graphs[0].nodes[0].params["value"], 2.0);
+  EXPECT_EQ(p.graphs[0].nodes[0].params["rows"], 10);  // the rest of src from the base
+  EXPECT_EQ(p.graphs[0].nodes[1].id, "store");
+  EXPECT_EQ(p.graphs[0].nodes[2].id, "total");
 }
 
 TEST(PipelineLoad, SetOverridesNestedValuesBeforeValidation) {
