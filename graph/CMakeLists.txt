@@ -6,6 +6,9 @@ add_library(mf_graph SHARED
   contract.cc
   operator.cc
   resource.cc
+  resource_deps.cc
+  validate_resources.cc
+  env_shape.cc
   registry.cc
   diagnostic.cc
   json_util.cc

@@ -132,6 +132,22 @@ class OpenContext : public NodeContext {
     }
     return p;
   }
+  // The interface T (by T::kInterfaceId, graph/resource.h) of the resource bound to `slot`, for
+  // capabilities whose resource type the operator does not know (another plugin's env): works
+  // across shared libraries, unlike require_resource's dynamic_cast. The error names slot,
+  // node, the bound resource's state and the capability.
+  template <class T>
+  Result<const T*> require_interface(std::string_view slot) const {
+    const Resource* r = resource_base(slot);
+    const T* p = interface_cast<T>(r);
+    if (p == nullptr) {
+      return Status::error("resource slot '" + std::string(slot) + "' of node '" + node_id() +
+                           "' is " + (r == nullptr ? "unbound" : "bound to a resource that") +
+                           (r == nullptr ? "; expected " : " does not provide ") +
+                           describe_capability(T::kInterfaceId));
+    }
+    return p;
+  }
 };
 
 class ProcessContext : public NodeContext {

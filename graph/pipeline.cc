@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "graph/json_util.h"
+#include "graph/validate_resources.h"
 
 namespace mf {
 
@@ -531,6 +532,7 @@ class Validator {
     top_settings(j, *p);
     plugins(j, *p);
     resources(j, *p);
+    check_resource_dependencies(*p, c_.file, *c_.out);
     graphs(j, *p);
     schedule(j, *p);
     evaluation(j, *p);

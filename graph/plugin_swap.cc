@@ -104,8 +104,21 @@ Status check_operator_compatible(const OperatorContract& from, const OperatorCon
 
 Status check_resource_compatible(const ResourceContract& from, const ResourceContract& to,
                                  const nlohmann::json* params) {
-  return check_params(to.params, params)
-      .with_prefix("'" + to.type_key + "' cannot replace '" + from.type_key + "'");
+  const std::string what = "'" + to.type_key + "' cannot replace '" + from.type_key + "'";
+  // Dependents of the slot were opened against `from`'s capabilities, and the replacement is
+  // opened with the dependencies bound for `from`.
+  for (const auto& id : from.provides)
+    if (!to.provides_capability(id))
+      return Status::error("it does not provide " + describe_capability(id)).with_prefix(what);
+  for (const auto& d : to.dependencies) {
+    const ResourceDependency* had = from.find_dependency(d.param);
+    if (had == nullptr || had->capability != d.capability)
+      return Status::error("it needs " + describe_capability(d.capability) +
+                           " through parameter '" + d.param + "', which '" + from.type_key +
+                           "' does not declare")
+          .with_prefix(what);
+  }
+  return check_params(to.params, params).with_prefix(what);
 }
 
 namespace {

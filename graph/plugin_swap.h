@@ -64,7 +64,8 @@ ResourceLookup registry_resource_lookup(const Registry& registry);
 // parameter of `to` present in `params` with a valid value. The error names the first mismatch.
 Status check_operator_compatible(const OperatorContract& from, const OperatorContract& to,
                                  const nlohmann::json* params, const NameMap& map);
-// Every parameter of `to` present in `params` and valid.
+// Every capability of `from` provided by `to`, every dependency of `to` declared by `from` (same
+// parameter and capability), and every parameter of `to` present in `params` and valid.
 Status check_resource_compatible(const ResourceContract& from, const ResourceContract& to,
                                  const nlohmann::json* params);
 

@@ -33,16 +33,8 @@ Status Registry::add_operator(OperatorContract contract, OperatorFactory factory
 
 Status Registry::add_resource(ResourceContract contract, ResourceFactory factory,
                               const PluginOwner* owner) {
-  if (contract.type_key.empty() || contract.type_key.find('.') == std::string::npos)
-    return Status::error("resource type '" + contract.type_key + "' must be domain.snake_name");
+  MF_RETURN_IF_ERROR(check_resource_contract(contract));
   if (!factory) return Status::error("resource '" + contract.type_key + "' has no factory");
-  for (const auto& p : contract.params) {
-    if (p.default_value) {
-      std::string m = check_param_value(p, *p.default_value);
-      if (!m.empty())
-        return Status::error(contract.type_key + ": default of parameter '" + p.name + "': " + m);
-    }
-  }
   std::lock_guard<std::mutex> lock(mu_);
   if (resources_.count(contract.type_key))
     return Status::error("resource type '" + contract.type_key + "' is already registered");

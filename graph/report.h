@@ -5,18 +5,21 @@
 // A reporter is a table of doubles: columns() names every column, the first num_key_columns()
 // identify a row (e.g. "episode", "env") and the rest are values (metrics, curriculum values,
 // exploration coefficients). Rows are appended in a fixed order that does not depend on the
-// thread count. Tools find reporters with dynamic_cast<const EpisodeReporter*>(resource).
+// thread count. Tools find reporters with interface_cast<EpisodeReporter>(resource)
+// (graph/resource.h); a reporter resource answers find_interface(EpisodeReporter::kInterfaceId).
 #pragma once
 
 #include <cstdint>
 #include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace mf {
 
 class EpisodeReporter {
  public:
+  static constexpr std::string_view kInterfaceId = "mf.episode_reporter";
   virtual ~EpisodeReporter() = default;
   // Every column name, keys first. Fixed once the graphs are open.
   virtual const std::vector<std::string>& columns() const = 0;
@@ -33,9 +36,12 @@ class EpisodeReporter {
 // counters). add_counters adds this resource's totals to `out` under fixed names:
 // "env_steps" (one env step = every agent of one env acts once), "agent_steps" and
 // "gradient_steps" (optimiser steps). Totals belong to the resource's state, so a resumed run
-// continues them. Tools find sources with dynamic_cast<const CounterSource*>(resource).
+// continues them. Tools find sources with interface_cast<CounterSource>(resource); a source
+// answers find_interface(CounterSource::kInterfaceId) and lists the id in its contract's
+// `provides`.
 class CounterSource {
  public:
+  static constexpr std::string_view kInterfaceId = "mf.counter_source";
   virtual ~CounterSource() = default;
   virtual void add_counters(std::map<std::string, int64_t>& out) const = 0;
 };

@@ -1,5 +1,8 @@
 #include "graph/resource.h"
 
+#include <cctype>
+#include <set>
+
 namespace mf {
 
 Resource::~Resource() = default;
@@ -13,6 +16,95 @@ Status Resource::save_state(StateDict&) const {
   return Status();
 }
 Status Resource::load_state(const StateDict&) {
+  return Status();
+}
+const void* Resource::find_interface(std::string_view) const {
+  return nullptr;
+}
+
+std::string describe_capability(std::string_view id) {
+  // The framework's own interfaces (graph/env_shape.h, graph/report.h); a plugin's id is quoted.
+  if (id == "mf.env_shape")
+    return "an environment (agents, observation layout, action space) ('mf.env_shape')";
+  if (id == "mf.counter_source")
+    return "work counters (env, agent and gradient steps) ('mf.counter_source')";
+  if (id == "mf.episode_reporter") return "finished-episode rows ('mf.episode_reporter')";
+  return "the capability '" + std::string(id) + "'";
+}
+
+const BoundDependency* ResourceContext::find_dependency(std::string_view param) const {
+  for (const auto& d : dependencies)
+    if (d.param == param) return &d;
+  return nullptr;
+}
+
+const ParamSpec* ResourceContract::find_param(std::string_view n) const {
+  for (const auto& p : params)
+    if (p.name == n) return &p;
+  return nullptr;
+}
+
+const ResourceDependency* ResourceContract::find_dependency(std::string_view param) const {
+  for (const auto& d : dependencies)
+    if (d.param == param) return &d;
+  return nullptr;
+}
+
+bool ResourceContract::provides_capability(std::string_view id) const {
+  for (const auto& p : provides)
+    if (p == id) return true;
+  return false;
+}
+
+bool interface_id_is_well_formed(std::string_view id) {
+  const size_t dot = id.find('.');
+  if (dot == std::string_view::npos || dot == 0 || dot + 1 == id.size()) return false;
+  for (char c : id)
+    if (!(std::islower(static_cast<unsigned char>(c)) ||
+          std::isdigit(static_cast<unsigned char>(c)) || c == '_' || c == '.'))
+      return false;
+  return true;
+}
+
+Status check_resource_contract(const ResourceContract& c) {
+  if (c.type_key.empty() || c.type_key.find('.') == std::string::npos)
+    return Status::error("resource type '" + c.type_key + "' must be domain.snake_name");
+  std::set<std::string> seen;
+  for (const auto& p : c.params) {
+    if (!seen.insert(p.name).second)
+      return Status::error(c.type_key + ": duplicate parameter '" + p.name + "'");
+    if (p.default_value) {
+      std::string m = check_param_value(p, *p.default_value);
+      if (!m.empty())
+        return Status::error(c.type_key + ": default of parameter '" + p.name + "': " + m);
+    }
+  }
+  seen.clear();
+  for (const auto& d : c.dependencies) {
+    const std::string what = c.type_key + ": dependency through parameter '" + d.param + "'";
+    if (d.param.empty()) return Status::error(c.type_key + ": a dependency names no parameter");
+    const ParamSpec* p = c.find_param(d.param);
+    if (p == nullptr)
+      return Status::error(what + ": no such parameter (declare it as a string parameter)");
+    if (p->kind != ParamKind::kString)
+      return Status::error(what + ": the parameter is " + std::string(param_kind_name(p->kind)) +
+                           ", expected string (it holds a resource name)");
+    if (d.capability.empty()) return Status::error(what + ": empty capability id");
+    if (!interface_id_is_well_formed(d.capability))
+      return Status::error(what + ": capability id '" + d.capability +
+                           "' must be domain.snake_name, e.g. mf.env_shape");
+    if (!seen.insert(d.param).second)
+      return Status::error(c.type_key + ": parameter '" + d.param +
+                           "' is declared as a dependency twice");
+  }
+  seen.clear();
+  for (const auto& id : c.provides) {
+    if (!interface_id_is_well_formed(id))
+      return Status::error(c.type_key + ": provided capability id '" + id +
+                           "' must be domain.snake_name, e.g. mf.env_shape");
+    if (!seen.insert(id).second)
+      return Status::error(c.type_key + ": capability '" + id + "' is provided twice");
+  }
   return Status();
 }
 

@@ -1,5 +1,13 @@
 // Resources hold state across graph runs (environments, networks, buffers). Declared in the
 // pipeline, created by a factory from the registry, referenced by name from nodes.
+//
+// A resource may depend on other resources (a policy on the env whose shape it takes): its
+// contract names the string parameter that holds the other resource's name and the capability
+// (an interface id such as "mf.env_shape") that resource must provide. Validation checks every
+// dependency, the runtime opens dependencies first, and open() reaches them through
+// ResourceContext::dependency<T>(param). Capabilities are looked up by interface id
+// (Resource::find_interface / interface_cast), never by dynamic_cast, whose success across two
+// shared libraries depends on how they were linked.
 #pragma once
 
 #include <cstdint>
@@ -7,6 +15,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "graph/contract.h"
@@ -14,6 +23,21 @@
 #include "graph/status.h"
 
 namespace mf {
+
+class Resource;
+
+// One declared dependency of a resource as bound by the runtime: the parameter, the resource it
+// names, and that resource's live instance (already opened).
+struct BoundDependency {
+  std::string param;       // e.g. "env"
+  std::string capability;  // interface id the dependency provides, e.g. "mf.env_shape"
+  std::string resource;    // the named resource, e.g. "env"
+  const Resource* instance = nullptr;
+};
+
+// The capability behind an interface id in words ("an environment (agents, observation layout,
+// action space)") for messages; ids the framework does not know are quoted.
+std::string describe_capability(std::string_view id);
 
 struct ResourceContext {
   std::string name;                        // the resource's name in the pipeline
@@ -24,28 +48,91 @@ struct ResourceContext {
   std::string pipeline_name;
   std::string pipeline_dir;                  // directory of the pipeline file ("" if none)
   const nlohmann::json* pipeline = nullptr;  // the whole resolved pipeline (read only)
+  // Every declared dependency, opened before this resource. The instances are valid during
+  // open(); copy what you need (a later hot swap may replace a dependency).
+  std::vector<BoundDependency> dependencies;
 
   int64_t param_int(const std::string& key) const;         // 0 if absent
   double param_double(const std::string& key) const;       // 0 if absent
   bool param_bool(const std::string& key) const;           // false if absent
   std::string param_string(const std::string& key) const;  // "" if absent
+
+  // The dependency declared through parameter `param`, or nullptr.
+  const BoundDependency* find_dependency(std::string_view param) const;
+  // The interface T (by T::kInterfaceId) of the dependency named by parameter `param`, or an
+  // error naming this resource, the parameter, the named resource and the capability.
+  template <class T>
+  Result<const T*> dependency(std::string_view param) const;
 };
 
 class Resource {
  public:
   virtual ~Resource();
-  // Called once after creation, before any graph is opened.
+  // Called once after creation, before any graph is opened; declared dependencies are open.
   virtual Status open(const ResourceContext& ctx);
   virtual Status close();
   virtual Status save_state(StateDict& out) const;
   virtual Status load_state(const StateDict& in);
+  // The object implementing interface `id` (an object of the type whose kInterfaceId is `id`,
+  // living as long as this resource), or nullptr. Default: no interfaces. Override it for every
+  // capability the contract declares in `provides` (the runtime checks this after open).
+  virtual const void* find_interface(std::string_view id) const;
+};
+
+// The interface T of `r` (T::kInterfaceId), or nullptr when r is null or does not provide it.
+template <class T>
+const T* interface_cast(const Resource* r) {
+  return r == nullptr ? nullptr : static_cast<const T*>(r->find_interface(T::kInterfaceId));
+}
+// Mutable access for the owner of a non-const resource (e.g. clearing an EpisodeReporter):
+// find_interface returns a pointer into `*r` itself, so dropping the const is sound.
+template <class T>
+T* interface_cast(Resource* r) {
+  return const_cast<T*>(interface_cast<T>(static_cast<const Resource*>(r)));
+}
+
+template <class T>
+Result<const T*> ResourceContext::dependency(std::string_view param) const {
+  const BoundDependency* d = find_dependency(param);
+  if (d == nullptr)
+    return Status::error("resource '" + name + "' (" + type_key +
+                         ") declares no dependency through parameter '" + std::string(param) + "'");
+  const T* p = interface_cast<T>(d->instance);
+  if (p == nullptr)
+    return Status::error("resource '" + name + "': parameter '" + d->param + "' names '" +
+                         d->resource + "', which does not provide " +
+                         describe_capability(T::kInterfaceId) +
+                         (d->instance == nullptr ? " (it is not open)" : ""));
+  return p;
+}
+
+// A declared dependency: the string parameter holding the other resource's name, the
+// capability (interface id) that resource must provide, and what it is used for.
+struct ResourceDependency {
+  std::string param;       // a declared kString parameter, e.g. "env"
+  std::string capability;  // e.g. "mf.env_shape"
+  std::string doc;
 };
 
 struct ResourceContract {
   std::string type_key;  // "domain.snake_name"
   std::string doc;
   std::vector<ParamSpec> params;
+  std::vector<ResourceDependency> dependencies;
+  std::vector<std::string> provides;  // interface ids find_interface answers
+
+  const ParamSpec* find_param(std::string_view n) const;
+  const ResourceDependency* find_dependency(std::string_view param) const;
+  bool provides_capability(std::string_view id) const;
 };
+
+// Whether `id` is a well-formed interface id: "domain.snake_name" (lower case, digits, '_').
+bool interface_id_is_well_formed(std::string_view id);
+
+// Contract self-check (type key, duplicate parameters, defaults valid, every dependency on a
+// declared string parameter with a well-formed capability id, well-formed unique `provides`);
+// used by the registry so a malformed declaration is refused at registration.
+Status check_resource_contract(const ResourceContract& contract);
 
 using ResourceFactory = std::function<Result<std::unique_ptr<Resource>>(const ResourceContext&)>;
 

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <iomanip>
 
+#include "graph/resource_deps.h"
+
 namespace mf {
 
 Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline> pipeline,
@@ -19,8 +21,17 @@ Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline>
     rt->trace_ = std::make_unique<TraceRecorder>(rt->threads_ + 1);
     rt->trace_->reserve(options.trace_reserve);
   }
-  // Resources, in declaration (name) order.
-  for (const auto& rs : p.resources) {
+  // Resources in dependency order (validation refused cycles; this defends anyway); with no
+  // dependencies that is name order. Slots stay indexed like p.resources.
+  auto order = resource_open_order(p);
+  if (!order.ok()) return order.status();
+  const size_t nres = p.resources.size();
+  rt->resources_.resize(nres);
+  rt->resource_contexts_.resize(nres);
+  rt->resource_entries_.resize(nres);
+  rt->resource_open_.assign(nres, false);
+  for (int ri : order.value()) {
+    const ResourceSpec& rs = p.resources[static_cast<size_t>(ri)];
     ResourceContext ctx;
     ctx.name = rs.name;
     ctx.type_key = rs.type;
@@ -31,6 +42,19 @@ Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline>
     ctx.pipeline_dir = p.dir;
     ctx.pipeline = &p.canonical;
     const std::string prefix = "resource '" + rs.name + "' (" + rs.type + ")";
+    for (const auto& dep : rs.entry->contract.dependencies) {
+      BoundDependency b;
+      b.param = dep.param;
+      b.capability = dep.capability;
+      b.resource = ctx.param_string(dep.param);
+      ctx.dependencies.push_back(std::move(b));
+    }
+    rt->bind_dependencies(ctx);
+    for (const auto& b : ctx.dependencies)
+      if (b.instance == nullptr)
+        return Status::error("parameter '" + b.param + "' names '" + b.resource +
+                             "', which is not an open resource of the pipeline")
+            .with_prefix(prefix);
     Result<std::unique_ptr<Resource>> made = Status::error("factory failed");
     try {
       made = rs.entry->factory(ctx);
@@ -47,11 +71,20 @@ Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline>
     } catch (const std::exception& e) {
       st = Status::error(std::string("open threw: ") + e.what());
     }
-    rt->resources_.push_back(std::move(made.value()));
-    rt->resource_contexts_.push_back(ctx);
-    rt->resource_entries_.push_back(rs.entry);
-    rt->resource_open_.push_back(st.ok());
+    const size_t i = static_cast<size_t>(ri);
+    rt->resources_[i] = std::move(made.value());
+    rt->resource_contexts_[i] = std::move(ctx);
+    rt->resource_entries_[i] = rs.entry;
+    rt->resource_open_[i] = st.ok();
+    rt->open_order_.push_back(ri);
     if (!st.ok()) return st.with_prefix(prefix);
+    // Dependents rely on the declared capabilities; a contract that promises one the instance
+    // does not answer is a bug of the resource, caught here rather than in a dependent.
+    for (const auto& id : rs.entry->contract.provides)
+      if (rt->resources_[i]->find_interface(id) == nullptr)
+        return Status::error("the contract declares capability '" + id +
+                             "' but find_interface does not provide it after open")
+            .with_prefix(prefix);
   }
   std::vector<Resource*> raw;
   for (auto& r : rt->resources_) raw.push_back(r.get());
@@ -73,8 +106,11 @@ Runtime::~Runtime() {
   executors_.clear();
   for (auto& g : graphs_) (void)g->close();
   graphs_.clear();
-  for (size_t i = 0; i < resources_.size(); ++i)
-    if (resource_open_[i]) (void)resources_[i]->close();
+  // Dependents close before the resources they depend on.
+  for (auto it = open_order_.rbegin(); it != open_order_.rend(); ++it) {
+    const size_t i = static_cast<size_t>(*it);
+    if (resource_open_[i] && resources_[i]) (void)resources_[i]->close();
+  }
   resources_.clear();
   arena_.reset();
 }
@@ -127,6 +163,9 @@ Result<SwapReport> Runtime::swap_with(const SwapFn& swap) {
   std::vector<ResourceSlot> rslots(resources_.size());
   for (size_t i = 0; i < resources_.size(); ++i) {
     rslots[i].context = resource_contexts_[i];
+    // A replacement opens against the dependencies live now (an earlier swap may have replaced
+    // them since this resource was opened).
+    bind_dependencies(rslots[i].context);
     rslots[i].entry = resource_entries_[i];
     rslots[i].resource = std::move(resources_[i]);
   }
@@ -170,6 +209,15 @@ Result<SwapReport> Runtime::hot_swap(const NameMap& map, const Registry& registr
     return swap_nodes(target, map, registry_operator_lookup(registry),
                       registry_resource_lookup(registry), tick);
   });
+}
+
+void Runtime::bind_dependencies(ResourceContext& ctx) const {
+  for (auto& b : ctx.dependencies) {
+    const int i = pipeline_->resource_index(b.resource);
+    b.instance = i >= 0 && resource_open_[static_cast<size_t>(i)]
+                     ? resources_[static_cast<size_t>(i)].get()
+                     : nullptr;
+  }
 }
 
 Resource* Runtime::resource(const std::string& name) const {

@@ -1,6 +1,6 @@
-// Runtime: a validated pipeline made live. Creates and opens the resources, builds every graph
-// once (operators opened, outputs preallocated, one executor per graph) and runs ticks or the
-// whole schedule.
+// Runtime: a validated pipeline made live. Creates and opens the resources (dependencies
+// first), builds every graph once (operators opened, outputs preallocated, one executor per
+// graph) and runs ticks or the whole schedule.
 #pragma once
 
 #include <cstdint>
@@ -89,12 +89,16 @@ class Runtime {
 
  private:
   Runtime() = default;
+  // Points every dependency of `ctx` at the live instance of the resource it names (nullptr
+  // when that resource is not open).
+  void bind_dependencies(ResourceContext& ctx) const;
   std::shared_ptr<const Pipeline> pipeline_;
   int threads_ = 1;
   std::vector<std::unique_ptr<Resource>> resources_;
   std::vector<ResourceContext> resource_contexts_;  // what each resource was opened with
   std::vector<std::shared_ptr<const ResourceEntry>> resource_entries_;  // live entries
   std::vector<bool> resource_open_;
+  std::vector<int> open_order_;  // resource indices in the order they were opened
   std::vector<std::unique_ptr<GraphInstance>> graphs_;
   std::shared_ptr<TbbArena> arena_;
   std::vector<std::unique_ptr<Executor>> executors_;

@@ -212,8 +212,43 @@ Status SimpleSpreadResource::open(const ResourceContext& ctx) {
   c.continuous = ctx.param_bool("continuous");
   if (std::string m = env::SimpleSpread::validate(c); !m.empty()) return Status::error(m);
   env_ = std::make_unique<env::SimpleSpread>(c);
+  shape_ = simple_spread_shape(c);
   row_steps_.assign(static_cast<size_t>(c.envs), 0);
   return Status();
+}
+
+const void* SimpleSpreadResource::find_interface(std::string_view id) const {
+  if (id == EnvShape::kInterfaceId) return env_ ? &shape_ : nullptr;
+  if (id == CounterSource::kInterfaceId) return static_cast<const CounterSource*>(this);
+  return nullptr;
+}
+
+EnvShape simple_spread_shape(const env::SpreadConfig& config) {
+  const int n = config.agents;
+  EnvShape s;
+  s.agents = n;
+  s.envs = config.envs;
+  s.episode_length = config.max_cycles;
+  // Offsets as observe_kernel in simple_spread.cc writes them.
+  s.obs_layout = {
+      {ObsSegmentKind::kOwnVelocity, 0, 1, 2},
+      {ObsSegmentKind::kOwnPosition, 2, 1, 2},
+      {ObsSegmentKind::kLandmarkOffset, 4, n, 2},
+      {ObsSegmentKind::kOtherAgentOffset, 4 + 2 * n, n - 1, 2},
+      {ObsSegmentKind::kCommunication, 4 * n + 2, n - 1, 2},
+  };
+  s.obs_width = 6 * n;
+  s.state_width = 6 * n * n;  // state_rows: every agent's observation row, agent-major
+  if (config.continuous) {
+    s.action.kind = ActionKind::kContinuous;
+    s.action.dim = env::kActions;
+    s.action.low = 0.0f;
+    s.action.high = 1.0f;
+  } else {
+    s.action.kind = ActionKind::kDiscrete;
+    s.action.actions = env::kActions;
+  }
+  return s;
 }
 
 int64_t SimpleSpreadResource::env_steps() const {
@@ -309,6 +344,7 @@ Status register_env_operators(Registry& reg) {
                  int_param("envs", 1, 1, 1 << 20, "E: parallel environments"),
                  int_param("max_cycles", 25, 1, 1000000, "steps per episode (truncation)"), lr,
                  cont};
+    rc.provides = {std::string(EnvShape::kInterfaceId), std::string(CounterSource::kInterfaceId)};
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<SimpleSpreadResource>()));
   }
   {

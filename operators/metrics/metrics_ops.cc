@@ -291,7 +291,7 @@ std::string format_reporter_summary(const EpisodeReporter& rep, const std::strin
 std::string format_runtime_reports(const Runtime& runtime, int precision) {
   std::string out;
   for (const auto& rs : runtime.pipeline().resources) {
-    const auto* rep = dynamic_cast<const EpisodeReporter*>(runtime.resource(rs.name));
+    const auto* rep = interface_cast<EpisodeReporter>(runtime.resource(rs.name));
     if (rep == nullptr || rep->num_rows() == 0) continue;
     out += "\nepisodes of '" + rs.name + "' (" + rs.type + "): mean ± std over " +
            std::to_string(rep->num_rows()) + " episodes\n";

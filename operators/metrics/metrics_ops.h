@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "graph/registry.h"
@@ -30,6 +31,11 @@ class EpisodeLogResource : public Resource, public EpisodeReporter {
   Status open(const ResourceContext& ctx) override;
   Status save_state(StateDict& out) const override;
   Status load_state(const StateDict& in) override;
+  // mf.episode_reporter: tools find the log through interface_cast<EpisodeReporter>.
+  const void* find_interface(std::string_view id) const override {
+    return id == EpisodeReporter::kInterfaceId ? static_cast<const EpisodeReporter*>(this)
+                                               : nullptr;
+  }
 
   // Sets the columns (an error if already set to different ones).
   Status set_columns(const std::vector<std::string>& columns, int key_columns);

@@ -7,9 +7,11 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
+#include "graph/env_shape.h"
 #include "graph/operator.h"
 #include "graph/report.h"
 #include "graph/resource.h"
@@ -24,8 +26,6 @@ namespace mf::ppo_plugin {
 namespace {
 
 using nlohmann::json;
-
-constexpr int kActions = 5;  // simple_spread's discrete actions
 
 const char* kind_name(ppo::CriticKind k) {
   return k == ppo::CriticKind::kCentralised ? "centralised" : "independent";
@@ -48,40 +48,40 @@ PortSpec port(std::string name, std::string_view type, std::vector<std::string> 
   return PortSpec{std::move(name), std::string(type), std::move(shape), std::move(doc), false};
 }
 
-// The env resource's parameters named by the `env` parameter (from the resolved pipeline).
+// What the PPO resources take from the env they depend on: the resource named by their `env`
+// parameter, through its mf.env_shape capability (declared as the dependency `env_dependency`).
 struct EnvDims {
   int agents = 0, envs = 0, max_cycles = 0;
+  ppo::TaskShape task;  // observation / state widths and discrete actions
 };
 
-Result<EnvDims> env_dims(const ResourceContext& ctx) {
-  const std::string env = ctx.param_string("env");
-  if (ctx.pipeline == nullptr)
-    return Status::error(ctx.name + ": no pipeline to read '" + env + "'");
-  const json& res = ctx.pipeline->value("resources", json::object());
-  if (!res.contains(env))
-    return Status::error(ctx.name + ": parameter env names '" + env +
-                         "', which is not a resource of the pipeline");
-  const json& p = res[env].value("params", json::object());
-  EnvDims d;
-  d.agents = p.value("agents", 3);
-  d.envs = p.value("envs", 1);
-  d.max_cycles = p.value("max_cycles", 25);
-  return d;
+ResourceDependency env_dependency() {
+  return ResourceDependency{"env", std::string(EnvShape::kInterfaceId),
+                            "the env whose shape (agents, widths, actions) sizes this resource"};
 }
 
-ppo::TaskShape task_shape(int agents) {
-  ppo::TaskShape s;
-  s.agents = agents;
-  s.obs_dim = 6 * agents;
-  s.state_dim = 6 * agents * agents;
-  s.actions = kActions;
-  return s;
+Result<EnvDims> env_from_dependency(const ResourceContext& ctx) {
+  auto shape = ctx.dependency<EnvShape>("env");
+  if (!shape.ok()) return shape.status();
+  const EnvShape& s = *shape.value();
+  if (s.action.kind != ActionKind::kDiscrete)
+    return Status::error(ctx.name + ": parameter env names '" + ctx.param_string("env") +
+                         "', whose action space is continuous; this PPO samples discrete actions");
+  EnvDims d;
+  d.agents = s.agents;
+  d.envs = s.envs;
+  d.max_cycles = s.episode_length;
+  d.task.agents = s.agents;
+  d.task.obs_dim = s.obs_width;
+  d.task.state_dim = s.state_width;
+  d.task.actions = s.action.actions;
+  return d;
 }
 
 std::vector<ParamSpec> net_params(const std::string& who) {
   return {
       pspec("env", ParamKind::kString, "env", {}, {},
-            "name of the env.simple_spread resource whose `agents` sets N"),
+            "name of the env resource (providing mf.env_shape) whose shape sets N and the widths"),
       pspec("hidden", ParamKind::kInt, 64, 1, 4096, "hidden units per layer"),
       pspec("layers", ParamKind::kInt, 2, 1, 16, "hidden layers"),
       pspec("lr", ParamKind::kFloat, 7e-4, 0.0, 1.0, "Adam learning rate of the " + who),
@@ -142,7 +142,7 @@ class ActorResource : public Resource, public CounterSource {
  public:
   explicit ActorResource(ppo::CriticKind kind) : kind_(kind) {}
   Status open(const ResourceContext& ctx) override {
-    auto d = env_dims(ctx);
+    auto d = env_from_dependency(ctx);
     if (!d.ok()) return d.status();
     ppo::PpoConfig c;
     c.critic = kind_;
@@ -152,7 +152,7 @@ class ActorResource : public Resource, public CounterSource {
     c.clip = ctx.param_double("clip");
     c.entropy_coef = ctx.param_double("entropy_coef");
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
-    shape_ = task_shape(d.value().agents);
+    shape_ = d.value().task;
     actor_ = std::make_unique<ppo::PpoActor>(
         c, shape_, ctx.seed + static_cast<uint64_t>(ctx.param_int("seed_offset")));
     return Status();
@@ -173,6 +173,9 @@ class ActorResource : public Resource, public CounterSource {
     auto g = in.ints.find("gradient_steps");
     gradient_steps_ = g == in.ints.end() ? 0 : g->second;
     return Status();
+  }
+  const void* find_interface(std::string_view id) const override {
+    return id == CounterSource::kInterfaceId ? static_cast<const CounterSource*>(this) : nullptr;
   }
   // CounterSource: optimiser steps taken by this actor (part of the state).
   void add_counters(std::map<std::string, int64_t>& out) const override {
@@ -196,7 +199,7 @@ class CriticResource : public Resource, public CounterSource {
   explicit CriticResource(ppo::CriticKind kind) : kind_(kind) {}
   Status open(const ResourceContext& ctx) override {
     name_ = ctx.name;
-    auto d = env_dims(ctx);
+    auto d = env_from_dependency(ctx);
     if (!d.ok()) return d.status();
     ppo::PpoConfig c;
     c.critic = kind_;
@@ -210,7 +213,7 @@ class CriticResource : public Resource, public CounterSource {
     c.use_value_norm = ctx.param_bool("value_norm");
     if (kind_ == ppo::CriticKind::kIndependent) c.critic_agent_id = ctx.param_bool("agent_id");
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
-    shape_ = task_shape(d.value().agents);
+    shape_ = d.value().task;
     critic_ = std::make_unique<ppo::PpoCritic>(
         c, shape_, ctx.seed + static_cast<uint64_t>(ctx.param_int("seed_offset")));
     return Status();
@@ -243,6 +246,9 @@ class CriticResource : public Resource, public CounterSource {
     MF_RETURN_IF_ERROR(from_graph_state(in, d));
     return from_nn(critic_->load_state(d, ""));
   }
+  const void* find_interface(std::string_view id) const override {
+    return id == CounterSource::kInterfaceId ? static_cast<const CounterSource*>(this) : nullptr;
+  }
   // CounterSource: optimiser steps taken by this critic (part of the state).
   void add_counters(std::map<std::string, int64_t>& out) const override {
     out["gradient_steps"] += gradient_steps_;
@@ -265,7 +271,7 @@ class RolloutResource : public Resource {
  public:
   Status open(const ResourceContext& ctx) override {
     name_ = ctx.name;
-    auto d = env_dims(ctx);
+    auto d = env_from_dependency(ctx);
     if (!d.ok()) return d.status();
     dims_ = d.value();
     gamma_ = static_cast<float>(ctx.param_double("gamma"));
@@ -613,6 +619,8 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
     rc.params.push_back(pspec("clip", ParamKind::kFloat, 0.2, 0.0, 10.0, "surrogate ratio clip"));
     rc.params.push_back(
         pspec("entropy_coef", ParamKind::kFloat, 0.01, 0.0, 100.0, "entropy bonus weight"));
+    rc.dependencies = {env_dependency()};
+    rc.provides = {std::string(CounterSource::kInterfaceId)};
     MF_RETURN_IF_ERROR(reg.add_resource(
         rc,
         [kind](const ResourceContext&) -> Result<std::unique_ptr<Resource>> {
@@ -639,6 +647,8 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
     if (kind == ppo::CriticKind::kIndependent)
       rc.params.push_back(
           pspec("agent_id", ParamKind::kBool, false, {}, {}, "append a one-hot agent id"));
+    rc.dependencies = {env_dependency()};
+    rc.provides = {std::string(CounterSource::kInterfaceId)};
     MF_RETURN_IF_ERROR(reg.add_resource(
         rc,
         [kind](const ResourceContext&) -> Result<std::unique_ptr<Resource>> {
@@ -652,11 +662,13 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
     rc.doc =
         "On-policy rollout of one episode (steps = the env's max_cycles, its envs and agents), "
         "GAE settings. Sized for the actor / critic inputs when the store node opens.";
-    rc.params = {pspec("env", ParamKind::kString, "env", {}, {}, "the env.simple_spread resource"),
+    rc.params = {pspec("env", ParamKind::kString, "env", {}, {},
+                       "name of the env resource (providing mf.env_shape) whose shape sizes it"),
                  pspec("gamma", ParamKind::kFloat, 0.99, 0.0, 1.0, "discount"),
                  pspec("gae_lambda", ParamKind::kFloat, 0.95, 0.0, 1.0, "GAE lambda"),
                  pspec("normalize_advantages", ParamKind::kBool, true, {}, {},
                        "normalise advantages over the rollout")};
+    rc.dependencies = {env_dependency()};
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<RolloutResource>(), owner));
   }
   {

@@ -4,8 +4,9 @@
 // across the two plugins and an IPPO -> MAPPO swap keeps the actor (the critic is rebuilt).
 //
 // Resources (slot name = suggested resource name):
-//   <p>.actor   PpoActor + Adam. Params: env (name of the env.simple_spread resource whose
-//               `agents` it takes), hidden, layers, lr, clip, entropy_coef, epochs, minibatches,
+//   <p>.actor   PpoActor + Adam. Params: env (a declared dependency: the resource providing
+//               mf.env_shape whose agents and widths it takes; opened first, checked by
+//               validation), hidden, layers, lr, clip, entropy_coef, epochs, minibatches,
 //               max_grad_norm, feature_norm, normalize_inputs, seed_offset. State: the
 //               library's state dict.
 //   <p>.critic  PpoCritic (centralised for mappo, independent for ippo) + Adam + ValueNorm.
@@ -13,7 +14,9 @@
 //               agent_id). State: the library's dict plus string "critic_kind"; loading a dict
 //               of another kind keeps the fresh critic and logs "critic rebuilt".
 //   <p>.rollout rl::RolloutBuffer of one episode (steps = the env's max_cycles, envs, agents);
-//               params env, gamma, gae_lambda, normalize_advantages. No state between episodes.
+//               params env (dependency as the actor's), gamma, gae_lambda,
+//               normalize_advantages. No state between episodes. Actor and critic provide
+//               mf.counter_source (gradient steps).
 // Operators (E, N bound from the connected inputs):
 //   <p>.act          obs [E,N,6N] -> actions i32 [E,N], log_probs [E,N]; reads actor; param
 //                    greedy. Stream (seed, "ppo.act", episode, step). Shardable.

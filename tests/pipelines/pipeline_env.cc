@@ -42,7 +42,7 @@ std::string diagnostics_text(const LoadResult& r) {
 }
 
 const EpisodeReporter* reporter(const Runtime& rt, const std::string& name) {
-  return dynamic_cast<const EpisodeReporter*>(rt.resource(name));
+  return interface_cast<EpisodeReporter>(rt.resource(name));
 }
 
 double tail_mean(const EpisodeReporter& log, const std::string& column, int64_t rows) {

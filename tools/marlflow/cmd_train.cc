@@ -198,7 +198,7 @@ double peak_rss_mb() {
 // The first EpisodeReporter resource of the runtime (the episode log), or nullptr.
 EpisodeReporter* find_reporter(Runtime& rt) {
   for (const auto& rs : rt.pipeline().resources)
-    if (auto* r = dynamic_cast<EpisodeReporter*>(rt.resource(rs.name))) return r;
+    if (auto* r = interface_cast<EpisodeReporter>(rt.resource(rs.name))) return r;
   return nullptr;
 }
 

@@ -39,7 +39,7 @@ Result<std::unique_ptr<Evaluator>> Evaluator::create(const Pipeline& trained, Re
   const std::string& log = trained.evaluation.log;
   std::vector<std::string> found;
   for (const auto& rs : ev->pipeline_->resources) {
-    auto* rep = dynamic_cast<EpisodeReporter*>(ev->runtime_->resource(rs.name));
+    auto* rep = interface_cast<EpisodeReporter>(ev->runtime_->resource(rs.name));
     if (rep == nullptr || (!log.empty() && rs.name != log)) continue;
     found.push_back(rs.name);
     ev->log_ = rep;

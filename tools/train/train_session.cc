@@ -43,7 +43,7 @@ Counters TrainSession::counters() const {
   std::map<std::string, int64_t> c;
   for (const auto& rs : pipeline_->resources) {
     const Resource* r = runtime_->resource(rs.name);
-    if (const auto* src = dynamic_cast<const CounterSource*>(r)) src->add_counters(c);
+    if (const auto* src = interface_cast<CounterSource>(r)) src->add_counters(c);
   }
   Counters out;
   out.env_steps = c["env_steps"];
