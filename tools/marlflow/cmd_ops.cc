@@ -80,6 +80,23 @@ void res_text(std::ostream& os, const ResourceContract& c) {
   for (const auto& p : c.params)
     os << "  param " << p.name << ": " << describe_param(p) << " = " << default_str(p) << "  "
        << p.doc << "\n";
+  for (const auto& d : c.dependencies)
+    os << "  depends " << d.param << ": " << d.capability << "  " << d.doc << "\n";
+  for (const auto& id : c.provides) os << "  provides " << id << "\n";
+}
+
+// Declared dependencies and capabilities of a resource (docs/schema.md, "Resource dependencies").
+void res_deps_md(std::ostream& os, const ResourceContract& c) {
+  if (!c.dependencies.empty()) {
+    os << "\n| dependency parameter | capability | doc |\n|---|---|---|\n";
+    for (const auto& d : c.dependencies)
+      os << "| `" << d.param << "` | `" << d.capability << "` | " << md_escape(d.doc) << " |\n";
+  }
+  if (!c.provides.empty()) {
+    std::vector<std::string> ids;
+    for (const auto& id : c.provides) ids.push_back("`" + id + "`");
+    os << "\nProvides: " << join_names(ids) << "\n";
+  }
 }
 
 }  // namespace
@@ -114,6 +131,7 @@ void add_ops_command(CLI::App& app) {
         const auto* r = reg.find_resource(n);
         os << "### `" << n << "`\n\n" << r->contract.doc << "\n";
         params_md(os, r->contract.params);
+        res_deps_md(os, r->contract);
         os << "\n";
       }
       os << "## Operators\n\n";
