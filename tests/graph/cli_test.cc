@@ -45,6 +45,18 @@ TEST(Cli, ValidateReportsEveryProblemWithPointer) {
   EXPECT_NE(o.text.find("/resources/acc/params/rows"), std::string::npos) << o.text;
 }
 
+// The PPO actor declares its `env` parameter as a dependency on an environment: naming a
+// resource that does not exist fails validation, with the pointer, before anything runs.
+TEST(Cli, ValidateRefusesAnActorWhoseEnvIsMissing) {
+  Out o =
+      run("validate " MF_SOURCE_DIR "/pipelines/mappo.json --set resources.actor.params.env=enb");
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("/resources/actor/params/env: parameter 'env' of resource 'actor' names "
+                        "'enb', which is not a resource of the pipeline"),
+            std::string::npos)
+      << o.text;
+}
+
 TEST(Cli, ValidateCanonicalPrintsDefaults) {
   Out o = run("validate " + kDemo + " --canonical --seed 3");
   ASSERT_EQ(o.code, 0) << o.text;

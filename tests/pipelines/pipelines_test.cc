@@ -40,6 +40,33 @@ TEST(ShippedPipelines, AlgorithmPipelinesLoadTheirPlugin) {
   }
 }
 
+bool has_diagnostic(const LoadResult& r, const std::string& pointer, const std::string& part) {
+  for (const auto& d : r.diagnostics)
+    if (d.pointer == pointer && d.message.find(part) != std::string::npos) return true;
+  return false;
+}
+
+// The PPO resources declare `env` as a dependency on mf.env_shape: a name that is not a resource,
+// or a resource that is not an environment, is refused by validation (not only at run time).
+TEST(ShippedPipelines, PpoResourcesRefuseAMissingOrWrongEnv) {
+  for (const char* f : {"mappo.json", "ippo.json"}) {
+    LoadResult missing = load_shipped(f, {"resources.actor.params.env=enb"});
+    EXPECT_FALSE(missing.ok()) << f;
+    EXPECT_TRUE(has_diagnostic(missing, "/resources/actor/params/env",
+                               "parameter 'env' of resource 'actor' names 'enb', which is not a "
+                               "resource of the pipeline"))
+        << f << ":\n"
+        << diagnostics_text(missing);
+    LoadResult wrong = load_shipped(f, {"resources.rollout.params.env=critic"});
+    EXPECT_FALSE(wrong.ok()) << f;
+    EXPECT_TRUE(has_diagnostic(wrong, "/resources/rollout/params/env",
+                               "which does not provide an environment (agents, observation "
+                               "layout, action space)"))
+        << f << ":\n"
+        << diagnostics_text(wrong);
+  }
+}
+
 struct RunOutput {
   std::vector<std::string> columns;
   std::vector<double> rows;  // row-major
