@@ -10,6 +10,7 @@
 
 #include "graph/json_util.h"
 #include "graph/pipeline_extends.h"
+#include "graph/validate_resources.h"
 
 namespace mf {
 
@@ -519,6 +520,7 @@ class Validator {
     top_settings(j, *p);
     plugins(j, *p);
     resources(j, *p);
+    check_resource_dependencies(*p, c_.file, *c_.out);
     graphs(j, *p);
     schedule(j, *p);
     evaluation(j, *p);
