@@ -198,9 +198,10 @@ TEST(ReferencePipelines, ExtraMetricsBecomeLogColumns) {
   auto j = testing::read_json_file(source_path("pipelines/random.json"));
   ASSERT_TRUE(j.has_value());
   auto& nodes = (*j)["graphs"]["step"];
+  // random.json lists only its differences from reference_base.json; nodes merge by id, so
+  // this adds 'coef' and wires one more input of the base's 'accumulate'.
   nodes.push_back({{"id", "coef"}, {"op", "core.stats"}, {"in", {{"x", "step.reward"}}}});
-  for (auto& n : nodes)
-    if (n["id"] == "accumulate") n["in"]["extra"] = "coef.metrics";
+  nodes.push_back({{"id", "accumulate"}, {"in", {{"extra", "coef.metrics"}}}});
   LoadOptions opt;
   for (const char* s : {"resources.env.params.envs=3", "schedule.episodes=2"}) {
     Override o;
