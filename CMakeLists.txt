@@ -50,7 +50,7 @@ include(cmake/marlflow_helpers.cmake)
 set(MF_PLUGIN_BUILD_DIR "${CMAKE_BINARY_DIR}/plugins")
 
 # Each part is added when it exists, so the tree stays buildable while it grows.
-foreach(part graph operators plugins tools tests bench examples)
+foreach(part base graph operators plugins tools tests bench examples)
   if(part STREQUAL "tests" AND NOT MF_BUILD_TESTS)
     continue()
   endif()

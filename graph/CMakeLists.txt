@@ -2,7 +2,6 @@
 # SHARED so that the host and every plugin share one registry.
 add_library(mf_graph SHARED
   value.cc
-  state_dict.cc
   contract.cc
   operator.cc
   resource.cc
@@ -17,7 +16,7 @@ add_library(mf_graph SHARED
 )
 target_include_directories(mf_graph PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/..> $<INSTALL_INTERFACE:include/marlflow>)
-target_link_libraries(mf_graph PUBLIC TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(mf_graph PUBLIC mf_base TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_features(mf_graph PUBLIC cxx_std_20)
 # GCC 12 reports false -Wrestrict positives inside std::string at -O3 (GCC PR105329).
 set(MF_GCC12_STRING_WORKAROUND $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>)
@@ -42,9 +41,9 @@ install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/"
   DESTINATION include/marlflow/graph
   FILES_MATCHING PATTERN "*.h")
 
-# ---- core test/demo operators (the one part of graph/ that uses operators/random) ------------
+# ---- core test/demo operators ----------------------------------------------------------------
 add_library(mf_core_ops STATIC core/core_ops.cc)
-target_link_libraries(mf_core_ops PUBLIC mf_graph PRIVATE mf_random)
+target_link_libraries(mf_core_ops PUBLIC mf_graph)
 target_compile_options(mf_core_ops PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 
 # ---- test harness used by every test suite -------------------------------------------------

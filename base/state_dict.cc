@@ -1,5 +1,6 @@
-#include "graph/state_dict.h"
+#include "base/state_dict.h"
 
+#include <algorithm>
 #include <cstring>
 
 namespace mf {
@@ -25,6 +26,58 @@ StateDict StateDict::sub(const std::string& prefix) const {
   take(strings, out.strings);
   return out;
 }
+
+template <class T>
+void StateDict::put_matrix(const std::string& name, int64_t rows, int64_t cols, const T* data) {
+  Tensor t(DType::kF32, Shape{rows, cols});
+  float* out = t.f32();
+  for (int64_t i = 0; i < rows * cols; ++i) out[i] = static_cast<float>(data[i]);
+  tensors[name] = std::move(t);
+}
+
+template <class T>
+Status StateDict::get_matrix(const std::string& name, int64_t rows, int64_t cols, T* out) const {
+  auto it = tensors.find(name);
+  if (it == tensors.end()) return Status::error("missing tensor '" + name + "'");
+  const Tensor& t = it->second;
+  if (t.dtype() != DType::kF32) return Status::error("tensor '" + name + "' is i32, expected f32");
+  const Shape want{rows, cols};
+  if (t.shape() != want)
+    return Status::error("tensor '" + name + "' has shape " + t.shape().to_string() +
+                         ", expected " + want.to_string());
+  const float* in = t.f32();
+  for (int64_t i = 0; i < t.numel(); ++i) out[i] = static_cast<T>(in[i]);
+  return Status();
+}
+
+Status StateDict::get_scalar(const std::string& name, double& out) const {
+  auto it = scalars.find(name);
+  if (it == scalars.end()) return Status::error("missing scalar '" + name + "'");
+  out = it->second;
+  return Status();
+}
+
+Status StateDict::get_int(const std::string& name, int64_t& out) const {
+  auto it = ints.find(name);
+  if (it == ints.end()) return Status::error("missing integer '" + name + "'");
+  out = it->second;
+  return Status();
+}
+
+Status StateDict::check_no_extra_tensors(const std::string& prefix,
+                                         const std::vector<std::string>& names) const {
+  for (auto it = tensors.lower_bound(prefix); it != tensors.end(); ++it) {
+    if (it->first.compare(0, prefix.size(), prefix) != 0) break;
+    if (std::find(names.begin(), names.end(), it->first) == names.end())
+      return Status::error("unexpected extra tensor '" + it->first + "'");
+  }
+  return Status();
+}
+
+template void StateDict::put_matrix<float>(const std::string&, int64_t, int64_t, const float*);
+template void StateDict::put_matrix<double>(const std::string&, int64_t, int64_t, const double*);
+template Status StateDict::get_matrix<float>(const std::string&, int64_t, int64_t, float*) const;
+template Status StateDict::get_matrix<double>(const std::string&, int64_t, int64_t, double*) const;
 
 nlohmann::json StateDict::to_json() const {
   nlohmann::json j = nlohmann::json::object();
