@@ -1,23 +1,11 @@
-# Neural networks on Eigen: tape, modules, optimisers, checkpoints. Depends on Eigen,
-# operators/random, nlohmann-json and xxhash only (never on graph/).
-find_package(PkgConfig QUIET)
-if(PkgConfig_FOUND)
-  pkg_check_modules(MF_XXHASH QUIET IMPORTED_TARGET libxxhash)
-endif()
-if(TARGET PkgConfig::MF_XXHASH)
-  set(mf_xxhash_lib PkgConfig::MF_XXHASH)
-else()
-  find_library(mf_xxhash_lib NAMES xxhash REQUIRED)
-endif()
-
-set(mf_nn_sources state_dict.cc params.cc gemm.cc tape.cc init.cc modules.cc optim.cc checkpoint.cc
-  nn_bench.cc)
+# Neural networks on Eigen: tape, modules, optimisers; parameters and optimiser moments save
+# into the one mf::StateDict. Depends on Eigen and base/ only (never on graph/).
+set(mf_nn_sources params.cc gemm.cc tape.cc init.cc modules.cc optim.cc nn_bench.cc)
 
 add_library(mf_nn ${mf_nn_sources})
 target_include_directories(mf_nn PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
-target_link_libraries(mf_nn PUBLIC Eigen3::Eigen mf_random PRIVATE nlohmann_json::nlohmann_json
-  ${mf_xxhash_lib})
+target_link_libraries(mf_nn PUBLIC Eigen3::Eigen mf_base)
 add_library(marlflow::nn ALIAS mf_nn)
 # GCC 12 reports false "maybe-uninitialized" inside its AVX-512 intrinsics when Eigen's kernels
 # are inlined (-march=native on this CPU); every translation unit using these headers needs it.

@@ -10,17 +10,18 @@ namespace mf::nn {
 namespace {
 template <class T>
 void save_flat(StateDict& dict, const ParamStore<T>& store, const T* flat, const std::string& p) {
-  for (const auto& e : store.entries()) dict.put(p + e.name, e.rows, e.cols, flat + e.offset);
+  for (const auto& e : store.entries())
+    dict.put_matrix(p + e.name, e.rows, e.cols, flat + e.offset);
 }
 template <class T>
 Status load_flat(const StateDict& dict, const ParamStore<T>& store, T* flat, const std::string& p) {
   std::vector<std::string> names;
   for (const auto& e : store.entries()) {
     names.push_back(p + e.name);
-    Status s = dict.get(names.back(), e.rows, e.cols, flat + e.offset);
+    Status s = dict.get_matrix(names.back(), e.rows, e.cols, flat + e.offset);
     if (!s.ok()) return s;
   }
-  return dict.check_no_extra_under(p, names);
+  return dict.check_no_extra_tensors(p, names);
 }
 }  // namespace
 
@@ -68,7 +69,7 @@ void Adam<T>::save(StateDict& dict, std::string_view prefix) const {
   std::string p(prefix);
   save_flat(dict, *store_, m_.data(), p + "m/");
   save_flat(dict, *store_, v_.data(), p + "v/");
-  dict.integers[p + "step"] = t_;
+  dict.ints[p + "step"] = t_;
 }
 
 template <class T>
@@ -76,7 +77,7 @@ Status Adam<T>::load(const StateDict& dict, std::string_view prefix) {
   std::string p(prefix);
   Status s = load_flat(dict, *store_, m_.data(), p + "m/");
   if (s.ok()) s = load_flat(dict, *store_, v_.data(), p + "v/");
-  if (s.ok()) s = dict.get_integer(p + "step", t_);
+  if (s.ok()) s = dict.get_int(p + "step", t_);
   return s;
 }
 
@@ -129,7 +130,7 @@ void Rmsprop<T>::save(StateDict& dict, std::string_view prefix) const {
   save_flat(dict, *store_, v_.data(), p + "v/");
   if (cfg_.centered) save_flat(dict, *store_, ga_.data(), p + "g/");
   if (cfg_.momentum > 0) save_flat(dict, *store_, buf_.data(), p + "b/");
-  dict.integers[p + "step"] = t_;
+  dict.ints[p + "step"] = t_;
 }
 
 template <class T>
@@ -138,7 +139,7 @@ Status Rmsprop<T>::load(const StateDict& dict, std::string_view prefix) {
   Status s = load_flat(dict, *store_, v_.data(), p + "v/");
   if (s.ok() && cfg_.centered) s = load_flat(dict, *store_, ga_.data(), p + "g/");
   if (s.ok() && cfg_.momentum > 0) s = load_flat(dict, *store_, buf_.data(), p + "b/");
-  if (s.ok()) s = dict.get_integer(p + "step", t_);
+  if (s.ok()) s = dict.get_int(p + "step", t_);
   return s;
 }
 

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "operators/nn/params.h"
-#include "operators/nn/state_dict.h"
+#include "base/state_dict.h"
 
 namespace mf::nn {
 

@@ -76,7 +76,7 @@ void ParamStore<T>::reduce_grads(const std::vector<const GradBuffer<T>*>& shards
 template <class T>
 void ParamStore<T>::save(StateDict& dict, std::string_view prefix) const {
   for (const Entry& e : entries_)
-    dict.put(std::string(prefix) + e.name, e.rows, e.cols, values_.data() + e.offset);
+    dict.put_matrix(std::string(prefix) + e.name, e.rows, e.cols, values_.data() + e.offset);
 }
 
 template <class T>
@@ -85,10 +85,10 @@ Status ParamStore<T>::load(const StateDict& dict, std::string_view prefix) {
   names.reserve(entries_.size());
   for (const Entry& e : entries_) {
     names.push_back(std::string(prefix) + e.name);
-    Status s = dict.get(names.back(), e.rows, e.cols, values_.data() + e.offset);
+    Status s = dict.get_matrix(names.back(), e.rows, e.cols, values_.data() + e.offset);
     if (!s.ok()) return s;
   }
-  return dict.check_no_extra_under(prefix, names);
+  return dict.check_no_extra_tensors(std::string(prefix), names);
 }
 
 template class GradBuffer<float>;

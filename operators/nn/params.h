@@ -8,7 +8,7 @@
 #include <string_view>
 #include <vector>
 
-#include "operators/nn/state_dict.h"
+#include "base/state_dict.h"
 #include "operators/nn/tensor.h"
 
 namespace mf::nn {

@@ -186,14 +186,14 @@ ActorStats PpoActor::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t up
   return total;
 }
 
-void PpoActor::save_state(nn::StateDict& dict, std::string_view prefix) const {
+void PpoActor::save_state(StateDict& dict, std::string_view prefix) const {
   store_.save(dict, std::string(prefix) + "params/");
   opt_.save(dict, std::string(prefix) + "opt/");
   save_norm(in_norm_, dict, std::string(prefix) + "input_norm/");
 }
 
-nn::Status PpoActor::load_state(const nn::StateDict& dict, std::string_view prefix) {
-  nn::Status s = load_norm(in_norm_, dict, std::string(prefix) + "input_norm/");
+Status PpoActor::load_state(const StateDict& dict, std::string_view prefix) {
+  Status s = load_norm(in_norm_, dict, std::string(prefix) + "input_norm/");
   if (!s.ok()) return s;
   s = store_.load(dict, std::string(prefix) + "params/");
   if (!s.ok()) return s;

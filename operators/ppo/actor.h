@@ -9,9 +9,9 @@
 #include <span>
 #include <string_view>
 
+#include "base/state_dict.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
-#include "operators/nn/state_dict.h"
 #include "operators/ppo/config.h"
 #include "operators/random/counter_rng.h"
 #include "operators/rl/minibatch.h"
@@ -74,8 +74,8 @@ class PpoActor {
   nn::Adam<float>& optimizer() { return opt_; }
 
   // Parameters under prefix + "params/", optimiser under prefix + "opt/".
-  void save_state(nn::StateDict& dict, std::string_view prefix) const;
-  nn::Status load_state(const nn::StateDict& dict, std::string_view prefix);
+  void save_state(StateDict& dict, std::string_view prefix) const;
+  Status load_state(const StateDict& dict, std::string_view prefix);
 
  private:
   PpoConfig config_;

@@ -159,7 +159,7 @@ CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t 
   return total;
 }
 
-void PpoCritic::save_state(nn::StateDict& dict, std::string_view prefix) const {
+void PpoCritic::save_state(StateDict& dict, std::string_view prefix) const {
   const std::string p(prefix);
   store_.save(dict, p + "params/");
   opt_.save(dict, p + "opt/");
@@ -167,9 +167,9 @@ void PpoCritic::save_state(nn::StateDict& dict, std::string_view prefix) const {
   save_norm(in_norm_, dict, p + "input_norm/");
 }
 
-nn::Status PpoCritic::load_state(const nn::StateDict& dict, std::string_view prefix) {
+Status PpoCritic::load_state(const StateDict& dict, std::string_view prefix) {
   const std::string p(prefix);
-  nn::Status s = load_norm(norm_, dict, p + "value_norm/");
+  Status s = load_norm(norm_, dict, p + "value_norm/");
   if (!s.ok()) return s;
   s = load_norm(in_norm_, dict, p + "input_norm/");
   if (!s.ok()) return s;

@@ -10,9 +10,9 @@
 #include <optional>
 #include <string_view>
 
+#include "base/state_dict.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
-#include "operators/nn/state_dict.h"
 #include "operators/ppo/config.h"
 #include "operators/rl/minibatch.h"
 #include "operators/rl/rollout_buffer.h"
@@ -66,8 +66,8 @@ class PpoCritic {
   nn::Adam<float>& optimizer() { return opt_; }
 
   // prefix + "params/", prefix + "opt/", value normaliser as scalars under prefix + "value_norm/".
-  void save_state(nn::StateDict& dict, std::string_view prefix) const;
-  nn::Status load_state(const nn::StateDict& dict, std::string_view prefix);
+  void save_state(StateDict& dict, std::string_view prefix) const;
+  Status load_state(const StateDict& dict, std::string_view prefix);
 
  private:
   PpoConfig config_;

@@ -3,29 +3,28 @@
 
 #include <string>
 
-#include "operators/nn/state_dict.h"
+#include "base/state_dict.h"
 #include "operators/rl/running_norm.h"
 
 namespace mf::ppo {
 
-inline void save_norm(const rl::RunningNorm& norm, nn::StateDict& dict, const std::string& prefix) {
+inline void save_norm(const rl::RunningNorm& norm, StateDict& dict, const std::string& prefix) {
   for (const auto& [key, vec] : norm.save_state())
     for (size_t j = 0; j < vec.size(); ++j)
       dict.scalars[prefix + key + "/" + std::to_string(j)] = vec[j];
 }
 
 // Leaves norm unchanged and returns the error when an entry is missing.
-inline nn::Status load_norm(rl::RunningNorm& norm, const nn::StateDict& dict,
-                            const std::string& prefix) {
+inline Status load_norm(rl::RunningNorm& norm, const StateDict& dict, const std::string& prefix) {
   rl::NamedVectors nv = norm.save_state();  // keys and sizes
   for (auto& [key, vec] : nv)
     for (size_t j = 0; j < vec.size(); ++j) {
-      nn::Status s = dict.get_scalar(prefix + key + "/" + std::to_string(j), vec[j]);
+      Status s = dict.get_scalar(prefix + key + "/" + std::to_string(j), vec[j]);
       if (!s.ok()) return s;
     }
   std::string err;
-  if (!norm.load_state(nv, "", &err)) return nn::Status::error(dict.source + ": " + err);
-  return nn::Status();
+  if (!norm.load_state(nv, "", &err)) return Status::error("'" + prefix + "': " + err);
+  return Status();
 }
 
 }  // namespace mf::ppo

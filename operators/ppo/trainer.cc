@@ -264,22 +264,22 @@ std::vector<metrics::EpisodeMetrics> PpoTrainer::evaluate(int episodes) const {
   return out;
 }
 
-void PpoTrainer::save_state(nn::StateDict& dict) const {
+void PpoTrainer::save_state(StateDict& dict) const {
   actor_->save_state(dict, "actor/");
   critic_->save_state(dict, "critic/");
-  dict.integers["train/iteration"] = iteration_;
+  dict.ints["train/iteration"] = iteration_;
 }
 
-nn::Status PpoTrainer::load_state(const nn::StateDict& dict) {
-  nn::Status s = actor_->load_state(dict, "actor/");
+Status PpoTrainer::load_state(const StateDict& dict) {
+  Status s = actor_->load_state(dict, "actor/");
   if (!s.ok()) return s;
   s = critic_->load_state(dict, "critic/");
   if (!s.ok()) return s;
   int64_t it = 0;
-  s = dict.get_integer("train/iteration", it);
+  s = dict.get_int("train/iteration", it);
   if (!s.ok()) return s;
   iteration_ = it;
-  return nn::Status();
+  return Status();
 }
 
 TrainResult train_ppo(const TrainConfig& config) {

@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
+#include "base/state_dict.h"
 #include "operators/curriculum/shaping.h"
 #include "operators/metrics/episode_metrics.h"
-#include "operators/nn/state_dict.h"
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
 
@@ -88,8 +88,8 @@ class PpoTrainer {
   const TaskShape& shape() const { return shape_; }
 
   // "actor/...", "critic/...", integers "train/iteration" and "train/curriculum_episode".
-  void save_state(nn::StateDict& dict) const;
-  nn::Status load_state(const nn::StateDict& dict);
+  void save_state(StateDict& dict) const;
+  Status load_state(const StateDict& dict);
 
  private:
   struct Impl;

@@ -132,10 +132,6 @@ struct LrSchedule {
   }
 };
 
-Status from_nn(const nn::Status& s) {
-  return s.ok() ? Status() : Status::error(s.message());
-}
-
 // ---- resources ---------------------------------------------------------------------------
 
 class ActorResource : public Resource, public CounterSource {
@@ -159,17 +155,13 @@ class ActorResource : public Resource, public CounterSource {
   }
   Status save_state(StateDict& out) const override {
     if (!actor_) return Status::error("actor is not open");
-    nn::StateDict d;
-    actor_->save_state(d, "");
-    to_graph_state(d, out);
+    actor_->save_state(out, "");
     out.ints["gradient_steps"] = gradient_steps_;
     return Status();
   }
   Status load_state(const StateDict& in) override {
     if (!actor_) return Status::error("actor is not open");
-    nn::StateDict d;
-    MF_RETURN_IF_ERROR(from_graph_state(in, d));
-    MF_RETURN_IF_ERROR(from_nn(actor_->load_state(d, "")));
+    MF_RETURN_IF_ERROR(actor_->load_state(in, ""));
     auto g = in.ints.find("gradient_steps");
     gradient_steps_ = g == in.ints.end() ? 0 : g->second;
     return Status();
@@ -217,9 +209,7 @@ class CriticResource : public Resource, public CounterSource {
   }
   Status save_state(StateDict& out) const override {
     if (!critic_) return Status::error("critic is not open");
-    nn::StateDict d;
-    critic_->save_state(d, "");
-    to_graph_state(d, out);
+    critic_->save_state(out, "");
     out.strings["critic_kind"] = kind_name(kind_);
     out.ints["gradient_steps"] = gradient_steps_;
     return Status();
@@ -239,9 +229,7 @@ class CriticResource : public Resource, public CounterSource {
                    name_.c_str(), it->second.c_str(), kind_name(kind_));
       return Status();
     }
-    nn::StateDict d;
-    MF_RETURN_IF_ERROR(from_graph_state(in, d));
-    return from_nn(critic_->load_state(d, ""));
+    return critic_->load_state(in, "");
   }
   // CounterSource: optimiser steps taken by this critic (part of the state).
   void add_counters(std::map<std::string, int64_t>& out) const override {

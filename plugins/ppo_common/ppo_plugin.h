@@ -33,17 +33,11 @@
 #include <string>
 
 #include "graph/registry.h"
-#include "graph/state_dict.h"
-#include "operators/nn/state_dict.h"
 #include "operators/ppo/config.h"
 
 namespace mf::ppo_plugin {
 
 Status register_ppo_plugin(Registry& registry, const PluginOwner* owner, const std::string& prefix,
                            ppo::CriticKind kind);
-
-// nn::StateDict <-> graph StateDict (tensors f32 with their shapes, scalars, integers; exact).
-void to_graph_state(const nn::StateDict& in, StateDict& out);
-Status from_graph_state(const StateDict& in, nn::StateDict& out);
 
 }  // namespace mf::ppo_plugin

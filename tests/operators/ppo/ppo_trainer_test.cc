@@ -79,7 +79,7 @@ TEST(PpoTrainer, ResumesExactlyFromASavedState) {
   PpoTrainer first(c);
   first.iterate();
   first.iterate();
-  nn::StateDict d;
+  StateDict d;
   first.save_state(d);
   TrainConfig other = c;
   other.seed = c.seed;  // the seed is configuration, not state

@@ -258,7 +258,7 @@ TEST(PpoState, SaveLoadRoundTripsActorCriticOptimisersAndValueNorm) {
   c1.compute_gradients(cin.data(), rows, ret.data(), v.data());
   c1.apply_gradients();
 
-  nn::StateDict d;
+  StateDict d;
   a1.save_state(d, "actor/");
   c1.save_state(d, "critic/");
   ASSERT_TRUE(a2.load_state(d, "actor/").ok());
@@ -287,11 +287,11 @@ TEST(PpoState, IppoActorLoadsIntoMappoWhileTheCriticIsRebuilt) {
   TaskShape s = small_shape();
   PpoActor a_ippo(ippo, s, 1), a_mappo(mappo, s, 2);
   PpoCritic c_ippo(ippo, s, 1), c_mappo(mappo, s, 2);
-  nn::StateDict d;
+  StateDict d;
   a_ippo.save_state(d, "actor/");
   c_ippo.save_state(d, "critic/");
   EXPECT_TRUE(a_mappo.load_state(d, "actor/").ok());
-  nn::Status st = c_mappo.load_state(d, "critic/");
+  Status st = c_mappo.load_state(d, "critic/");
   EXPECT_FALSE(st.ok());  // input widths differ: 18 vs 57
   EXPECT_NE(st.message().find("critic"), std::string::npos);
 }
