@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <unistd.h>
+#include <xxhash.h>
 
 #include <filesystem>
 #include <fstream>
@@ -74,6 +75,13 @@ std::string read_all(const fs::path& p) {
   std::stringstream ss;
   ss << f.rdbuf();
   return ss.str();
+}
+
+uint64_t get_u64(const char* p) {
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i)
+    v |= static_cast<uint64_t>(static_cast<unsigned char>(p[i])) << (8 * i);
+  return v;
 }
 
 void write_all(const fs::path& p, const std::string& s) {
@@ -229,10 +237,25 @@ TEST(Checkpoint, RefusesTruncationCorruptionAndAnotherVersionNamingTheFile) {
   std::string header_flip = bytes;
   header_flip[20] = static_cast<char>(header_flip[20] ^ 0x20);
   expect_refused("header.ckpt", header_flip, "header checksum");
+  // Another version, in the magic or in the header: refused naming the file and both versions.
   std::string version = bytes;
   version[7] = '2';  // "MFCKPT02"
-  expect_refused("version.ckpt", version, "version");
+  expect_refused("version.ckpt", version, "format version '02', this build reads version 1");
+  std::string header_version = bytes;
+  const uint64_t hlen = get_u64(bytes.data() + 8);
+  const size_t at = header_version.find("\"version\":1,");
+  ASSERT_LT(at + 10, 16 + hlen);
+  header_version[at + 10] = '7';
+  const uint64_t sum = XXH64(header_version.data() + 16, hlen, 0);
+  for (int i = 0; i < 8; ++i)
+    header_version[16 + hlen + i] = static_cast<char>((sum >> (8 * i)) & 0xff);
+  expect_refused("header_version.ckpt", header_version,
+                 "format version 7, this build reads version 1");
   expect_refused("other.ckpt", "not a checkpoint at all, just text", "bad magic");
+  auto missing = train::read_checkpoint((tmp.path / "does_not_exist.ckpt").string());
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("does_not_exist.ckpt': cannot open"), std::string::npos)
+      << missing.status().message();
   // And the session refuses to load it.
   auto s2 = session_of("mappo_smoke.json");
   ASSERT_NE(s2, nullptr);

@@ -148,7 +148,8 @@ Result<StateDict> read_checkpoint(const std::string& path) {
   if (all.size() < 16) return bad("truncated (" + std::to_string(all.size()) + " bytes)");
   if (std::memcmp(all.data(), kMagic, 6) != 0) return bad("not a marlflow checkpoint (bad magic)");
   if (std::memcmp(all.data(), kMagic, 8) != 0)
-    return bad("unsupported format version '" + all.substr(6, 2) + "' (this build reads '01')");
+    return bad("format version '" + all.substr(6, 2) + "', this build reads version " +
+               std::to_string(kCheckpointVersion) + " ('" + std::string(kMagic + 6, 2) + "')");
   const uint64_t hlen = get_u64(all.data() + 8);
   if (hlen > all.size() || 16 + hlen + 8 > all.size())
     return bad("truncated (header of " + std::to_string(hlen) + " bytes, file has " +
@@ -167,7 +168,7 @@ Result<StateDict> read_checkpoint(const std::string& path) {
       return bad("header format is not marlflow-checkpoint");
     const int version = h.value("version", -1);
     if (version != kCheckpointVersion)
-      return bad("version " + std::to_string(version) + ", this build reads version " +
+      return bad("format version " + std::to_string(version) + ", this build reads version " +
                  std::to_string(kCheckpointVersion));
     const uint64_t data0 = 16 + hlen + 8;
     const uint64_t dbytes = h.at("data_bytes").get<uint64_t>();
