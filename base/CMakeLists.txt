@@ -8,8 +8,6 @@ target_link_libraries(mf_base PUBLIC nlohmann_json::nlohmann_json)
 target_compile_features(mf_base PUBLIC cxx_std_20)
 set_target_properties(mf_base PROPERTIES OUTPUT_NAME marlflow_base EXPORT_NAME base)
 add_library(marlflow::base ALIAS mf_base)
-add_library(mf_random INTERFACE)  # floor-forwarding
-target_link_libraries(mf_random INTERFACE mf_base)  # floor-forwarding
 
 # Part of the SDK that out-of-tree plugins build against (see graph/plugin_loader.cmake).
 include(GNUInstallDirs)

@@ -10,7 +10,6 @@ file(STRINGS "${PROJECT_SOURCE_DIR}/graph/plugin_api.h" _mf_abi_minor REGEX "#de
 string(REGEX REPLACE ".* ([0-9]+)$" "\\1" MF_PLUGIN_ABI_MAJOR "${_mf_abi_major}")
 string(REGEX REPLACE ".* ([0-9]+)$" "\\1" MF_PLUGIN_ABI_MINOR "${_mf_abi_minor}")
 
-install(FILES "${PROJECT_SOURCE_DIR}/operators/random/counter_rng.h" DESTINATION include/marlflow/operators/random)  # floor-forwarding
 install(EXPORT marlflowTargets NAMESPACE marlflow:: DESTINATION "${MF_INSTALL_CMAKEDIR}")
 configure_package_config_file("${PROJECT_SOURCE_DIR}/cmake/marlflowConfig.cmake.in"
   "${PROJECT_BINARY_DIR}/cmake/marlflowConfig.cmake"

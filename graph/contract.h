@@ -12,7 +12,7 @@
 #include <utility>
 #include <vector>
 
-#include "graph/status.h"
+#include "base/status.h"
 #include "graph/value.h"
 
 namespace mf {

@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "base/status.h"
 #include "graph/operator.h"
 #include "graph/pipeline.h"
-#include "graph/status.h"
 #include "graph/trace.h"
 #include "graph/value.h"
 

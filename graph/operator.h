@@ -11,10 +11,10 @@
 #include <string_view>
 #include <vector>
 
+#include "base/state_dict.h"
+#include "base/status.h"
 #include "graph/contract.h"
 #include "graph/resource.h"
-#include "graph/state_dict.h"
-#include "graph/status.h"
 #include "graph/value.h"
 
 namespace mf {

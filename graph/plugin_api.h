@@ -15,8 +15,8 @@
 #include <exception>
 #include <string>
 
+#include "base/status.h"
 #include "graph/registry.h"
-#include "graph/status.h"
 
 // Version of the descriptor and the register-function signature. A loader accepts a plugin whose
 // major equals its own and whose minor is not newer than its own.

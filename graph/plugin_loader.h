@@ -14,9 +14,9 @@
 #include <string_view>
 #include <vector>
 
+#include "base/status.h"
 #include "graph/plugin_swap.h"
 #include "graph/registry.h"
-#include "graph/status.h"
 
 namespace mf {
 

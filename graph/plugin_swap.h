@@ -12,10 +12,10 @@
 #include <string_view>
 #include <vector>
 
+#include "base/status.h"
 #include "graph/operator.h"
 #include "graph/registry.h"
 #include "graph/resource.h"
-#include "graph/status.h"
 
 namespace mf {
 

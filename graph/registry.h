@@ -11,10 +11,10 @@
 #include <string_view>
 #include <vector>
 
+#include "base/status.h"
 #include "graph/contract.h"
 #include "graph/operator.h"
 #include "graph/resource.h"
-#include "graph/status.h"
 
 namespace mf {
 

@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "base/state_dict.h"
+#include "base/status.h"
 #include "graph/contract.h"
-#include "graph/state_dict.h"
-#include "graph/status.h"
 
 namespace mf {
 

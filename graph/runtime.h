@@ -11,12 +11,12 @@
 #include <string>
 #include <vector>
 
+#include "base/state_dict.h"
+#include "base/status.h"
 #include "graph/executor.h"
 #include "graph/pipeline.h"
 #include "graph/plugin_swap.h"
 #include "graph/resource.h"
-#include "graph/state_dict.h"
-#include "graph/status.h"
 #include "graph/trace.h"
 
 namespace mf {

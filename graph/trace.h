@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "graph/status.h"
+#include "base/status.h"
 
 namespace mf {
 

@@ -3,8 +3,8 @@
 // only on seed, episode, step and row). Its state counts the exploratory choices.
 #include <cstdint>
 
+#include "base/counter_rng.h"
 #include "graph/plugin_api.h"
-#include "operators/random/counter_rng.h"
 
 namespace {
 

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <limits>
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf {
 

@@ -1,6 +1,6 @@
 # simple_spread_v3 environment library (no dependency on graph/), golden-file replay, benchmark.
 add_library(mf_env STATIC simple_spread.cc pettingzoo_rng.cc golden.cc)
-target_link_libraries(mf_env PUBLIC mf_random PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(mf_env PUBLIC mf_base PRIVATE nlohmann_json::nlohmann_json)
 target_include_directories(mf_env PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 set_target_properties(mf_env PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # sqrt without errno bookkeeping, so lane loops vectorise (results are unchanged: IEEE sqrt is

@@ -11,8 +11,8 @@
 #include <sstream>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/env/simple_spread.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::env {
 namespace {

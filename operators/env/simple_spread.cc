@@ -6,8 +6,8 @@
 #include <sstream>
 #include <type_traits>
 
+#include "base/counter_rng.h"
 #include "operators/env/pettingzoo_rng.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::env {
 namespace {

@@ -5,9 +5,9 @@
 #include <cstdint>
 #include <string_view>
 
+#include "base/counter_rng.h"
 #include "operators/nn/tape.h"
 #include "operators/nn/tensor.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::nn {
 

@@ -14,9 +14,9 @@
 #include <span>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/nn/params.h"
 #include "operators/nn/tensor.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::nn {
 

@@ -5,7 +5,7 @@ add_library(mf_policy
   oracle_policy.cc)
 target_include_directories(mf_policy PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
-target_link_libraries(mf_policy PUBLIC mf_random mf_env)
+target_link_libraries(mf_policy PUBLIC mf_base mf_env)
 add_library(marlflow::policy ALIAS mf_policy)
 
 # Graph wrappers (policy.random, policy.oracle).

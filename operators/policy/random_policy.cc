@@ -1,6 +1,6 @@
 #include "operators/policy/random_policy.h"
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf::policy {
 

@@ -3,7 +3,7 @@
 # curriculum, TBB for the optional second thread). Neither depends on graph/.
 add_library(mf_ppo STATIC config.cc inputs.cc actor.cc critic.cc)
 target_include_directories(mf_ppo PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
-target_link_libraries(mf_ppo PUBLIC mf_nn mf_rl mf_random)
+target_link_libraries(mf_ppo PUBLIC mf_nn mf_rl mf_base)
 set_target_properties(mf_ppo PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(marlflow::ppo ALIAS mf_ppo)
 

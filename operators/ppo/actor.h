@@ -9,11 +9,11 @@
 #include <span>
 #include <string_view>
 
+#include "base/counter_rng.h"
 #include "base/state_dict.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
 #include "operators/ppo/config.h"
-#include "operators/random/counter_rng.h"
 #include "operators/rl/minibatch.h"
 #include "operators/rl/rollout_buffer.h"
 #include "operators/rl/running_norm.h"

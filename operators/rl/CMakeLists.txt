@@ -1,5 +1,5 @@
 # Shared RL numerics: rollout buffer, GAE/returns, running normalisers, advantage normalisation,
-# minibatch sampling, replay buffer. Depends on Eigen and mf_random only (never on graph/).
+# minibatch sampling, replay buffer. Depends on Eigen and mf_base only (never on graph/).
 add_library(mf_rl STATIC
   rollout_buffer.cc
   gae.cc
@@ -9,5 +9,5 @@ add_library(mf_rl STATIC
   replay_buffer.cc)
 target_include_directories(mf_rl PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
-target_link_libraries(mf_rl PUBLIC mf_random Eigen3::Eigen)
+target_link_libraries(mf_rl PUBLIC mf_base Eigen3::Eigen)
 add_library(marlflow::rl ALIAS mf_rl)

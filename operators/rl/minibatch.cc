@@ -5,7 +5,7 @@
 #include <numeric>
 #include <utility>
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf::rl {
 

@@ -2,7 +2,7 @@
 
 #include <cstring>
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf::rl {
 

@@ -10,13 +10,13 @@
 #include <utility>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "graph/operator.h"
 #include "graph/report.h"
 #include "graph/resource.h"
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
 #include "operators/ppo/inputs.h"
-#include "operators/random/counter_rng.h"
 #include "operators/rl/rollout_buffer.h"
 
 namespace mf::ppo_plugin {

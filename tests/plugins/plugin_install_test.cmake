@@ -21,7 +21,7 @@ run("installing marlflow" ${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${
   --component marlflow_sdk)
 foreach(f lib/cmake/marlflow/marlflowConfig.cmake lib/cmake/marlflow/marlflowConfigVersion.cmake
     lib/cmake/marlflow/marlflow_plugin.cmake include/marlflow/graph/plugin_api.h
-    include/marlflow/graph/registry.h include/marlflow/operators/random/counter_rng.h)
+    include/marlflow/graph/registry.h include/marlflow/base/counter_rng.h)
   if(NOT EXISTS "${prefix}/${f}")
     message(FATAL_ERROR "plugin_install_test: ${f} was not installed")
   endif()

@@ -4,11 +4,11 @@
 #include <cmath>
 #include <sstream>
 
+#include "base/counter_rng.h"
 #include "graph/json_util.h"
 #include "operators/metrics/metrics_ops.h"
 #include "operators/metrics/results_table.h"
 #include "operators/metrics/statistics.h"
-#include "operators/random/counter_rng.h"
 #include "tools/train/checkpoint.h"
 
 namespace mf::train {

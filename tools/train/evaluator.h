@@ -16,12 +16,12 @@
 #include <string>
 #include <vector>
 
+#include "base/state_dict.h"
+#include "base/status.h"
 #include "graph/pipeline.h"
 #include "graph/registry.h"
 #include "graph/report.h"
 #include "graph/runtime.h"
-#include "graph/state_dict.h"
-#include "graph/status.h"
 #include "operators/metrics/episode_metrics.h"
 
 namespace mf::train {

@@ -6,8 +6,8 @@
 #include <cstdint>
 #include <string>
 
-#include "graph/state_dict.h"
-#include "graph/status.h"
+#include "base/state_dict.h"
+#include "base/status.h"
 
 namespace mf::train {
 

@@ -11,13 +11,13 @@
 #include <string>
 #include <vector>
 
+#include "base/state_dict.h"
+#include "base/status.h"
 #include "graph/pipeline.h"
 #include "graph/plugin_loader.h"
 #include "graph/plugin_swap.h"
 #include "graph/registry.h"
 #include "graph/runtime.h"
-#include "graph/state_dict.h"
-#include "graph/status.h"
 
 namespace mf::train {
 

@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/env/pettingzoo_rng.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::env {
 namespace {

@@ -6,9 +6,9 @@
 #include <cmath>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/env/simple_spread.h"
 #include "operators/metrics/episode_metrics.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::metrics {
 namespace {

@@ -15,11 +15,11 @@
 #include <string>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
 #include "operators/nn/params.h"
 #include "operators/nn/tape.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::nn {
 namespace {

@@ -11,9 +11,9 @@
 #include <memory>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/nn/tensor.h"
 #include "operators/ppo/trainer.h"
-#include "operators/random/counter_rng.h"
 #include "operators/rl/advantage_norm.h"
 #include "operators/rl/gae.h"
 #include "operators/rl/running_norm.h"

@@ -6,8 +6,8 @@
 #include <cmath>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/nn/tape.h"
-#include "operators/random/counter_rng.h"
 
 namespace mf::nn::testing {
 

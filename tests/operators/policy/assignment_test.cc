@@ -4,7 +4,7 @@
 
 #include <vector>
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf::policy {
 namespace {

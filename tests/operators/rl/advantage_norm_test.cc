@@ -5,7 +5,7 @@
 #include <cmath>
 #include <vector>
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf::rl {
 namespace {

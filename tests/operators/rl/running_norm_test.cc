@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "operators/random/counter_rng.h"
+#include "base/counter_rng.h"
 
 namespace mf::rl {
 namespace {
