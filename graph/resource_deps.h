@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "base/status.h"
 #include "graph/pipeline.h"
-#include "graph/status.h"
 
 namespace mf {
 

@@ -12,12 +12,12 @@
 #include <memory>
 #include <vector>
 
+#include "base/counter_rng.h"
 #include "operators/env/simple_spread.h"
 #include "operators/nn/tensor.h"
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
 #include "operators/ppo/inputs.h"
-#include "operators/random/counter_rng.h"
 #include "operators/rl/advantage_norm.h"
 #include "operators/rl/gae.h"
 #include "operators/rl/rollout_buffer.h"

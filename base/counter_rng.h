@@ -32,8 +32,7 @@ constexpr uint64_t stream_id(std::string_view name) {
 struct StreamKey {
   uint64_t base = 0;
 
-  static constexpr StreamKey make(uint64_t seed, uint64_t stream, uint64_t episode,
-                                  uint64_t step) {
+  static constexpr StreamKey make(uint64_t seed, uint64_t stream, uint64_t episode, uint64_t step) {
     uint64_t h = mix64(seed + 0x9e3779b97f4a7c15ULL);
     h = mix64(h ^ stream);
     h = mix64(h ^ (episode * 0xd1b54a32d192ed03ULL));
