@@ -4,6 +4,7 @@ add_library(mf_graph SHARED
   value.cc
   state_dict.cc
   contract.cc
+  contract_builder.cc
   operator.cc
   resource.cc
   registry.cc

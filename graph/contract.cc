@@ -266,9 +266,14 @@ Status check_contract(const OperatorContract& c) {
   std::set<std::string> seen;
   auto check_ports = [&](const std::vector<PortSpec>& ports, const char* what) -> Status {
     seen.clear();
-    for (const auto& p : ports) {
+    for (size_t i = 0; i < ports.size(); ++i) {
+      const PortSpec& p = ports[i];
       if (!seen.insert(p.name).second)
         return Status::error(c.name + ": duplicate " + what + " port '" + p.name + "'");
+      if (p.declared_index >= 0 && static_cast<size_t>(p.declared_index) != i)
+        return Status::error(c.name + ": " + what + " port '" + p.name + "' is declared at index " +
+                             std::to_string(p.declared_index) + " but stands at position " +
+                             std::to_string(i) + " of the " + what + "s");
       if (value_kind_of(p.type_key) == ValueKind::kNone)
         return Status::error(c.name + ": port '" + p.name + "' has unknown type '" + p.type_key +
                              "'");
@@ -284,6 +289,8 @@ Status check_contract(const OperatorContract& c) {
   for (const auto& p : c.params) {
     if (!seen.insert(p.name).second)
       return Status::error(c.name + ": duplicate parameter '" + p.name + "'");
+    if (p.default_value && p.default_value->is_discarded())
+      return Status::error(c.name + ": default of parameter '" + p.name + "' is not valid JSON");
     if (p.default_value) {
       std::string m = check_param_value(p, *p.default_value);
       if (!m.empty())

@@ -26,6 +26,9 @@ struct PortSpec {
   std::vector<std::string> shape;
   std::string doc;
   bool optional = false;  // inputs only: may stay unconnected (the operator sees has_input false)
+  // The position the operator's port handle (In / Out in contract_builder.h) reads; -1 when the
+  // port was not built from a handle. Registration refuses a port standing elsewhere.
+  int declared_index = -1;
 };
 
 enum class ParamKind : uint8_t { kInt, kFloat, kBool, kString, kJson, kIntArray, kFloatArray };
@@ -116,8 +119,8 @@ std::string check_param_value(const ParamSpec& spec, const nlohmann::json& value
 // "int in [1, 64]", "one of [\"a\", \"b\"]" — the expectation in words.
 std::string describe_param(const ParamSpec& spec);
 
-// Contract self-check (names, duplicate ports, well-formed dims, defaults valid); used by the
-// registry so a broken contract is refused at registration.
+// Contract self-check (names, duplicate ports, ports at their declared positions, well-formed
+// dims, defaults valid); used by the registry so a broken contract is refused at registration.
 Status check_contract(const OperatorContract& contract);
 
 }  // namespace mf

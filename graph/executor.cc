@@ -161,7 +161,7 @@ Status GraphInstance::open(const std::vector<Resource*>& resources,
     OpenContext ctx(&b, &open_tick);
     Status st;
     try {
-      st = ops_[i]->open(ctx);
+      st = open_operator(*ops_[i], ctx);
     } catch (const std::exception& e) {
       st = Status::error(std::string("open threw: ") + e.what());
     } catch (...) {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "graph/contract.h"
+#include "graph/contract_builder.h"
 #include "graph/resource.h"
 #include "graph/state_dict.h"
 #include "graph/status.h"
@@ -53,6 +54,8 @@ struct NodeBinding {
   int64_t total_rows = 0;
 };
 
+// What process() and open() share: inputs and outputs by port handle (or bare index), resources,
+// symbols, tick. Access by handle is an index into the binding, so it costs nothing per tick.
 class NodeContext {
  public:
   explicit NodeContext(NodeBinding* b, const TickInfo* tick) : b_(b), tick_(tick) {}
@@ -63,34 +66,32 @@ class NodeContext {
   const OperatorContract& contract() const { return *b_->contract; }
   const TickInfo& tick() const { return *tick_; }
 
-  // Inputs. Indices follow the contract's input order; resolve names once in open().
+  // Inputs by handle (the contract's input at the handle's index) or by index.
   int num_inputs() const { return static_cast<int>(b_->inputs.size()); }
-  int input_index(std::string_view name) const { return b_->contract->input_index(name); }
   bool has_input(int i) const { return b_->inputs[static_cast<size_t>(i)] != nullptr; }
+  bool has_input(const In& p) const { return has_input(p.index); }
   const Value& in_value(int i) const { return *b_->inputs[static_cast<size_t>(i)]; }
+  const Value& in_value(const In& p) const { return in_value(p.index); }
   const Tensor& in(int i) const { return in_value(i).tensor; }
-  const Tensor& in(std::string_view name) const { return in(checked_index(input_index(name))); }
+  const Tensor& in(const In& p) const { return in(p.index); }
   double in_scalar(int i) const { return in_value(i).scalar; }
+  double in_scalar(const In& p) const { return in_scalar(p.index); }
   const MetricRecord& in_metrics(int i) const { return in_value(i).metrics; }
+  const MetricRecord& in_metrics(const In& p) const { return in_metrics(p.index); }
 
-  // Outputs.
+  // Outputs likewise.
   int num_outputs() const { return static_cast<int>(b_->outputs->size()); }
-  int output_index(std::string_view name) const { return b_->contract->output_index(name); }
   Value& out_value(int i) { return (*b_->outputs)[static_cast<size_t>(i)]; }
+  Value& out_value(const Out& p) { return out_value(p.index); }
   Tensor& out(int i) { return out_value(i).tensor; }
-  Tensor& out(std::string_view name) { return out(checked_index(output_index(name))); }
+  Tensor& out(const Out& p) { return out(p.index); }
   double& out_scalar(int i) { return out_value(i).scalar; }
+  double& out_scalar(const Out& p) { return out_scalar(p.index); }
   MetricRecord& out_metrics(int i) { return out_value(i).metrics; }
+  MetricRecord& out_metrics(const Out& p) { return out_metrics(p.index); }
 
-  // Parameters (resolved; every declared parameter is present).
+  // The resolved parameters (defaults filled in); read them by declaration in open().
   const nlohmann::json& params() const { return *b_->params; }
-  int64_t param_int(std::string_view name) const;
-  double param_double(std::string_view name) const;
-  bool param_bool(std::string_view name) const;
-  std::string param_string(std::string_view name) const;
-  const nlohmann::json& param_json(std::string_view name) const;
-  std::vector<int64_t> param_int_array(std::string_view name) const;
-  std::vector<double> param_double_array(std::string_view name) const;
 
   // Resources by declared slot. Check the type once in open() and keep the pointer.
   Resource* resource_base(std::string_view slot) const;
@@ -107,24 +108,78 @@ class NodeContext {
   int64_t block_rows() const { return b_->block_rows; }
 
  protected:
-  static int checked_index(int i) { return i < 0 ? 0 : i; }
   NodeBinding* b_;
   const TickInfo* tick_;
 };
 
+// open(): everything of NodeContext, plus parameters and names. A name or declaration the
+// contract lacks (a port, a parameter, a handle at the wrong index, a parameter read as another
+// kind) is recorded and fails open() with a message naming node, operator, the name and the
+// valid ones; the reader returns a harmless value meanwhile (0, "", an empty tensor).
 class OpenContext : public NodeContext {
  public:
+  using NodeContext::has_input;
+  using NodeContext::in;
+  using NodeContext::in_metrics;
+  using NodeContext::in_scalar;
+  using NodeContext::in_value;
   using NodeContext::NodeContext;
+  using NodeContext::out;
+  using NodeContext::out_metrics;
+  using NodeContext::out_scalar;
+  using NodeContext::out_value;
+
+  // Ports by handle, checked against the contract (index and name).
+  bool has_input(const In& p) const;
+  const Value& in_value(const In& p) const;
+  const Tensor& in(const In& p) const { return in_value(p).tensor; }
+  double in_scalar(const In& p) const { return in_value(p).scalar; }
+  const MetricRecord& in_metrics(const In& p) const { return in_value(p).metrics; }
+  Value& out_value(const Out& p);
+  Tensor& out(const Out& p) { return out_value(p).tensor; }
+  double& out_scalar(const Out& p) { return out_value(p).scalar; }
+  MetricRecord& out_metrics(const Out& p) { return out_value(p).metrics; }
+
+  // Ports by name.
+  const Tensor& in(std::string_view name) const;
+  Tensor& out(std::string_view name);
+
+  // Parameters by declaration: the declared name, read as the declared kind.
+  int64_t param(const Param<int64_t>& p) const;
+  double param(const Param<double>& p) const;
+  bool param(const Param<bool>& p) const;
+  std::string param(const Param<std::string>& p) const;
+  std::vector<int64_t> param(const Param<std::vector<int64_t>>& p) const;
+  std::vector<double> param(const Param<std::vector<double>>& p) const;
+  const nlohmann::json& param(const Param<nlohmann::json>& p) const;
+
+  // Parameters by name (param_double also reads an int parameter).
+  int64_t param_int(std::string_view name) const;
+  double param_double(std::string_view name) const;
+  bool param_bool(std::string_view name) const;
+  std::string param_string(std::string_view name) const;
+  const nlohmann::json& param_json(std::string_view name) const;
+  std::vector<int64_t> param_int_array(std::string_view name) const;
+  std::vector<double> param_double_array(std::string_view name) const;
+
+  // The first name or declaration that did not resolve (ok when all did).
+  const Status& lookup_status() const { return lookup_error_; }
+
   // The output shape resolved statically from the contract, if every dim is known.
   bool static_output_known(int i) const { return b_->static_output_known[static_cast<size_t>(i)]; }
+  bool static_output_known(const Out& p) const { return static_output_known(p.index); }
   const Shape& static_output_shape(int i) const {
     return b_->static_output_shapes[static_cast<size_t>(i)];
   }
+  const Shape& static_output_shape(const Out& p) const { return static_output_shape(p.index); }
   // Resizes output i to its static shape (an error if the shape is not static).
   Status allocate_output(int i);
-  // The typed resource for `slot`, or an error naming slot and expected type.
+  Status allocate_output(const Out& p) { return allocate_output(p.index); }
+  // The typed resource for `slot`, or an error naming the slot (and the declared ones when the
+  // contract has no such slot) and the expected type.
   template <class T>
   Result<T*> require_resource(std::string_view slot) const {
+    if (b_->contract->find_resource(slot) == nullptr) return unknown_slot(slot);
     T* p = resource<T>(slot);
     if (p == nullptr) {
       return Status::error("resource slot '" + std::string(slot) + "' of node '" + node_id() +
@@ -132,6 +187,27 @@ class OpenContext : public NodeContext {
     }
     return p;
   }
+  template <class T>
+  Result<T*> require_resource(const Uses& use) const {
+    return require_resource<T>(use.slot);
+  }
+  // Points `out` at the typed resource of the declared slot (the same errors).
+  template <class T>
+  Status require_resource(const Uses& use, T*& out) const {
+    Result<T*> r = require_resource<T>(use.slot);
+    if (!r.ok()) return r.status();
+    out = r.value();
+    return Status();
+  }
+
+ private:
+  // Records the first lookup failure; later ones would only repeat its consequences.
+  void fail(std::string message) const;
+  Status unknown_slot(std::string_view slot) const;
+  // The declared parameter `name` (recording an error when absent or not of `kind`).
+  const nlohmann::json* find_param(std::string_view name, ParamKind kind, bool numeric_ok) const;
+  mutable Status lookup_error_;
+  Value scratch_;  // what an unresolved port reads and writes
 };
 
 class ProcessContext : public NodeContext {
@@ -162,6 +238,10 @@ class Operator {
   virtual Status save_state(StateDict& out) const;
   virtual Status load_state(const StateDict& in);
 };
+
+// Calls op.open(ctx); a name or declaration that did not resolve during open() is the error
+// (it is the cause of whatever else open() reported). Every framework call of open() uses this.
+Status open_operator(Operator& op, OpenContext& ctx);
 
 using OperatorFactory = std::function<Result<std::unique_ptr<Operator>>()>;
 

@@ -233,7 +233,7 @@ Status prepare_node(NodePlan& p, const std::string& new_name, const NameMap& map
   }
   OpenContext octx(b, &tick);
   MF_RETURN_IF_ERROR(guarded(what + ": open() of '" + new_name + "'", [&] {
-                       return p.instance->open(octx);
+                       return open_operator(*p.instance, octx);
                      }).with_prefix(what + ": open() of '" + new_name + "'"));
   StateDict state;
   MF_RETURN_IF_ERROR(guarded(what + ": save_state() of '" + old_name + "'", [&] {

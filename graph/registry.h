@@ -50,6 +50,11 @@ class Registry {
                       const PluginOwner* owner = nullptr);
   Status add_resource(ResourceContract contract, ResourceFactory factory,
                       const PluginOwner* owner = nullptr);
+  // Op::contract() (built from Op's declarations) with a factory default-constructing Op.
+  template <class Op>
+  Status add_operator(const PluginOwner* owner = nullptr) {
+    return add_operator(Op::contract(), operator_factory_of<Op>(), owner);
+  }
 
   // Lookups. The raw pointer stays valid until the entry is retired and its last user drops it;
   // graphs hold the shared_ptr from acquire_*.

@@ -10,15 +10,30 @@ namespace {
 
 class EpsilonGreedy : public mf::Operator {
  public:
+  // The contract, declared once: ctx.in(kQ) reads the port the contract calls "q".
+  static constexpr mf::In kQ = mf::In::f32(0, "q", "B, A", "action values");
+  static constexpr mf::Out kActions = mf::Out::i32(0, "actions", "B", "chosen action per row");
+  static constexpr mf::Param<double> kEpsilon =
+      mf::float_param("epsilon", 0.05, "exploration probability").range(0.0, 1.0);
+
+  static mf::OperatorContract contract() {
+    return mf::ContractBuilder(
+               "example.epsilon_greedy",
+               "Greedy action per row of q, or a uniformly random one with probability epsilon.")
+        .inputs({kQ})
+        .outputs({kActions})
+        .params(kEpsilon);
+  }
+
   mf::Status open(mf::OpenContext& ctx) override {
-    epsilon_ = ctx.param_double("epsilon");
-    if (ctx.static_output_known(0)) return ctx.allocate_output(0);
+    epsilon_ = ctx.param(kEpsilon);
+    if (ctx.static_output_known(kActions)) return ctx.allocate_output(kActions);
     return mf::Status();
   }
 
   mf::Status process(mf::ProcessContext& ctx) override {
-    const mf::Tensor& q = ctx.in(0);
-    mf::Tensor& actions = ctx.out(0);
+    const mf::Tensor& q = ctx.in(kQ);
+    mf::Tensor& actions = ctx.out(kActions);
     if (actions.numel() != q.rows()) actions.resize(mf::DType::kI32, mf::Shape{q.rows()});
     const int64_t num_actions = q.row_size();
     const mf::TickInfo& t = ctx.tick();
@@ -56,20 +71,7 @@ class EpsilonGreedy : public mf::Operator {
 };
 
 mf::Status register_example(mf::Registry& registry, const mf::PluginOwner* owner) {
-  mf::OperatorContract c;
-  c.name = "example.epsilon_greedy";
-  c.doc = "Greedy action per row of q, or a uniformly random one with probability epsilon.";
-  c.inputs = {{"q", "tensor.f32", {"B", "A"}, "action values", false}};
-  c.outputs = {{"actions", "tensor.i32", {"B"}, "chosen action per row", false}};
-  mf::ParamSpec eps;
-  eps.name = "epsilon";
-  eps.kind = mf::ParamKind::kFloat;
-  eps.default_value = 0.05;
-  eps.min = 0.0;
-  eps.max = 1.0;
-  eps.doc = "exploration probability";
-  c.params = {eps};
-  return registry.add_operator(std::move(c), mf::operator_factory_of<EpsilonGreedy>(), owner);
+  return registry.add_operator<EpsilonGreedy>(owner);
 }
 
 }  // namespace

@@ -36,35 +36,38 @@ Status AccumulatorResource::load_state(const StateDict& in) {
 
 namespace {
 
-ParamSpec int_param(std::string name, int64_t def, int64_t lo, std::string doc) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = ParamKind::kInt;
-  p.default_value = def;
-  p.min = static_cast<double>(lo);
-  p.doc = std::move(doc);
-  return p;
+// Operators whose [rows, width] output shape comes from their own parameters.
+constexpr Param<int64_t> kRows = int_param("rows", 1, "rows").at_least(1);
+constexpr Param<int64_t> kWidth = int_param("width", 1, "columns").at_least(1);
+
+ShapeBinder rows_width_from_params() {
+  return bind_from_params({{"R", "rows"}, {"W", "width"}});
 }
 
-ParamSpec float_param(std::string name, double def, std::string doc) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = ParamKind::kFloat;
-  p.default_value = def;
-  p.doc = std::move(doc);
-  return p;
+constexpr Uses accumulator_slot(Access access) {
+  return {"acc", "core.accumulator", access, "the accumulator"};
 }
 
-PortSpec f32(std::string name, std::vector<std::string> shape, std::string doc) {
-  return PortSpec{std::move(name), std::string(kTypeTensorF32), std::move(shape), std::move(doc),
-                  false};
+ShapeBinder rows_width_from_accumulator() {
+  return bind_from_resource("acc", {{"R", "rows"}, {"W", "width"}});
 }
 
 class ConstantOp : public Operator {
  public:
+  static constexpr Out kOut = Out::f32(0, "out", "R, W", "the constant tensor");
+  static constexpr Param<double> kValue = float_param("value", 0.0, "fill value");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.constant",
+                           "A [rows, width] f32 tensor filled with `value` once in open().")
+        .outputs({kOut})
+        .params(kRows, kWidth, kValue)
+        .bind(rows_width_from_params());
+  }
+
   Status open(OpenContext& ctx) override {
-    Tensor& t = ctx.out(0);
-    const float v = static_cast<float>(ctx.param_double("value"));
+    Tensor& t = ctx.out(kOut);
+    const float v = static_cast<float>(ctx.param(kValue));
     std::fill(t.f32(), t.f32() + t.numel(), v);
     return Status();
   }
@@ -73,16 +76,31 @@ class ConstantOp : public Operator {
 
 class NoiseOp : public Operator {
  public:
+  static constexpr Out kOut = Out::f32(0, "out", "R, W", "uniform noise");
+  static constexpr Param<std::string> kStream =
+      string_param("stream", "core.noise", "random stream name");
+  static constexpr Param<double> kScale = float_param("scale", 1.0, "upper bound of the range");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.noise",
+                           "Counter-based uniform noise in [0, scale): element (r, c) of a tick is "
+                           "a pure function of (seed, stream, episode, step, r, c). Shardable.")
+        .outputs({kOut})
+        .params(kRows, kWidth, kStream, kScale)
+        .shardable()
+        .bind(rows_width_from_params());
+  }
+
   Status open(OpenContext& ctx) override {
-    stream_ = rng::stream_id(ctx.param_string("stream"));
-    scale_ = static_cast<float>(ctx.param_double("scale"));
+    stream_ = rng::stream_id(ctx.param(kStream));
+    scale_ = static_cast<float>(ctx.param(kScale));
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     const auto& t = ctx.tick();
     const auto key = rng::StreamKey::make(t.seed, stream_, static_cast<uint64_t>(t.episode),
                                           static_cast<uint64_t>(t.step));
-    Tensor& out = ctx.out(0);
+    Tensor& out = ctx.out(kOut);
     const int64_t w = out.row_size();
     for (int64_t r = ctx.rows().begin; r < ctx.rows().end; ++r) {
       float* row = out.row<float>(r);
@@ -99,11 +117,22 @@ class NoiseOp : public Operator {
 
 class AddOp : public Operator {
  public:
+  static constexpr In kA = In::f32(0, "a", "R, W", "first addend");
+  static constexpr In kB = In::f32(1, "b", "R, W", "second addend");
+  static constexpr Out kSum = Out::f32(0, "sum", "R, W", "a + b");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.add", "Elementwise a + b. Shardable.")
+        .inputs({kA, kB})
+        .outputs({kSum})
+        .shardable();
+  }
+
   Status open(OpenContext& ctx) override { return Status(); }
   Status process(ProcessContext& ctx) override {
-    const Tensor& a = ctx.in(0);
-    const Tensor& b = ctx.in(1);
-    Tensor& y = ctx.out(0);
+    const Tensor& a = ctx.in(kA);
+    const Tensor& b = ctx.in(kB);
+    Tensor& y = ctx.out(kSum);
     const int64_t w = y.row_size();
     for (int64_t i = ctx.rows().begin * w; i < ctx.rows().end * w; ++i)
       y.f32()[i] = a.f32()[i] + b.f32()[i];
@@ -113,13 +142,25 @@ class AddOp : public Operator {
 
 class ScaleOp : public Operator {
  public:
+  static constexpr In kX = In::f32(0, "x", "R, W", "input");
+  static constexpr Out kY = Out::f32(0, "y", "R, W", "factor * x");
+  static constexpr Param<double> kFactor = float_param("factor", 1.0, "multiplier");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.scale", "Elementwise factor * x. Shardable.")
+        .inputs({kX})
+        .outputs({kY})
+        .params(kFactor)
+        .shardable();
+  }
+
   Status open(OpenContext& ctx) override {
-    factor_ = static_cast<float>(ctx.param_double("factor"));
+    factor_ = static_cast<float>(ctx.param(kFactor));
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    const Tensor& x = ctx.in(0);
-    Tensor& y = ctx.out(0);
+    const Tensor& x = ctx.in(kX);
+    Tensor& y = ctx.out(kY);
     const int64_t w = y.row_size();
     for (int64_t i = ctx.rows().begin * w; i < ctx.rows().end * w; ++i)
       y.f32()[i] = factor_ * x.f32()[i];
@@ -132,13 +173,20 @@ class ScaleOp : public Operator {
 
 class CopyOp : public Operator {
  public:
+  static constexpr In kX = In::f32(0, "x", "", "input (any shape)");
+  static constexpr Out kY = Out::f32(0, "y", "", "copy of x");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.copy", "Copies a tensor of any shape.").inputs({kX}).outputs({kY});
+  }
+
   Status open(OpenContext& ctx) override {
-    ctx.out(0).resize(DType::kF32, ctx.in(0).shape());
+    ctx.out(kY).resize(DType::kF32, ctx.in(kX).shape());
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    const Tensor& x = ctx.in(0);
-    Tensor& y = ctx.out(0);
+    const Tensor& x = ctx.in(kX);
+    Tensor& y = ctx.out(kY);
     if (y.shape() != x.shape())
       return Status::error("input shape changed from " + y.shape().to_string() + " to " +
                            x.shape().to_string());
@@ -150,15 +198,28 @@ class CopyOp : public Operator {
 // Column sums over rows; each block sums its rows in order, finish() adds blocks in order.
 class SumRowsOp : public Operator {
  public:
+  static constexpr In kX = In::f32(0, "x", "R, W", "input");
+  static constexpr Out kSum = Out::f32(0, "sum", "1, W", "column sums");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.sum_rows",
+                           "Column sums over all rows. Shardable: blocks sum their rows, finish() "
+                           "adds the block sums in block order, so the result does not depend on "
+                           "the thread count.")
+        .inputs({kX})
+        .outputs({kSum})
+        .shardable();
+  }
+
   Status open(OpenContext& ctx) override {
-    w_ = ctx.in(0).row_size();
-    const int64_t rows = ctx.in(0).rows();
+    w_ = ctx.in(kX).row_size();
+    const int64_t rows = ctx.in(kX).rows();
     const int64_t blocks = std::max<int64_t>(1, (rows + ctx.block_rows() - 1) / ctx.block_rows());
     partial_.assign(static_cast<size_t>(blocks * w_), 0.0);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    const Tensor& x = ctx.in(0);
+    const Tensor& x = ctx.in(kX);
     double* p = partial_.data() + ctx.block_index() * w_;
     std::fill(p, p + w_, 0.0);
     for (int64_t r = ctx.rows().begin; r < ctx.rows().end; ++r) {
@@ -168,7 +229,7 @@ class SumRowsOp : public Operator {
     return Status();
   }
   Status finish(ProcessContext& ctx) override {
-    float* out = ctx.out(0).f32();
+    float* out = ctx.out(kSum).f32();
     const int64_t blocks = ctx.num_blocks();
     for (int64_t c = 0; c < w_; ++c) {
       double s = 0.0;
@@ -185,14 +246,20 @@ class SumRowsOp : public Operator {
 
 class AccumulateOp : public Operator {
  public:
-  Status open(OpenContext& ctx) override {
-    auto r = ctx.require_resource<AccumulatorResource>("acc");
-    if (!r.ok()) return r.status();
-    acc_ = r.value();
-    return Status();
+  static constexpr In kX = In::f32(0, "x", "R, W", "values to add");
+  static constexpr Uses kAcc = accumulator_slot(Access::kWrite);
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.accumulate", "Adds x into the accumulator resource. Shardable.")
+        .inputs({kX})
+        .uses(kAcc)
+        .shardable()
+        .bind(rows_width_from_accumulator());
   }
+
+  Status open(OpenContext& ctx) override { return ctx.require_resource(kAcc, acc_); }
   Status process(ProcessContext& ctx) override {
-    const Tensor& x = ctx.in(0);
+    const Tensor& x = ctx.in(kX);
     Tensor& v = acc_->value();
     const int64_t w = v.row_size();
     for (int64_t i = ctx.rows().begin * w; i < ctx.rows().end * w; ++i) v.f32()[i] += x.f32()[i];
@@ -209,15 +276,22 @@ class AccumulateOp : public Operator {
 
 class ReadAccumulatorOp : public Operator {
  public:
-  Status open(OpenContext& ctx) override {
-    auto r = ctx.require_resource<AccumulatorResource>("acc");
-    if (!r.ok()) return r.status();
-    acc_ = r.value();
-    return Status();
+  static constexpr Out kValue = Out::f32(0, "value", "R, W", "the accumulated tensor");
+  static constexpr Uses kAcc = accumulator_slot(Access::kRead);
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.read_accumulator",
+                           "Outputs the accumulator resource's tensor. Shardable.")
+        .outputs({kValue})
+        .uses(kAcc)
+        .shardable()
+        .bind(rows_width_from_accumulator());
   }
+
+  Status open(OpenContext& ctx) override { return ctx.require_resource(kAcc, acc_); }
   Status process(ProcessContext& ctx) override {
     const Tensor& v = acc_->value();
-    Tensor& y = ctx.out(0);
+    Tensor& y = ctx.out(kValue);
     const int64_t w = v.row_size();
     for (int64_t i = ctx.rows().begin * w; i < ctx.rows().end * w; ++i) y.f32()[i] = v.f32()[i];
     return Status();
@@ -229,13 +303,24 @@ class ReadAccumulatorOp : public Operator {
 
 class CounterOp : public Operator {
  public:
+  static constexpr Out kCount = Out::scalar(0, "count", "the running count");
+  static constexpr Param<double> kStep = float_param("step", 1.0, "increment per tick");
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "core.counter",
+               "A scalar that grows by `step` every tick (stateful; saved in the state dict).")
+        .outputs({kCount})
+        .params(kStep);
+  }
+
   Status open(OpenContext& ctx) override {
-    step_ = ctx.param_double("step");
+    step_ = ctx.param(kStep);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     count_ += step_;
-    ctx.out_scalar(0) = count_;
+    ctx.out_scalar(kCount) = count_;
     return Status();
   }
   Status save_state(StateDict& out) const override {
@@ -255,8 +340,17 @@ class CounterOp : public Operator {
 
 class StatsOp : public Operator {
  public:
+  static constexpr In kX = In::f32(0, "x", "", "input (any shape)");
+  static constexpr Out kMetrics = Out::metrics(0, "metrics", "mean, min, max, sum");
+
+  static OperatorContract contract() {
+    return ContractBuilder("core.stats", "Metrics mean, min, max and sum of a tensor of any shape.")
+        .inputs({kX})
+        .outputs({kMetrics});
+  }
+
   Status open(OpenContext& ctx) override {
-    MetricRecord& m = ctx.out_metrics(0);
+    MetricRecord& m = ctx.out_metrics(kMetrics);
     m.clear();
     m.add("mean");
     m.add("min");
@@ -265,7 +359,7 @@ class StatsOp : public Operator {
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    const Tensor& x = ctx.in(0);
+    const Tensor& x = ctx.in(kX);
     double s = 0.0, lo = std::numeric_limits<double>::infinity(), hi = -lo;
     for (int64_t i = 0; i < x.numel(); ++i) {
       const double v = x.f32()[i];
@@ -273,7 +367,7 @@ class StatsOp : public Operator {
       lo = std::min(lo, v);
       hi = std::max(hi, v);
     }
-    MetricRecord& m = ctx.out_metrics(0);
+    MetricRecord& m = ctx.out_metrics(kMetrics);
     m.set(0, x.numel() ? s / static_cast<double>(x.numel()) : 0.0);
     m.set(1, x.numel() ? lo : 0.0);
     m.set(2, x.numel() ? hi : 0.0);
@@ -282,10 +376,6 @@ class StatsOp : public Operator {
   }
 };
 
-ShapeBinder rows_width_from_params() {
-  return bind_from_params({{"R", "rows"}, {"W", "width"}});
-}
-
 }  // namespace
 
 Status register_core_operators(Registry& reg) {
@@ -293,112 +383,20 @@ Status register_core_operators(Registry& reg) {
     ResourceContract rc;
     rc.type_key = "core.accumulator";
     rc.doc = "A [rows, width] f32 tensor kept across ticks (zeros at start) and a call count.";
-    rc.params = {int_param("rows", 1, 1, "rows of the stored tensor"),
-                 int_param("width", 1, 1, "columns of the stored tensor")};
+    rc.params = params_of(int_param("rows", 1, "rows of the stored tensor").at_least(1),
+                          int_param("width", 1, "columns of the stored tensor").at_least(1));
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<AccumulatorResource>()));
   }
-  {
-    OperatorContract c;
-    c.name = "core.constant";
-    c.doc = "A [rows, width] f32 tensor filled with `value` once in open().";
-    c.outputs = {f32("out", {"R", "W"}, "the constant tensor")};
-    c.params = {int_param("rows", 1, 1, "rows"), int_param("width", 1, 1, "columns"),
-                float_param("value", 0.0, "fill value")};
-    c.bind = rows_width_from_params();
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ConstantOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.noise";
-    c.doc =
-        "Counter-based uniform noise in [0, scale): element (r, c) of a tick is a pure "
-        "function of (seed, stream, episode, step, r, c). Shardable.";
-    c.outputs = {f32("out", {"R", "W"}, "uniform noise")};
-    ParamSpec stream;
-    stream.name = "stream";
-    stream.kind = ParamKind::kString;
-    stream.default_value = "core.noise";
-    stream.doc = "random stream name";
-    c.params = {int_param("rows", 1, 1, "rows"), int_param("width", 1, 1, "columns"), stream,
-                float_param("scale", 1.0, "upper bound of the range")};
-    c.shardable = true;
-    c.bind = rows_width_from_params();
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<NoiseOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.add";
-    c.doc = "Elementwise a + b. Shardable.";
-    c.inputs = {f32("a", {"R", "W"}, "first addend"), f32("b", {"R", "W"}, "second addend")};
-    c.outputs = {f32("sum", {"R", "W"}, "a + b")};
-    c.shardable = true;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<AddOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.scale";
-    c.doc = "Elementwise factor * x. Shardable.";
-    c.inputs = {f32("x", {"R", "W"}, "input")};
-    c.outputs = {f32("y", {"R", "W"}, "factor * x")};
-    c.params = {float_param("factor", 1.0, "multiplier")};
-    c.shardable = true;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ScaleOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.copy";
-    c.doc = "Copies a tensor of any shape.";
-    c.inputs = {f32("x", {}, "input (any shape)")};
-    c.outputs = {f32("y", {}, "copy of x")};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<CopyOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.sum_rows";
-    c.doc =
-        "Column sums over all rows. Shardable: blocks sum their rows, finish() adds the "
-        "block sums in block order, so the result does not depend on the thread count.";
-    c.inputs = {f32("x", {"R", "W"}, "input")};
-    c.outputs = {f32("sum", {"1", "W"}, "column sums")};
-    c.shardable = true;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<SumRowsOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.accumulate";
-    c.doc = "Adds x into the accumulator resource. Shardable.";
-    c.inputs = {f32("x", {"R", "W"}, "values to add")};
-    c.resources = {ResourceUse{"acc", "core.accumulator", Access::kWrite, "the accumulator"}};
-    c.shardable = true;
-    c.bind = bind_from_resource("acc", {{"R", "rows"}, {"W", "width"}});
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<AccumulateOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.read_accumulator";
-    c.doc = "Outputs the accumulator resource's tensor. Shardable.";
-    c.outputs = {f32("value", {"R", "W"}, "the accumulated tensor")};
-    c.resources = {ResourceUse{"acc", "core.accumulator", Access::kRead, "the accumulator"}};
-    c.shardable = true;
-    c.bind = bind_from_resource("acc", {{"R", "rows"}, {"W", "width"}});
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ReadAccumulatorOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.counter";
-    c.doc = "A scalar that grows by `step` every tick (stateful; saved in the state dict).";
-    c.outputs = {PortSpec{"count", std::string(kTypeScalarF64), {}, "the running count", false}};
-    c.params = {float_param("step", 1.0, "increment per tick")};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<CounterOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "core.stats";
-    c.doc = "Metrics mean, min, max and sum of a tensor of any shape.";
-    c.inputs = {f32("x", {}, "input (any shape)")};
-    c.outputs = {PortSpec{"metrics", std::string(kTypeMetrics), {}, "mean, min, max, sum", false}};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<StatsOp>()));
-  }
+  MF_RETURN_IF_ERROR(reg.add_operator<ConstantOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<NoiseOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<AddOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<ScaleOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<CopyOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<SumRowsOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<AccumulateOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<ReadAccumulatorOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<CounterOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<StatsOp>());
   return Status();
 }
 

@@ -19,21 +19,37 @@ std::map<std::string, Tensor>& feeds() {
   return f;
 }
 
+// testing.feed (f32) and testing.feed_i32: the same operator with another output type.
+template <DType kDType>
 class FeedOp : public Operator {
  public:
+  static constexpr bool kF32 = kDType == DType::kF32;
+  static constexpr Out kOut =
+      kF32 ? Out::f32(0, "out", "", "the fed tensor") : Out::i32(0, "out", "", "the fed tensor");
+  static constexpr Param<std::string> kKey = string_param("key", "", "feed key").required();
+
+  static OperatorContract contract() {
+    return ContractBuilder(kF32 ? "testing.feed" : "testing.feed_i32",
+                           std::string("Outputs the ") + (kF32 ? "f32" : "i32") +
+                               " tensor set with mf::testing::set_feed(key) (copied every tick).")
+        .outputs({kOut})
+        .params(kKey);
+  }
+
   Status open(OpenContext& ctx) override {
-    key_ = ctx.param_string("key");
+    key_ = ctx.param(kKey);
     const Tensor* t = find_feed(key_);
     if (t == nullptr) return Status::error("no feed set for key '" + key_ + "'");
-    ctx.out(0).copy_from(*t);
+    ctx.out(kOut).copy_from(*t);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     const Tensor* t = find_feed(key_);
     if (t == nullptr) return Status::error("feed '" + key_ + "' disappeared");
-    if (t->shape() != ctx.out(0).shape() || t->dtype() != ctx.out(0).dtype())
+    Tensor& out = ctx.out(kOut);
+    if (t->shape() != out.shape() || t->dtype() != out.dtype())
       return Status::error("feed '" + key_ + "' changed shape or dtype");
-    ctx.out(0).copy_from(*t);
+    out.copy_from(*t);
     return Status();
   }
 
@@ -43,16 +59,37 @@ class FeedOp : public Operator {
 
 class FailOp : public Operator {
  public:
+  static constexpr In kX = In::f32(0, "x", "", "ignored").optional();
+  static constexpr Out kY = Out::f32(0, "y", "1, 1", "ticks survived");
+  static constexpr Param<int64_t> kAtTick =
+      int_param("at_tick", 0, "first failing tick (runtime counter)").at_least(0);
+  static constexpr Param<std::string> kMessage =
+      string_param("message", "injected failure", "error message");
+  static constexpr Param<bool> kInOpen = bool_param("in_open", false, "fail in open() instead");
+
+  static OperatorContract contract() {
+    return ContractBuilder("testing.fail",
+                           "Fails with `message` from tick `at_tick` on (or in open when in_open).")
+        .inputs({kX})
+        .outputs({kY})
+        .params(kAtTick, kMessage, kInOpen);
+  }
+
   Status open(OpenContext& ctx) override {
-    if (ctx.param_bool("in_open")) return Status::error(ctx.param_string("message"));
+    message_ = ctx.param(kMessage);
+    at_tick_ = ctx.param(kAtTick);
+    if (ctx.param(kInOpen)) return Status::error(message_);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    if (ctx.tick().tick >= ctx.param_int("at_tick"))
-      return Status::error(ctx.param_string("message"));
-    ctx.out(0).f32()[0] += 1.0f;
+    if (ctx.tick().tick >= at_tick_) return Status::error(message_);
+    ctx.out(kY).f32()[0] += 1.0f;
     return Status();
   }
+
+ private:
+  std::string message_;
+  int64_t at_tick_ = 0;
 };
 
 class RendezvousResource : public Resource {
@@ -62,12 +99,28 @@ class RendezvousResource : public Resource {
 
 class ProbeOp : public Operator {
  public:
+  static constexpr Out kDone = Out::scalar(0, "done", "ticks completed");
+  static constexpr Param<int64_t> kParty = int_param("party", 0, "0 or 1").range(0, 1).required();
+  static constexpr Param<double> kTimeout =
+      float_param("timeout_s", 10.0, "give up after this long").at_least(0.0);
+  // Declared read: the probes only touch atomics, and a write would (rightly) be a race.
+  static constexpr Uses kRendezvous{"rendezvous", "testing.rendezvous", Access::kRead, "counters"};
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "testing.probe",
+               "Concurrency probe: marks its arrival, then waits (bounded by timeout_s) until the "
+               "other party has arrived in the same tick; fails if it never does. Test only: the "
+               "one node body allowed to wait.")
+        .outputs({kDone})
+        .params(kParty, kTimeout)
+        .uses(kRendezvous);
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = ctx.require_resource<RendezvousResource>("rendezvous");
-    if (!r.ok()) return r.status();
-    rv_ = r.value();
-    party_ = static_cast<int>(ctx.param_int("party"));
-    timeout_ = ctx.param_double("timeout_s");
+    MF_RETURN_IF_ERROR(ctx.require_resource(kRendezvous, rv_));
+    party_ = static_cast<int>(ctx.param(kParty));
+    timeout_ = ctx.param(kTimeout);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
@@ -82,7 +135,7 @@ class ProbeOp : public Operator {
                              ": the other probe did not start while this one ran (no overlap)");
       std::this_thread::yield();
     }
-    ctx.out_scalar(0) = static_cast<double>(me);
+    ctx.out_scalar(kDone) = static_cast<double>(me);
     return Status();
   }
 
@@ -92,15 +145,6 @@ class ProbeOp : public Operator {
   double timeout_ = 10.0;
   int64_t count_ = 0;
 };
-
-ParamSpec param(std::string name, ParamKind kind, nlohmann::json def, std::string doc) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = kind;
-  if (!def.is_null()) p.default_value = std::move(def);
-  p.doc = std::move(doc);
-  return p;
-}
 
 }  // namespace
 
@@ -116,59 +160,16 @@ const Tensor* find_feed(const std::string& key) {
 }
 
 Status register_testing_operators(Registry& reg) {
-  {
-    OperatorContract c;
-    c.name = "testing.feed";
-    c.doc = "Outputs the f32 tensor set with mf::testing::set_feed(key) (copied every tick).";
-    c.outputs = {PortSpec{"out", std::string(kTypeTensorF32), {}, "the fed tensor", false}};
-    c.params = {param("key", ParamKind::kString, nullptr, "feed key")};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<FeedOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "testing.feed_i32";
-    c.doc = "Outputs the i32 tensor set with mf::testing::set_feed(key) (copied every tick).";
-    c.outputs = {PortSpec{"out", std::string(kTypeTensorI32), {}, "the fed tensor", false}};
-    c.params = {param("key", ParamKind::kString, nullptr, "feed key")};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<FeedOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "testing.fail";
-    c.doc = "Fails with `message` from tick `at_tick` on (or in open when in_open).";
-    c.inputs = {PortSpec{"x", std::string(kTypeTensorF32), {}, "ignored", true}};
-    c.outputs = {PortSpec{"y", std::string(kTypeTensorF32), {"1", "1"}, "ticks survived", false}};
-    ParamSpec at = param("at_tick", ParamKind::kInt, 0, "first failing tick (runtime counter)");
-    at.min = 0;
-    c.params = {at, param("message", ParamKind::kString, "injected failure", "error message"),
-                param("in_open", ParamKind::kBool, false, "fail in open() instead")};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<FailOp>()));
-  }
+  MF_RETURN_IF_ERROR(reg.add_operator<FeedOp<DType::kF32>>());
+  MF_RETURN_IF_ERROR(reg.add_operator<FeedOp<DType::kI32>>());
+  MF_RETURN_IF_ERROR(reg.add_operator<FailOp>());
   {
     ResourceContract rc;
     rc.type_key = "testing.rendezvous";
     rc.doc = "Arrival counters shared by two testing.probe nodes.";
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<RendezvousResource>()));
   }
-  {
-    OperatorContract c;
-    c.name = "testing.probe";
-    c.doc =
-        "Concurrency probe: marks its arrival, then waits (bounded by timeout_s) until the "
-        "other party has arrived in the same tick; fails if it never does. Test only: the one "
-        "node body allowed to wait.";
-    c.outputs = {PortSpec{"done", std::string(kTypeScalarF64), {}, "ticks completed", false}};
-    ParamSpec party = param("party", ParamKind::kInt, nullptr, "0 or 1");
-    party.min = 0;
-    party.max = 1;
-    ParamSpec timeout = param("timeout_s", ParamKind::kFloat, 10.0, "give up after this long");
-    timeout.min = 0.0;
-    c.params = {party, timeout};
-    // Declared read: the probes only touch atomics, and a write would (rightly) be a race.
-    c.resources = {ResourceUse{"rendezvous", "testing.rendezvous", Access::kRead, "counters"}};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ProbeOp>()));
-  }
-  return Status();
+  return reg.add_operator<ProbeOp>();
 }
 
 }  // namespace mf::testing

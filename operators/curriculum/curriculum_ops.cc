@@ -12,49 +12,46 @@ namespace {
 
 using nlohmann::json;
 
-ParamSpec param(std::string name, ParamKind kind, json def, std::optional<double> lo,
-                std::optional<double> hi, std::string doc, std::vector<json> choices = {}) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = kind;
-  p.default_value = std::move(def);
-  p.min = lo;
-  p.max = hi;
-  p.choices = std::move(choices);
-  p.doc = std::move(doc);
-  return p;
-}
-
-PortSpec port(std::string name, std::string_view type, std::vector<std::string> shape,
-              std::string doc) {
-  return PortSpec{std::move(name), std::string(type), std::move(shape), std::move(doc), false};
-}
-
-ResourceUse curriculum_use(Access a, std::string doc) {
-  return ResourceUse{"curriculum", "curriculum.schedule", a, std::move(doc)};
-}
-
-Result<CurriculumResource*> require_curriculum(OpenContext& ctx) {
-  return ctx.require_resource<CurriculumResource>("curriculum");
+constexpr Uses curriculum_slot(Access access, std::string_view doc) {
+  return {"curriculum", "curriculum.schedule", access, doc};
 }
 
 class DecayOp : public Operator {
  public:
+  static constexpr Out kLocalRatio = Out::scalar(0, "local_ratio", "lambda now in force");
+  static constexpr Out kCoverageThreshold =
+      Out::scalar(1, "coverage_threshold", "tau now in force");
+  static constexpr Param<int64_t> kEpisodeOffset =
+      int_param("episode_offset", 0, "training episode = schedule episode + episode_offset")
+          .range(0, 1e12);
+  static constexpr Uses kCurriculum = curriculum_slot(Access::kWrite, "the curriculum to advance");
+  static constexpr Uses kEnv{"env", "env.simple_spread", Access::kWrite, "receives local_ratio"};
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "curriculum.decay",
+               "Moves the curriculum to training episode (episode + episode_offset) and sets the "
+               "env's local_ratio to the value in force. The only writer of both; run it in its "
+               "own graph before \"reset\" in the schedule (offset 0), or after the episode "
+               "(offset 1).")
+        .outputs({kLocalRatio, kCoverageThreshold})
+        .params(kEpisodeOffset)
+        .uses(kCurriculum, kEnv);
+  }
+
   Status open(OpenContext& ctx) override {
-    auto c = require_curriculum(ctx);
-    if (!c.ok()) return c.status();
-    cur_ = c.value();
-    auto e = ctx.require_resource<SimpleSpreadResource>("env");
-    if (!e.ok()) return e.status();
-    env_ = &e.value()->env();
-    offset_ = ctx.param_int("episode_offset");
+    SimpleSpreadResource* env_res = nullptr;
+    MF_RETURN_IF_ERROR(ctx.require_resource(kCurriculum, cur_));
+    MF_RETURN_IF_ERROR(ctx.require_resource(kEnv, env_res));
+    env_ = &env_res->env();
+    offset_ = ctx.param(kEpisodeOffset);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     cur_->set_episode(ctx.tick().episode + offset_);
     env_->set_local_ratio(cur_->local_ratio());
-    ctx.out_scalar(0) = cur_->local_ratio();
-    ctx.out_scalar(1) = cur_->coverage_threshold();
+    ctx.out_scalar(kLocalRatio) = cur_->local_ratio();
+    ctx.out_scalar(kCoverageThreshold) = cur_->coverage_threshold();
     return Status();
   }
 
@@ -66,17 +63,26 @@ class DecayOp : public Operator {
 
 class ValuesOp : public Operator {
  public:
+  static constexpr Out kValues = Out::metrics(0, "values", "one entry per schedule");
+  static constexpr Uses kCurriculum = curriculum_slot(Access::kRead, "the curriculum");
+
+  static OperatorContract contract() {
+    return ContractBuilder("curriculum.values",
+                           "The curriculum values in force as metrics named after the schedules "
+                           "(local_ratio, coverage_threshold), e.g. for metrics.accumulate.")
+        .outputs({kValues})
+        .uses(kCurriculum);
+  }
+
   Status open(OpenContext& ctx) override {
-    auto c = require_curriculum(ctx);
-    if (!c.ok()) return c.status();
-    cur_ = c.value();
-    MetricRecord& m = ctx.out_metrics(0);
+    MF_RETURN_IF_ERROR(ctx.require_resource(kCurriculum, cur_));
+    MetricRecord& m = ctx.out_metrics(kValues);
     m.clear();
     for (const auto& name : cur_->curriculum().names()) m.add(name);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    MetricRecord& m = ctx.out_metrics(0);
+    MetricRecord& m = ctx.out_metrics(kValues);
     const auto& v = cur_->values();
     for (size_t i = 0; i < v.size(); ++i) m.set(static_cast<int>(i), v[i]);
     return Status();
@@ -88,19 +94,38 @@ class ValuesOp : public Operator {
 
 class ShapeRewardOp : public Operator {
  public:
+  static constexpr In kReward = In::f32(0, "reward", "E, N", "raw reward r_i");
+  static constexpr In kNearest = In::f32(1, "nearest", "E, N", "D_l per landmark");
+  static constexpr Out kShaped = Out::f32(0, "shaped", "E, N", "shaped reward s_i");
+  static constexpr Param<double> kProximityWeight =
+      float_param("proximity_weight", 10.0, "w_p").range(0.0, 1e6);
+  static constexpr Param<double> kCoverageWeight =
+      float_param("coverage_weight", 3.0, "w_c").range(0.0, 1e6);
+  static constexpr Uses kCurriculum = curriculum_slot(Access::kRead, "tau");
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "curriculum.shape_reward",
+               "s_i = r_i + w_p (1/N) sum_l max(0, 1 - D_l / tau) + w_c (1/N) sum_l [D_l < tau], "
+               "tau = the curriculum's coverage_threshold in force. Shardable.")
+        .inputs({kReward, kNearest})
+        .outputs({kShaped})
+        .params(kProximityWeight, kCoverageWeight)
+        .uses(kCurriculum)
+        .shardable();
+  }
+
   Status open(OpenContext& ctx) override {
-    auto c = require_curriculum(ctx);
-    if (!c.ok()) return c.status();
-    cur_ = c.value();
-    params_.proximity_weight = ctx.param_double("proximity_weight");
-    params_.coverage_weight = ctx.param_double("coverage_weight");
-    const Tensor& r = ctx.in(0);
-    const Tensor& d = ctx.in(1);
+    MF_RETURN_IF_ERROR(ctx.require_resource(kCurriculum, cur_));
+    params_.proximity_weight = ctx.param(kProximityWeight);
+    params_.coverage_weight = ctx.param(kCoverageWeight);
+    const Tensor& r = ctx.in(kReward);
+    const Tensor& d = ctx.in(kNearest);
     if (r.rank() != 2 || d.shape() != r.shape())
       return Status::error("inputs 'reward' " + r.shape().to_string() + " and 'nearest' " +
                            d.shape().to_string() + " must both be [E, N]");
     n_ = static_cast<int>(r.dim(1));
-    ctx.out(0).resize(DType::kF32, r.shape());
+    ctx.out(kShaped).resize(DType::kF32, r.shape());
     const size_t en = static_cast<size_t>(r.numel());
     raw_.assign(en, 0.0);
     nearest_.assign(en, 0.0);
@@ -109,8 +134,8 @@ class ShapeRewardOp : public Operator {
     return Status();
   }
   Status process(ProcessContext& ctx) override {
-    const Tensor& r = ctx.in(0);
-    const Tensor& d = ctx.in(1);
+    const Tensor& r = ctx.in(kReward);
+    const Tensor& d = ctx.in(kNearest);
     if (r.shape() != shape_ || d.shape() != shape_)
       return Status::error("input shapes changed from " + shape_.to_string());
     const int64_t b = ctx.rows().begin, e = ctx.rows().end;
@@ -121,7 +146,7 @@ class ShapeRewardOp : public Operator {
     }
     curriculum::shape_rewards_rows(n_, b, e, nearest_.data(), raw_.data(),
                                    cur_->coverage_threshold(), params_, shaped_.data());
-    float* out = ctx.out(0).f32();
+    float* out = ctx.out(kShaped).f32();
     for (int64_t q = q0; q < q1; ++q) out[q] = static_cast<float>(shaped_[static_cast<size_t>(q)]);
     return Status();
   }
@@ -192,63 +217,22 @@ Status register_curriculum_operators(Registry& reg) {
         "episodes (spec metrics.md): linear v0 + (v1 - v0) min(1, e / decay_episodes), "
         "exponential v1 + (v0 - v1) exp(-e / time_constant), or constant. mode \"final\" "
         "always gives v1 (evaluation).";
-    rc.params = {
-        param("kind", ParamKind::kString, "linear", {}, {}, "schedule kind",
-              {"linear", "exponential", "constant"}),
-        param("episodes", ParamKind::kInt, 1500, 1, 1e12, "training run length in episodes"),
-        param("local_ratio", ParamKind::kFloatArray, json::array({1.0, 0.5}), 0.0, 1.0,
-              "[v0, v1] of lambda"),
-        param("coverage_threshold", ParamKind::kFloatArray, json::array({0.5, 0.15}), 1e-9, 1e6,
-              "[v0, v1] of tau"),
-        param("decay_episodes", ParamKind::kFloat, 0.0, 0.0, 1e12,
-              "E_decay of linear schedules; 0 = episodes"),
-        param("time_constant", ParamKind::kFloat, 0.0, 0.0, 1e12,
-              "T of exponential schedules; 0 = episodes / 5"),
-        param("mode", ParamKind::kString, "train", {}, {},
-              "\"train\": values at the current episode; \"final\": always v1",
-              {"train", "final"})};
+    rc.params = params_of(
+        choice_param("kind", "linear", {"linear", "exponential", "constant"}, "schedule kind"),
+        int_param("episodes", 1500, "training run length in episodes").range(1, 1e12),
+        float_array_param("local_ratio", {1.0, 0.5}, "[v0, v1] of lambda").range(0.0, 1.0),
+        float_array_param("coverage_threshold", {0.5, 0.15}, "[v0, v1] of tau").range(1e-9, 1e6),
+        float_param("decay_episodes", 0.0, "E_decay of linear schedules; 0 = episodes")
+            .range(0.0, 1e12),
+        float_param("time_constant", 0.0, "T of exponential schedules; 0 = episodes / 5")
+            .range(0.0, 1e12),
+        choice_param("mode", "train", {"train", "final"},
+                     "\"train\": values at the current episode; \"final\": always v1"));
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<CurriculumResource>()));
   }
-  {
-    OperatorContract c;
-    c.name = "curriculum.decay";
-    c.doc =
-        "Moves the curriculum to training episode (episode + episode_offset) and sets the "
-        "env's local_ratio to the value in force. The only writer of both; run it in its own "
-        "graph before \"reset\" in the schedule (offset 0), or after the episode (offset 1).";
-    c.outputs = {port("local_ratio", kTypeScalarF64, {}, "lambda now in force"),
-                 port("coverage_threshold", kTypeScalarF64, {}, "tau now in force")};
-    c.params = {param("episode_offset", ParamKind::kInt, 0, 0, 1e12,
-                      "training episode = schedule episode + episode_offset")};
-    c.resources = {curriculum_use(Access::kWrite, "the curriculum to advance"),
-                   ResourceUse{"env", "env.simple_spread", Access::kWrite, "receives local_ratio"}};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<DecayOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "curriculum.values";
-    c.doc =
-        "The curriculum values in force as metrics named after the schedules "
-        "(local_ratio, coverage_threshold), e.g. for metrics.accumulate.";
-    c.outputs = {port("values", kTypeMetrics, {}, "one entry per schedule")};
-    c.resources = {curriculum_use(Access::kRead, "the curriculum")};
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ValuesOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "curriculum.shape_reward";
-    c.doc =
-        "s_i = r_i + w_p (1/N) sum_l max(0, 1 - D_l / tau) + w_c (1/N) sum_l [D_l < tau], "
-        "tau = the curriculum's coverage_threshold in force. Shardable.";
-    c.inputs = {port("reward", kTypeTensorF32, {"E", "N"}, "raw reward r_i"),
-                port("nearest", kTypeTensorF32, {"E", "N"}, "D_l per landmark")};
-    c.outputs = {port("shaped", kTypeTensorF32, {"E", "N"}, "shaped reward s_i")};
-    c.params = {param("proximity_weight", ParamKind::kFloat, 10.0, 0.0, 1e6, "w_p"),
-                param("coverage_weight", ParamKind::kFloat, 3.0, 0.0, 1e6, "w_c")};
-    c.resources = {curriculum_use(Access::kRead, "tau")};
-    c.shardable = true;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ShapeRewardOp>()));
-  }
+  MF_RETURN_IF_ERROR(reg.add_operator<DecayOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<ValuesOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<ShapeRewardOp>());
   return Status();
 }
 

@@ -11,24 +11,9 @@ namespace {
 
 using nlohmann::json;
 
-ParamSpec int_param(std::string name, int64_t def, double lo, double hi, std::string doc) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = ParamKind::kInt;
-  p.default_value = def;
-  p.min = lo;
-  p.max = hi;
-  p.doc = std::move(doc);
-  return p;
-}
-
-PortSpec port(std::string name, std::string_view type, std::vector<std::string> shape,
-              std::string doc, bool optional = false) {
-  return PortSpec{std::move(name), std::string(type), std::move(shape), std::move(doc), optional};
-}
-
-ResourceUse env_use(Access access, std::string doc) {
-  return ResourceUse{"env", "env.simple_spread", access, std::move(doc)};
+// The slot every env operator binds to an env.simple_spread resource.
+constexpr Uses env_slot(Access access, std::string_view doc) {
+  return {"env", "env.simple_spread", access, doc};
 }
 
 ShapeBinder env_shapes() {
@@ -63,29 +48,48 @@ bool unpack_doubles(const StateDict& in, const std::string& key, size_t n, std::
   return true;
 }
 
-Result<SimpleSpreadResource*> require_env(OpenContext& ctx) {
-  auto r = ctx.require_resource<SimpleSpreadResource>("env");
-  if (!r.ok()) return r.status();
-  if (!r.value()->is_open()) return Status::error("resource 'env' is not open");
-  return r.value();
+// The env resource of the slot, which must be open.
+Status require_env(OpenContext& ctx, const Uses& use, SimpleSpreadResource*& out) {
+  MF_RETURN_IF_ERROR(ctx.require_resource(use, out));
+  if (!out->is_open()) return Status::error("resource 'env' is not open");
+  return Status();
 }
 
 // ---------------------------------------------------------------------------------------------
 
 class ResetOp : public Operator {
  public:
+  static constexpr Out kReady =
+      Out::i32(0, "ready", "E", "1 for every reset row (an ordering edge)");
+  static constexpr Param<int64_t> kSeedOffset =
+      int_param("seed_offset", 0, "added to the pipeline seed (disjoint evaluation streams)")
+          .range(0, 1e15);
+  static constexpr Uses kEnv = env_slot(Access::kWrite, "the environment to reset");
+
+  static OperatorContract contract() {
+    return ContractBuilder("env.reset",
+                           "Counter-based reset of every env row: positions from StreamKey(seed + "
+                           "seed_offset, \"env.reset\", episode, 0); velocities and step counters "
+                           "become 0. Shardable.")
+        .outputs({kReady})
+        .params(kSeedOffset)
+        .uses(kEnv)
+        .shardable()
+        .bind(env_shapes());
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = require_env(ctx);
-    if (!r.ok()) return r.status();
-    env_ = &r.value()->env();
-    seed_offset_ = static_cast<uint64_t>(ctx.param_int("seed_offset"));
+    SimpleSpreadResource* env_res = nullptr;
+    MF_RETURN_IF_ERROR(require_env(ctx, kEnv, env_res));
+    env_ = &env_res->env();
+    seed_offset_ = static_cast<uint64_t>(ctx.param(kSeedOffset));
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     const int b = static_cast<int>(ctx.rows().begin), e = static_cast<int>(ctx.rows().end);
     env_->reset_rows(b, e, ctx.tick().seed + seed_offset_,
                      static_cast<uint64_t>(ctx.tick().episode));
-    int32_t* ready = ctx.out(0).i32();
+    int32_t* ready = ctx.out(kReady).i32();
     for (int r = b; r < e; ++r) ready[r] = 1;
     return Status();
   }
@@ -97,18 +101,35 @@ class ResetOp : public Operator {
 
 class ObserveOp : public Operator {
  public:
+  static constexpr Out kObs =
+      Out::f32(0, "obs", "E, N, 6*N", "per-agent observations (PettingZoo order)");
+  static constexpr Out kState =
+      Out::f32(1, "state", "E, 6*N*N", "all observations concatenated (state())");
+  static constexpr Out kPositions = Out::f32(2, "positions", "E, N, 2", "agent positions");
+  static constexpr Out kLandmarks = Out::f32(3, "landmarks", "E, N, 2", "landmark positions");
+  static constexpr Uses kEnv = env_slot(Access::kRead, "the environment");
+
+  static OperatorContract contract() {
+    return ContractBuilder("env.observe",
+                           "Observations and state of the current (post-step) world. Shardable.")
+        .outputs({kObs, kState, kPositions, kLandmarks})
+        .uses(kEnv)
+        .shardable()
+        .bind(env_shapes());
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = require_env(ctx);
-    if (!r.ok()) return r.status();
-    env_ = &r.value()->env();
+    SimpleSpreadResource* env_res = nullptr;
+    MF_RETURN_IF_ERROR(require_env(ctx, kEnv, env_res));
+    env_ = &env_res->env();
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     const int b = static_cast<int>(ctx.rows().begin), e = static_cast<int>(ctx.rows().end);
-    env_->observe_rows(b, e, ctx.out(0).f32());
-    env_->state_rows(b, e, ctx.out(1).f32());
-    env_->positions_rows(b, e, ctx.out(2).f32());
-    env_->landmarks_rows(b, e, ctx.out(3).f32());
+    env_->observe_rows(b, e, ctx.out(kObs).f32());
+    env_->state_rows(b, e, ctx.out(kState).f32());
+    env_->positions_rows(b, e, ctx.out(kPositions).f32());
+    env_->landmarks_rows(b, e, ctx.out(kLandmarks).f32());
     return Status();
   }
 
@@ -116,16 +137,46 @@ class ObserveOp : public Operator {
   const env::SimpleSpread* env_ = nullptr;
 };
 
-enum StepOut { kReward, kDone, kTruncated, kGlobal, kLocal, kColliding, kNearest };
-
 class StepOp : public Operator {
  public:
+  static constexpr In kActions = In::i32(0, "actions", "E, N", "discrete actions 0..4").optional();
+  static constexpr In kActionsContinuous =
+      In::f32(1, "actions_continuous", "E, N, 5", "continuous actions in [0, 1]").optional();
+  static constexpr Out kReward =
+      Out::f32(0, "reward", "E, N", "r_i at the env's current local_ratio");
+  static constexpr Out kDone =
+      Out::i32(1, "done", "E",
+               "1 where the episode ended (simple_spread never terminates, so == truncated)");
+  static constexpr Out kTruncated =
+      Out::i32(2, "truncated", "E", "1 where step_count reached max_cycles");
+  static constexpr Out kGlobal = Out::f32(3, "global_reward", "E", "G = -sum_l D_l");
+  static constexpr Out kLocal =
+      Out::f32(4, "local_reward", "E, N", "C_i, the collision penalty of agent i");
+  static constexpr Out kColliding =
+      Out::i32(5, "colliding_pairs", "E", "agent pairs closer than 0.3");
+  static constexpr Out kNearest =
+      Out::f32(6, "nearest", "E, N", "D_l: distance of landmark l to its nearest agent");
+  static constexpr Uses kEnv = env_slot(Access::kWrite, "the environment to step");
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "env.step",
+               "One step of every env row. Connect exactly one action input (matching the env's "
+               "`continuous`). Actions out of range / NaN, stepping an env that was never reset or "
+               "whose episode is truncated are errors naming the env (and agent). Rewards use the "
+               "env's current local_ratio (set by curriculum.decay). Shardable.")
+        .inputs({kActions, kActionsContinuous})
+        .outputs({kReward, kDone, kTruncated, kGlobal, kLocal, kColliding, kNearest})
+        .uses(kEnv)
+        .shardable()
+        .bind(env_shapes());
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = require_env(ctx);
-    if (!r.ok()) return r.status();
-    res_ = r.value();
-    env_ = &r.value()->env();
-    const bool discrete_in = ctx.has_input(0), continuous_in = ctx.has_input(1);
+    MF_RETURN_IF_ERROR(require_env(ctx, kEnv, res_));
+    env_ = &res_->env();
+    const bool discrete_in = ctx.has_input(kActions),
+               continuous_in = ctx.has_input(kActionsContinuous);
     if (discrete_in == continuous_in)
       return Status::error(
           "connect exactly one of 'actions' (discrete) and "
@@ -134,7 +185,7 @@ class StepOp : public Operator {
       return Status::error(std::string("env is ") +
                            (env_->continuous() ? "continuous: connect 'actions_continuous'"
                                                : "discrete: connect 'actions'"));
-    port_ = continuous_in ? 1 : 0;
+    port_ = continuous_in ? &kActionsContinuous : &kActions;
     expected_ = continuous_in ? Shape{env_->envs(), env_->agents(), env::kActions}
                               : Shape{env_->envs(), env_->agents()};
     return check_shape(ctx);
@@ -144,8 +195,8 @@ class StepOp : public Operator {
     MF_RETURN_IF_ERROR(check_shape(ctx));
     const int b = static_cast<int>(ctx.rows().begin), e = static_cast<int>(ctx.rows().end);
     if (std::string m = env_->check_can_step(b, e); !m.empty()) return Status::error(m);
-    const Tensor& a = ctx.in(port_);
-    if (port_ == 0) {
+    const Tensor& a = ctx.in(*port_);
+    if (port_ == &kActions) {
       if (std::string m = env_->check_actions(a.i32(), b, e); !m.empty()) return Status::error(m);
       env_->step_rows(b, e, a.i32());
     } else {
@@ -185,17 +236,17 @@ class StepOp : public Operator {
 
  private:
   Status check_shape(NodeContext& ctx) const {
-    const Tensor& a = ctx.in(port_);
+    const Tensor& a = ctx.in(*port_);
     if (a.shape() != expected_)
-      return Status::error("input '" + std::string(port_ == 0 ? "actions" : "actions_continuous") +
-                           "' has shape " + shape_text(a.shape()) + ", expected " +
-                           shape_text(expected_) + " [E, N" + (port_ == 0 ? "" : ", 5") + "]");
+      return Status::error("input '" + std::string(port_->name) + "' has shape " +
+                           shape_text(a.shape()) + ", expected " + shape_text(expected_) + " [" +
+                           std::string(port_->shape) + "]");
     return Status();
   }
 
   SimpleSpreadResource* res_ = nullptr;
   env::SimpleSpread* env_ = nullptr;
-  int port_ = 0;
+  const In* port_ = &kActions;  // the connected action input
   Shape expected_;
 };
 
@@ -305,67 +356,15 @@ Status register_env_operators(Registry& reg) {
     cont.kind = ParamKind::kBool;
     cont.default_value = false;
     cont.doc = "continuous actions [E, N, 5] in [0, 1] instead of discrete 0..4";
-    rc.params = {int_param("agents", 3, 1, 64, "N: agents (and landmarks) per env"),
-                 int_param("envs", 1, 1, 1 << 20, "E: parallel environments"),
-                 int_param("max_cycles", 25, 1, 1000000, "steps per episode (truncation)"), lr,
-                 cont};
+    rc.params = params_of(
+        int_param("agents", 3, "N: agents (and landmarks) per env").range(1, 64),
+        int_param("envs", 1, "E: parallel environments").range(1, 1 << 20),
+        int_param("max_cycles", 25, "steps per episode (truncation)").range(1, 1000000), lr, cont);
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<SimpleSpreadResource>()));
   }
-  {
-    OperatorContract c;
-    c.name = "env.reset";
-    c.doc =
-        "Counter-based reset of every env row: positions from StreamKey(seed + seed_offset, "
-        "\"env.reset\", episode, 0); velocities and step counters become 0. Shardable.";
-    c.outputs = {port("ready", kTypeTensorI32, {"E"}, "1 for every reset row (an ordering edge)")};
-    c.params = {int_param("seed_offset", 0, 0, 1e15,
-                          "added to the pipeline seed (disjoint evaluation streams)")};
-    c.resources = {env_use(Access::kWrite, "the environment to reset")};
-    c.shardable = true;
-    c.bind = env_shapes();
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ResetOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "env.observe";
-    c.doc = "Observations and state of the current (post-step) world. Shardable.";
-    c.outputs = {
-        port("obs", kTypeTensorF32, {"E", "N", "6*N"}, "per-agent observations (PettingZoo order)"),
-        port("state", kTypeTensorF32, {"E", "6*N*N"}, "all observations concatenated (state())"),
-        port("positions", kTypeTensorF32, {"E", "N", "2"}, "agent positions"),
-        port("landmarks", kTypeTensorF32, {"E", "N", "2"}, "landmark positions")};
-    c.resources = {env_use(Access::kRead, "the environment")};
-    c.shardable = true;
-    c.bind = env_shapes();
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<ObserveOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "env.step";
-    c.doc =
-        "One step of every env row. Connect exactly one action input (matching the env's "
-        "`continuous`). Actions out of range / NaN, stepping an env that was never reset or "
-        "whose episode is truncated are errors naming the env (and agent). Rewards use the "
-        "env's current local_ratio (set by curriculum.decay). Shardable.";
-    c.inputs = {port("actions", kTypeTensorI32, {"E", "N"}, "discrete actions 0..4", true),
-                port("actions_continuous", kTypeTensorF32, {"E", "N", "5"},
-                     "continuous actions in [0, 1]", true)};
-    c.outputs = {
-        port("reward", kTypeTensorF32, {"E", "N"}, "r_i at the env's current local_ratio"),
-        port("done", kTypeTensorI32, {"E"},
-             "1 where the episode ended (simple_spread never terminates, so == truncated)"),
-        port("truncated", kTypeTensorI32, {"E"}, "1 where step_count reached max_cycles"),
-        port("global_reward", kTypeTensorF32, {"E"}, "G = -sum_l D_l"),
-        port("local_reward", kTypeTensorF32, {"E", "N"}, "C_i, the collision penalty of agent i"),
-        port("colliding_pairs", kTypeTensorI32, {"E"}, "agent pairs closer than 0.3"),
-        port("nearest", kTypeTensorF32, {"E", "N"},
-             "D_l: distance of landmark l to its nearest "
-             "agent")};
-    c.resources = {env_use(Access::kWrite, "the environment to step")};
-    c.shardable = true;
-    c.bind = env_shapes();
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<StepOp>()));
-  }
+  MF_RETURN_IF_ERROR(reg.add_operator<ResetOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<ObserveOp>());
+  MF_RETURN_IF_ERROR(reg.add_operator<StepOp>());
   return Status();
 }
 

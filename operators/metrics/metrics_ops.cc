@@ -17,30 +17,45 @@ using nlohmann::json;
 
 constexpr int kKeyColumns = 2;  // episode, env
 
-ParamSpec float_param(std::string name, double def, double lo, double hi, std::string doc) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = ParamKind::kFloat;
-  p.default_value = def;
-  p.min = lo;
-  p.max = hi;
-  p.doc = std::move(doc);
-  return p;
-}
-
-PortSpec port(std::string name, std::string_view type, std::vector<std::string> shape,
-              std::string doc, bool optional = false) {
-  return PortSpec{std::move(name), std::string(type), std::move(shape), std::move(doc), optional};
-}
-
-enum In { kGlobal, kLocal, kColliding, kNearest, kTruncated, kShaped, kCurriculum, kExtra };
-
 class AccumulateOp : public Operator {
  public:
+  static constexpr In kGlobal = In::f32(0, "global_reward", "E", "G (env.step)");
+  static constexpr In kLocal = In::f32(1, "local_reward", "E, N", "C_i (env.step)");
+  static constexpr In kColliding =
+      In::i32(2, "colliding_pairs", "E", "colliding agent pairs (env.step)");
+  static constexpr In kNearest = In::f32(3, "nearest", "E, N", "D_l (env.step)");
+  static constexpr In kTruncated = In::i32(4, "truncated", "E", "episode end flags (env.step)");
+  static constexpr In kShaped =
+      In::f32(5, "shaped", "E, N", "shaped reward (for shaped_return)").optional();
+  static constexpr In kCurriculum =
+      In::metrics(6, "curriculum", "curriculum values in force (logged columns)").optional();
+  static constexpr In kExtra =
+      In::metrics(7, "extra", "further columns, e.g. exploration coefficients").optional();
+  static constexpr Param<double> kReportLocalRatio =
+      float_param("report_local_ratio", 0.5, "lambda of raw_return / team_return").range(0.0, 1.0);
+  static constexpr Param<double> kCoveredRadius =
+      float_param("covered_radius", 0.1, "radius of landmarks_covered").range(0.0, 10.0);
+  static constexpr Param<double> kCoveredRadiusTau =
+      float_param("covered_radius_tau", 0.15, "radius of landmarks_covered_tau").range(0.0, 10.0);
+  static constexpr Uses kLog{"log", "metrics.episode_log", Access::kWrite,
+                             "receives finished episodes"};
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "metrics.accumulate",
+               "Accumulates every metric of metrics.md per env and step (rows reset at step 0 of "
+               "each episode); at an env's truncating step appends its finished episode to the log "
+               "(in env order, serially in finish()). Raw returns use report_local_ratio whatever "
+               "the training lambda. The running sums are not saved in state dicts: checkpoint at "
+               "episode boundaries. Shardable.")
+        .inputs({kGlobal, kLocal, kColliding, kNearest, kTruncated, kShaped, kCurriculum, kExtra})
+        .params(kReportLocalRatio, kCoveredRadius, kCoveredRadiusTau)
+        .uses(kLog)
+        .shardable();
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = ctx.require_resource<EpisodeLogResource>("log");
-    if (!r.ok()) return r.status();
-    log_ = r.value();
+    MF_RETURN_IF_ERROR(ctx.require_resource(kLog, log_));
     const Tensor& g = ctx.in(kGlobal);
     const Tensor& l = ctx.in(kLocal);
     if (g.rank() != 1 || l.rank() != 2 || l.dim(0) != g.dim(0))
@@ -50,9 +65,9 @@ class AccumulateOp : public Operator {
     agents_ = static_cast<int>(l.dim(1));
     MF_RETURN_IF_ERROR(check_shapes(ctx));
     metrics::AccumulatorOptions o;
-    o.report_local_ratio = ctx.param_double("report_local_ratio");
-    o.covered_radius = ctx.param_double("covered_radius");
-    o.covered_radius_tau = ctx.param_double("covered_radius_tau");
+    o.report_local_ratio = ctx.param(kReportLocalRatio);
+    o.covered_radius = ctx.param(kCoveredRadius);
+    o.covered_radius_tau = ctx.param(kCoveredRadiusTau);
     acc_ = std::make_unique<metrics::EpisodeAccumulator>(envs_, agents_, o);
     const size_t e = static_cast<size_t>(envs_), en = e * static_cast<size_t>(agents_);
     global_.assign(e, 0.0);
@@ -62,9 +77,9 @@ class AccumulateOp : public Operator {
     std::vector<std::string> cols = {"episode", "env"};
     for (metrics::Metric m : metrics::all_metrics()) cols.emplace_back(metrics::metric_name(m));
     cols.emplace_back("env_steps");
-    for (int k : {kCurriculum, kExtra}) {
-      if (!ctx.has_input(k)) continue;
-      for (const auto& [name, v] : ctx.in_metrics(k).entries()) cols.push_back(name);
+    for (const In* k : {&kCurriculum, &kExtra}) {
+      if (!ctx.has_input(*k)) continue;
+      for (const auto& [name, v] : ctx.in_metrics(*k).entries()) cols.push_back(name);
     }
     return log_->set_columns(cols, kKeyColumns);
   }
@@ -107,9 +122,9 @@ class AccumulateOp : public Operator {
       row[c++] = static_cast<double>(e);
       for (metrics::Metric k : metrics::all_metrics()) row[c++] = metrics::metric_value(m, k);
       row[c++] = static_cast<double>(m.steps);
-      for (int k : {kCurriculum, kExtra}) {
-        if (!ctx.has_input(k)) continue;
-        for (const auto& [name, v] : ctx.in_metrics(k).entries()) row[c++] = v;
+      for (const In* k : {&kCurriculum, &kExtra}) {
+        if (!ctx.has_input(*k)) continue;
+        for (const auto& [name, v] : ctx.in_metrics(*k).entries()) row[c++] = v;
       }
       acc_->reset_rows(e, e + 1);
     }
@@ -120,15 +135,15 @@ class AccumulateOp : public Operator {
   Status check_shapes(const NodeContext& ctx) const {
     const Shape e{envs_}, en{envs_, agents_};
     struct Want {
-      int port;
+      const In* port;
       const Shape* shape;
     };
-    for (Want w : {Want{kGlobal, &e}, Want{kLocal, &en}, Want{kColliding, &e}, Want{kNearest, &en},
-                   Want{kTruncated, &e}, Want{kShaped, &en}}) {
-      if (!ctx.has_input(w.port)) continue;
-      if (ctx.in(w.port).shape() != *w.shape)
-        return Status::error("input '" + ctx.contract().inputs[static_cast<size_t>(w.port)].name +
-                             "' has shape " + ctx.in(w.port).shape().to_string() + ", expected " +
+    for (Want w : {Want{&kGlobal, &e}, Want{&kLocal, &en}, Want{&kColliding, &e},
+                   Want{&kNearest, &en}, Want{&kTruncated, &e}, Want{&kShaped, &en}}) {
+      if (!ctx.has_input(*w.port)) continue;
+      if (ctx.in(*w.port).shape() != *w.shape)
+        return Status::error("input '" + std::string(w.port->name) + "' has shape " +
+                             ctx.in(*w.port).shape().to_string() + ", expected " +
                              w.shape->to_string());
     }
     return Status();
@@ -308,43 +323,13 @@ Status register_metrics_operators(Registry& reg) {
         "Finished single-env episodes, one row each (an EpisodeReporter: `marlflow run` "
         "prints its summary). Columns: episode, env, every metric of metrics.md, env_steps, "
         "curriculum values and extra columns.";
-    ParamSpec p;
-    p.name = "reserve_rows";
-    p.kind = ParamKind::kInt;
-    p.default_value = 4096;
-    p.min = 0;
-    p.max = 1e9;
-    p.doc = "rows preallocated (appending beyond them reallocates, at episode ends only)";
-    rc.params = {p};
+    rc.params = params_of(
+        int_param("reserve_rows", 4096,
+                  "rows preallocated (appending beyond them reallocates, at episode ends only)")
+            .range(0, 1e9));
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<EpisodeLogResource>()));
   }
-  {
-    OperatorContract c;
-    c.name = "metrics.accumulate";
-    c.doc =
-        "Accumulates every metric of metrics.md per env and step (rows reset at step 0 of "
-        "each episode); at an env's truncating step appends its finished episode to the log "
-        "(in env order, serially in finish()). Raw returns use report_local_ratio whatever "
-        "the training lambda. The running sums are not saved in state dicts: checkpoint at "
-        "episode boundaries. Shardable.";
-    c.inputs = {
-        port("global_reward", kTypeTensorF32, {"E"}, "G (env.step)"),
-        port("local_reward", kTypeTensorF32, {"E", "N"}, "C_i (env.step)"),
-        port("colliding_pairs", kTypeTensorI32, {"E"}, "colliding agent pairs (env.step)"),
-        port("nearest", kTypeTensorF32, {"E", "N"}, "D_l (env.step)"),
-        port("truncated", kTypeTensorI32, {"E"}, "episode end flags (env.step)"),
-        port("shaped", kTypeTensorF32, {"E", "N"}, "shaped reward (for shaped_return)", true),
-        port("curriculum", kTypeMetrics, {}, "curriculum values in force (logged columns)", true),
-        port("extra", kTypeMetrics, {}, "further columns, e.g. exploration coefficients", true)};
-    c.params = {
-        float_param("report_local_ratio", 0.5, 0.0, 1.0, "lambda of raw_return / team_return"),
-        float_param("covered_radius", 0.1, 0.0, 10.0, "radius of landmarks_covered"),
-        float_param("covered_radius_tau", 0.15, 0.0, 10.0, "radius of landmarks_covered_tau")};
-    c.resources = {
-        ResourceUse{"log", "metrics.episode_log", Access::kWrite, "receives finished episodes"}};
-    c.shardable = true;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<AccumulateOp>()));
-  }
+  MF_RETURN_IF_ERROR(reg.add_operator<AccumulateOp>());
   return Status();
 }
 

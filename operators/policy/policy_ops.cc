@@ -13,46 +13,48 @@ namespace mf {
 
 namespace {
 
-ParamSpec number(std::string name, ParamKind kind, nlohmann::json def, double lo, double hi,
-                 std::string doc) {
-  ParamSpec p;
-  p.name = std::move(name);
-  p.kind = kind;
-  p.default_value = std::move(def);
-  p.min = lo;
-  p.max = hi;
-  p.doc = std::move(doc);
-  return p;
-}
+// Both policies stand where a learned one reads observations and writes actions.
+constexpr In kObs = In::f32(0, "obs", "E, N, 6*N",
+                            "observations (not used: lets the policy stand where a learned one "
+                            "reads them and orders it after env.observe)")
+                        .optional();
+constexpr Out kActions = Out::i32(0, "actions", "E, N", "discrete actions 0..4");
 
-PortSpec obs_port() {
-  return PortSpec{"obs",
-                  std::string(kTypeTensorF32),
-                  {"E", "N", "6*N"},
-                  "observations (not used: lets the policy stand where a learned one reads them "
-                  "and orders it after env.observe)",
-                  true};
-}
-
-PortSpec actions_port() {
-  return PortSpec{
-      "actions", std::string(kTypeTensorI32), {"E", "N"}, "discrete actions 0..4", false};
+ShapeBinder env_shapes() {
+  return bind_from_resource("env", {{"E", "envs"}, {"N", "agents"}});
 }
 
 class RandomOp : public Operator {
  public:
+  static constexpr Param<int64_t> kSeedOffset =
+      int_param("seed_offset", 0, "added to the pipeline seed").range(0, 1e15);
+  static constexpr Uses kEnv{"env", "env.simple_spread", Access::kRead, "for E and N"};
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "policy.random",
+               "Uniform random discrete actions: action(e, i) = StreamKey(seed + seed_offset, "
+               "\"policy.random\", episode, step).below(5, e, i, 0); independent of threads and "
+               "row blocks. Reads the env only for E and N. Shardable.")
+        .inputs({kObs})
+        .outputs({kActions})
+        .params(kSeedOffset)
+        .uses(kEnv)
+        .shardable()
+        .bind(env_shapes());
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = ctx.require_resource<SimpleSpreadResource>("env");
-    if (!r.ok()) return r.status();
+    SimpleSpreadResource* env_res = nullptr;
+    MF_RETURN_IF_ERROR(ctx.require_resource(kEnv, env_res));
     policy_ = std::make_unique<policy::RandomPolicy>(
-        ctx.tick().seed + static_cast<uint64_t>(ctx.param_int("seed_offset")),
-        r.value()->env().agents());
+        ctx.tick().seed + static_cast<uint64_t>(ctx.param(kSeedOffset)), env_res->env().agents());
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     policy_->act_rows(static_cast<uint64_t>(ctx.tick().episode),
                       static_cast<uint64_t>(ctx.tick().step), static_cast<int>(ctx.rows().begin),
-                      static_cast<int>(ctx.rows().end), ctx.out(0).i32());
+                      static_cast<int>(ctx.rows().end), ctx.out(kActions).i32());
     return Status();
   }
 
@@ -62,17 +64,46 @@ class RandomOp : public Operator {
 
 class OracleOp : public Operator {
  public:
+  static constexpr Param<int64_t> kHorizon = int_param("horizon", 3, "lookahead depth in steps")
+                                                 .range(1, policy::AssignmentOracle::kMaxHorizon);
+  static constexpr Param<double> kRestWeight =
+      float_param("rest_weight", 1.0, "weight of the final rest-point distance").range(0.0, 1e6);
+  static constexpr Param<double> kCollisionWeight =
+      float_param("collision_weight", 1.0, "cost per predicted overlapping pair per lookahead step")
+          .range(0.0, 1e6);
+  static constexpr Param<double> kCollisionRadius =
+      float_param("collision_radius", 0.3, "overlap distance between centres").range(0.0, 10.0);
+  static constexpr Param<bool> kContactForces = bool_param(
+      "contact_forces", true, "simulate contact forces against the others' predicted paths");
+  static constexpr Uses kEnv{"env", "env.simple_spread", Access::kRead, "state to act on"};
+
+  static OperatorContract contract() {
+    return ContractBuilder(
+               "policy.oracle",
+               "Assignment oracle: agents are assigned to landmarks (Hungarian, min total "
+               "distance) on the first step of each episode (rows whose step counter is 0), then "
+               "each picks the action with the best short lookahead. Reads the env state. The "
+               "assignment is not saved in state dicts (checkpoint at episode boundaries). "
+               "Shardable.")
+        .inputs({kObs})
+        .outputs({kActions})
+        .params(kHorizon, kRestWeight, kCollisionWeight, kCollisionRadius, kContactForces)
+        .uses(kEnv)
+        .shardable()
+        .bind(env_shapes());
+  }
+
   Status open(OpenContext& ctx) override {
-    auto r = ctx.require_resource<SimpleSpreadResource>("env");
-    if (!r.ok()) return r.status();
-    env_ = &r.value()->env();
+    SimpleSpreadResource* env_res = nullptr;
+    MF_RETURN_IF_ERROR(ctx.require_resource(kEnv, env_res));
+    env_ = &env_res->env();
     if (env_->continuous()) return Status::error("policy.oracle needs a discrete env");
     policy::OracleOptions o;
-    o.horizon = static_cast<int>(ctx.param_int("horizon"));
-    o.rest_weight = ctx.param_double("rest_weight");
-    o.collision_weight = ctx.param_double("collision_weight");
-    o.collision_radius = ctx.param_double("collision_radius");
-    o.contact_forces = ctx.param_bool("contact_forces");
+    o.horizon = static_cast<int>(ctx.param(kHorizon));
+    o.rest_weight = ctx.param(kRestWeight);
+    o.collision_weight = ctx.param(kCollisionWeight);
+    o.collision_radius = ctx.param(kCollisionRadius);
+    o.contact_forces = ctx.param(kContactForces);
     oracle_ = std::make_unique<policy::AssignmentOracle>(env_->envs(), env_->agents(), o);
     return Status();
   }
@@ -90,7 +121,7 @@ class OracleOp : public Operator {
       oracle_->assign_rows(*env_, r, end);
       r = end;
     }
-    oracle_->act_rows(*env_, b, e, ctx.out(0).i32());
+    oracle_->act_rows(*env_, b, e, ctx.out(kActions).i32());
     return Status();
   }
 
@@ -102,53 +133,8 @@ class OracleOp : public Operator {
 }  // namespace
 
 Status register_policy_operators(Registry& reg) {
-  const ShapeBinder shapes = bind_from_resource("env", {{"E", "envs"}, {"N", "agents"}});
-  {
-    OperatorContract c;
-    c.name = "policy.random";
-    c.doc =
-        "Uniform random discrete actions: action(e, i) = StreamKey(seed + seed_offset, "
-        "\"policy.random\", episode, step).below(5, e, i, 0); independent of threads and "
-        "row blocks. Reads the env only for E and N. Shardable.";
-    c.inputs = {obs_port()};
-    c.outputs = {actions_port()};
-    c.params = {number("seed_offset", ParamKind::kInt, 0, 0, 1e15, "added to the pipeline seed")};
-    c.resources = {ResourceUse{"env", "env.simple_spread", Access::kRead, "for E and N"}};
-    c.shardable = true;
-    c.bind = shapes;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<RandomOp>()));
-  }
-  {
-    OperatorContract c;
-    c.name = "policy.oracle";
-    c.doc =
-        "Assignment oracle: agents are assigned to landmarks (Hungarian, min total "
-        "distance) on the first step of each episode (rows whose step counter is 0), then "
-        "each picks the action with the best short lookahead. Reads the env state. The "
-        "assignment is not saved in state dicts (checkpoint at episode boundaries). "
-        "Shardable.";
-    c.inputs = {obs_port()};
-    c.outputs = {actions_port()};
-    ParamSpec contact;
-    contact.name = "contact_forces";
-    contact.kind = ParamKind::kBool;
-    contact.default_value = true;
-    contact.doc = "simulate contact forces against the others' predicted paths";
-    c.params = {number("horizon", ParamKind::kInt, 3, 1, policy::AssignmentOracle::kMaxHorizon,
-                       "lookahead depth in steps"),
-                number("rest_weight", ParamKind::kFloat, 1.0, 0.0, 1e6,
-                       "weight of the final rest-point distance"),
-                number("collision_weight", ParamKind::kFloat, 1.0, 0.0, 1e6,
-                       "cost per predicted overlapping pair per lookahead step"),
-                number("collision_radius", ParamKind::kFloat, 0.3, 0.0, 10.0,
-                       "overlap distance between centres"),
-                contact};
-    c.resources = {ResourceUse{"env", "env.simple_spread", Access::kRead, "state to act on"}};
-    c.shardable = true;
-    c.bind = shapes;
-    MF_RETURN_IF_ERROR(reg.add_operator(c, operator_factory_of<OracleOp>()));
-  }
-  return Status();
+  MF_RETURN_IF_ERROR(reg.add_operator<RandomOp>());
+  return reg.add_operator<OracleOp>();
 }
 
 }  // namespace mf

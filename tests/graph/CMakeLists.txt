@@ -1,6 +1,6 @@
 mf_add_test(mf_graph_tests
   SOURCES validate_test.cc pipeline_load_test.cc evaluation_section_test.cc executor_test.cc
-    harness_test.cc registry_test.cc
+    harness_test.cc registry_test.cc contract_builder_test.cc
   LIBS mf_graph_testing)
 target_compile_options(mf_graph_tests PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 

@@ -73,7 +73,7 @@ class MiniGraph {
     m.slot.op = std::move(made).value();
     m.slot.binding = &b;
     OpenContext ctx(&b, &tick_);
-    return m.slot.op->open(ctx);
+    return open_operator(*m.slot.op, ctx);
   }
 
   // One tick over x = [1, 2, ..., n]; returns the last node's output.

@@ -16,19 +16,16 @@ namespace {
 
 using mf::Status;
 
+constexpr mf::In kX = mf::In::f32(0, "x", "N", "input");
+constexpr mf::Out kY = mf::Out::f32(0, "y", "N", "output");
+constexpr mf::Param<int64_t> kN = mf::int_param("n", 4, "").at_least(1);
+
 mf::OperatorContract vector_contract(std::string name) {
-  mf::OperatorContract c;
-  c.name = std::move(name);
-  c.inputs = {{"x", "tensor.f32", {"N"}, "input", false}};
-  c.outputs = {{"y", "tensor.f32", {"N"}, "output", false}};
-  mf::ParamSpec n;
-  n.name = "n";
-  n.kind = mf::ParamKind::kInt;
-  n.default_value = 4;
-  n.min = 1;
-  c.params = {n};
-  c.bind = mf::bind_from_params({{"N", "n"}});
-  return c;
+  return mf::ContractBuilder(std::move(name), "")
+      .inputs({kX})
+      .outputs({kY})
+      .params(kN)
+      .bind(mf::bind_from_params({{"N", "n"}}));
 }
 
 Status allocate(mf::OpenContext& ctx) {
@@ -40,8 +37,8 @@ class Scale : public mf::Operator {
  public:
   Status open(mf::OpenContext& ctx) override { return allocate(ctx); }
   Status process(mf::ProcessContext& ctx) override {
-    const mf::Tensor& x = ctx.in(0);
-    mf::Tensor& y = ctx.out(0);
+    const mf::Tensor& x = ctx.in(kX);
+    mf::Tensor& y = ctx.out(kY);
     for (int64_t i = 0; i < x.numel(); ++i)
       y.f32()[i] = static_cast<float>(factor_) * x.f32()[i] + MF_TEST_ALPHA_OFFSET;
     ++calls_;
@@ -71,8 +68,8 @@ class Shift : public mf::Operator {
  public:
   Status open(mf::OpenContext& ctx) override { return allocate(ctx); }
   Status process(mf::ProcessContext& ctx) override {
-    const mf::Tensor& x = ctx.in(0);
-    for (int64_t i = 0; i < x.numel(); ++i) ctx.out(0).f32()[i] = x.f32()[i] + 1.0f;
+    const mf::Tensor& x = ctx.in(kX);
+    for (int64_t i = 0; i < x.numel(); ++i) ctx.out(kY).f32()[i] = x.f32()[i] + 1.0f;
     return Status();
   }
 };
@@ -82,8 +79,8 @@ class Source : public mf::Operator {
  public:
   Status open(mf::OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(allocate(ctx));
-    for (int64_t i = 0; i < ctx.out(0).numel(); ++i)
-      ctx.out(0).f32()[i] = static_cast<float>(i + 1);
+    for (int64_t i = 0; i < ctx.out(kY).numel(); ++i)
+      ctx.out(kY).f32()[i] = static_cast<float>(i + 1);
     return Status();
   }
   Status process(mf::ProcessContext&) override { return Status(); }
@@ -120,9 +117,9 @@ class ApplyGain : public mf::Operator {
     return allocate(ctx);
   }
   Status process(mf::ProcessContext& ctx) override {
-    const mf::Tensor& x = ctx.in(0);
+    const mf::Tensor& x = ctx.in(kX);
     for (int64_t i = 0; i < x.numel(); ++i)
-      ctx.out(0).f32()[i] = static_cast<float>(gain_->gain) * x.f32()[i];
+      ctx.out(kY).f32()[i] = static_cast<float>(gain_->gain) * x.f32()[i];
     ++gain_->ticks;
     return Status();
   }
@@ -141,11 +138,7 @@ Status register_alpha(mf::Registry& registry, const mf::PluginOwner* owner) {
   MF_RETURN_IF_ERROR(registry.add_operator(src, mf::operator_factory_of<Source>(), owner));
   mf::ResourceContract rc;
   rc.type_key = "test_alpha.gain";
-  mf::ParamSpec g;
-  g.name = "gain";
-  g.kind = mf::ParamKind::kFloat;
-  g.default_value = 1.0;
-  rc.params = {g};
+  rc.params = mf::params_of(mf::float_param("gain", 1.0, ""));
   MF_RETURN_IF_ERROR(registry.add_resource(rc, mf::resource_factory_of<Gain>(), owner));
   mf::OperatorContract ag = vector_contract("test_alpha.apply_gain");
   ag.resources = {{"gain", "test_alpha.gain", mf::Access::kWrite, "the gain"}};

@@ -7,19 +7,16 @@ namespace {
 
 using mf::Status;
 
-mf::OperatorContract vector_contract(std::string name, std::vector<std::string> out_shape) {
-  mf::OperatorContract c;
-  c.name = std::move(name);
-  c.inputs = {{"x", "tensor.f32", {"N"}, "input", false}};
-  c.outputs = {{"y", "tensor.f32", std::move(out_shape), "output", false}};
-  mf::ParamSpec n;
-  n.name = "n";
-  n.kind = mf::ParamKind::kInt;
-  n.default_value = 4;
-  n.min = 1;
-  c.params = {n};
-  c.bind = mf::bind_from_params({{"N", "n"}});
-  return c;
+constexpr mf::In kX = mf::In::f32(0, "x", "N", "input");
+constexpr mf::Param<int64_t> kN = mf::int_param("n", 4, "").at_least(1);
+
+// y has shape `out_shape` ("N", or "N, 2" for the incompatible shift).
+mf::OperatorContract vector_contract(std::string name, std::string_view out_shape) {
+  return mf::ContractBuilder(std::move(name), "")
+      .inputs({kX})
+      .outputs({mf::Out::f32(0, "y", out_shape, "output")})
+      .params(kN)
+      .bind(mf::bind_from_params({{"N", "n"}}));
 }
 
 Status allocate(mf::OpenContext& ctx) {
@@ -31,7 +28,7 @@ class Scale : public mf::Operator {
  public:
   Status open(mf::OpenContext& ctx) override { return allocate(ctx); }
   Status process(mf::ProcessContext& ctx) override {
-    const mf::Tensor& x = ctx.in(0);
+    const mf::Tensor& x = ctx.in(kX);
     for (int64_t i = 0; i < x.numel(); ++i)
       ctx.out(0).f32()[i] = static_cast<float>(factor_) * x.f32()[i] + 1000.0f;
     ++calls_;
@@ -94,7 +91,7 @@ class ApplyGain : public mf::Operator {
     return allocate(ctx);
   }
   Status process(mf::ProcessContext& ctx) override {
-    const mf::Tensor& x = ctx.in(0);
+    const mf::Tensor& x = ctx.in(kX);
     for (int64_t i = 0; i < x.numel(); ++i)
       ctx.out(0).f32()[i] = static_cast<float>(gain_->gain) * x.f32()[i] + 1000.0f;
     ++gain_->ticks;
@@ -118,22 +115,18 @@ class Source : public mf::Operator {
 };
 
 Status register_beta(mf::Registry& registry, const mf::PluginOwner* owner) {
-  mf::OperatorContract src = vector_contract("test_beta.source", {"N"});
+  mf::OperatorContract src = vector_contract("test_beta.source", "N");
   src.inputs.clear();
   MF_RETURN_IF_ERROR(registry.add_operator(src, mf::operator_factory_of<Source>(), owner));
-  MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_beta.scale", {"N"}),
+  MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_beta.scale", "N"),
                                            mf::operator_factory_of<Scale>(), owner));
-  MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_beta.shift", {"N", "2"}),
+  MF_RETURN_IF_ERROR(registry.add_operator(vector_contract("test_beta.shift", "N, 2"),
                                            mf::operator_factory_of<Shift>(), owner));
   mf::ResourceContract rc;
   rc.type_key = "test_beta.gain";
-  mf::ParamSpec g;
-  g.name = "gain";
-  g.kind = mf::ParamKind::kFloat;
-  g.default_value = 1.0;
-  rc.params = {g};
+  rc.params = mf::params_of(mf::float_param("gain", 1.0, ""));
   MF_RETURN_IF_ERROR(registry.add_resource(rc, mf::resource_factory_of<Gain>(), owner));
-  mf::OperatorContract ag = vector_contract("test_beta.apply_gain", {"N"});
+  mf::OperatorContract ag = vector_contract("test_beta.apply_gain", "N");
   ag.resources = {{"gain", "test_beta.gain", mf::Access::kWrite, "the gain"}};
   return registry.add_operator(ag, mf::operator_factory_of<ApplyGain>(), owner);
 }
