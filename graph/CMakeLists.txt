@@ -3,6 +3,7 @@
 add_library(mf_graph SHARED
   value.cc
   contract.cc
+  contract_builder.cc
   operator.cc
   resource.cc
   resource_deps.cc
