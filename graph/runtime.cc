@@ -164,8 +164,10 @@ Result<SwapReport> Runtime::swap_with(const SwapFn& swap) {
   for (size_t i = 0; i < resources_.size(); ++i) {
     rslots[i].context = resource_contexts_[i];
     // A replacement opens against the dependencies live now (an earlier swap may have replaced
-    // them since this resource was opened).
+    // them since this resource was opened); bound before any slot is lent out below.
     bind_dependencies(rslots[i].context);
+  }
+  for (size_t i = 0; i < resources_.size(); ++i) {
     rslots[i].entry = resource_entries_[i];
     rslots[i].resource = std::move(resources_[i]);
   }

@@ -125,6 +125,9 @@ TEST(PpoPipelineSwap, IppoToMappoKeepsTheActorAndRebuildsTheCritic) {
     s.context.params = &spec.params;
     s.context.seed = p.seed;
     s.context.pipeline = &p.canonical;
+    // Each PPO resource depends on the env (parameter `env`), opened before it.
+    s.context.dependencies = {{"env", "mf.env_shape", spec.params.at("env").get<std::string>(),
+                               a.value()->resource("env")}};
     auto made = s.entry->factory(s.context);
     ASSERT_TRUE(made.ok()) << made.status().message();
     s.resource = std::move(made).value();
