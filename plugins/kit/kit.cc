@@ -1,0 +1,118 @@
+#include "plugins/kit/kit.h"
+
+#include <optional>
+#include <utility>
+
+namespace mf::kit {
+
+namespace {
+
+ParamSpec pspec(std::string name, ParamKind kind, nlohmann::json def, std::optional<double> lo,
+                std::optional<double> hi, std::string doc) {
+  ParamSpec p;
+  p.name = std::move(name);
+  p.kind = kind;
+  p.default_value = std::move(def);
+  p.min = lo;
+  p.max = hi;
+  p.doc = std::move(doc);
+  return p;
+}
+
+}  // namespace
+
+ParamSpec env_param() {
+  return pspec("env", ParamKind::kString, "env", {}, {},
+               "name of the env resource (providing mf.env_shape) whose shape sets N and the "
+               "widths");
+}
+
+ResourceDependency env_dependency() {
+  return ResourceDependency{"env", std::string(EnvShape::kInterfaceId),
+                            "the env whose shape (agents, widths, actions) sizes this resource"};
+}
+
+Result<EnvShape> env_shape(const ResourceContext& ctx) {
+  auto shape = ctx.dependency<EnvShape>("env");
+  if (!shape.ok()) return shape.status();
+  return *shape.value();
+}
+
+Status require_discrete_actions(const ResourceContext& ctx, const EnvShape& shape) {
+  if (shape.action.kind == ActionKind::kDiscrete) return Status();
+  return Status::error(ctx.name + ": parameter env names '" + ctx.param_string("env") +
+                       "', whose action space is continuous; this resource needs discrete actions");
+}
+
+std::vector<ParamSpec> NetworkResource::network_params(const std::string& who) {
+  return {
+      env_param(),
+      pspec("hidden", ParamKind::kInt, 64, 1, 4096, "hidden units per layer"),
+      pspec("layers", ParamKind::kInt, 2, 1, 16, "hidden layers"),
+      pspec("lr", ParamKind::kFloat, 7e-4, 0.0, 1.0, "Adam learning rate of the " + who),
+      pspec("lr_final", ParamKind::kFloat, 0.0, 0.0, 1.0,
+            "learning rate reached after lr_decay_episodes (linear decay, as MAPPO's "
+            "use_linear_lr_decay)"),
+      pspec("lr_decay_episodes", ParamKind::kInt, 0, 0, 1e15,
+            "schedule episodes over which lr decays linearly to lr_final: the update of "
+            "schedule episode e uses lr + (lr_final - lr) min(1, e / lr_decay_episodes); 0 = "
+            "constant lr"),
+      pspec("max_grad_norm", ParamKind::kFloat, 10.0, 0.0, 1e9, "gradient-norm clip (0 = off)"),
+      pspec("seed_offset", ParamKind::kInt, 0, 0, 1e15, "added to the pipeline seed for the init"),
+  };
+}
+
+ResourceContract NetworkResource::contract(std::string type_key, std::string doc,
+                                           const std::string& who, std::vector<ParamSpec> extra,
+                                           std::vector<std::string> extra_provides) {
+  ResourceContract rc;
+  rc.type_key = std::move(type_key);
+  rc.doc = std::move(doc);
+  rc.params = network_params(who);
+  for (ParamSpec& p : extra) rc.params.push_back(std::move(p));
+  rc.dependencies = {env_dependency()};
+  rc.provides = {std::string(CounterSource::kInterfaceId)};
+  for (std::string& id : extra_provides) rc.provides.push_back(std::move(id));
+  return rc;
+}
+
+Status NetworkResource::open(const ResourceContext& ctx) {
+  name_ = ctx.name;
+  auto shape = env_shape(ctx);
+  if (!shape.ok()) return shape.status();
+  env_ = std::move(shape.value());
+  const double lr = ctx.param_double("lr");
+  const int64_t decay = ctx.param_int("lr_decay_episodes");
+  lr_ = decay > 0 ? Schedule::linear(lr, ctx.param_double("lr_final"), static_cast<double>(decay))
+                  : Schedule::constant(lr);
+  init_seed_ = ctx.seed + static_cast<uint64_t>(ctx.param_int("seed_offset"));
+  MF_RETURN_IF_ERROR(open_network(ctx));
+  open_ = true;
+  return Status();
+}
+
+Status NetworkResource::save_state(StateDict& out) const {
+  if (!open_) return Status::error(name_ + ": save_state before open");
+  save_network(out);
+  out.ints["gradient_steps"] = gradient_steps_;
+  return Status();
+}
+
+Status NetworkResource::load_state(const StateDict& in) {
+  if (!open_) return Status::error(name_ + ": load_state before open");
+  // The run's optimiser-step count carries over even when the derived class rebuilds its
+  // network (e.g. a critic of another kind after a swap).
+  auto g = in.ints.find("gradient_steps");
+  gradient_steps_ = g == in.ints.end() ? 0 : g->second;
+  return load_network(in);
+}
+
+const void* NetworkResource::find_interface(std::string_view id) const {
+  return id == CounterSource::kInterfaceId ? static_cast<const CounterSource*>(this) : nullptr;
+}
+
+void NetworkResource::add_counters(std::map<std::string, int64_t>& out) const {
+  out["gradient_steps"] += gradient_steps_;
+}
+
+}  // namespace mf::kit

@@ -1,0 +1,161 @@
+// The plugin kit: what every algorithm plugin needs, so a new algorithm (PPO, QMIX, GACRL ...)
+// writes only its networks, losses and contracts.
+//   env_param / env_dependency / env_shape  the standard `env` dependency on a resource that
+//                                           provides mf.env_shape, and its one-call accessor
+//   NetworkResource   Resource + CounterSource with the common network parameters, the
+//                     gradient-step counter (state key "gradient_steps"), the lr schedule and
+//                     save/load of the counter around the derived network's state
+//   BlockWorkspaces   one workspace per fixed row block, warmed in open()
+//   ShardedGradients  one gradient buffer per fixed row block, summed in block order
+//   ValueNormSource   how a critic exposes its value normaliser (see on_policy.h)
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "base/schedule.h"
+#include "graph/contract_builder.h"
+#include "graph/env_shape.h"
+#include "graph/operator.h"
+#include "graph/report.h"
+#include "graph/resource.h"
+#include "operators/nn/params.h"
+
+namespace mf::kit {
+
+// ---- environment shape ----------------------------------------------------------------------
+
+// The `env` parameter naming the resource whose mf.env_shape sizes this one.
+ParamSpec env_param();
+// The dependency declaration for env_param (put it in ResourceContract::dependencies).
+ResourceDependency env_dependency();
+// The EnvShape of the resource named by `env` (a copy: a later hot swap may replace the env).
+Result<EnvShape> env_shape(const ResourceContext& ctx);
+// An error naming the resource unless the env's actions are discrete.
+Status require_discrete_actions(const ResourceContext& ctx, const EnvShape& shape);
+
+// The resource of `slot`, typed (the slot's type key is registered by the same plugin, so the
+// cast stays inside one library); errors name the node and slot.
+template <class T>
+Status require_resource(const OpenContext& ctx, std::string_view slot, T*& out) {
+  Result<T*> r = ctx.require_resource<T>(slot);
+  if (!r.ok()) return r.status();
+  out = r.value();
+  return Status();
+}
+
+// ---- network resources ----------------------------------------------------------------------
+
+// A resource owning trainable networks. Declares (network_params) env, hidden, layers, lr,
+// lr_final, lr_decay_episodes, max_grad_norm and seed_offset; open() reads the env shape and
+// the lr schedule and calls open_network; the state is the derived class's network state plus
+// the integer "gradient_steps", which mf.counter_source reports.
+class NetworkResource : public Resource, public CounterSource {
+ public:
+  // The common parameters; `who` names the network in the lr doc ("actor", "critic").
+  static std::vector<ParamSpec> network_params(const std::string& who);
+  // The common contract: type key, doc, network_params + `extra`, the env dependency, provides
+  // mf.counter_source plus `extra_provides`.
+  static ResourceContract contract(std::string type_key, std::string doc, const std::string& who,
+                                   std::vector<ParamSpec> extra,
+                                   std::vector<std::string> extra_provides = {});
+
+  Status open(const ResourceContext& ctx) final;
+  Status save_state(StateDict& out) const final;
+  Status load_state(const StateDict& in) final;
+  const void* find_interface(std::string_view id) const override;
+  void add_counters(std::map<std::string, int64_t>& out) const final;
+
+  void count_gradient_steps(int64_t n) { gradient_steps_ += n; }
+  int64_t gradient_steps() const { return gradient_steps_; }
+  // lr -> lr_final linearly over lr_decay_episodes schedule episodes (0 = constant lr).
+  const Schedule& lr_schedule() const { return lr_; }
+  double lr_at(int64_t episode) const { return lr_.value_at(episode); }
+  const EnvShape& env() const { return env_; }
+  const std::string& name() const { return name_; }
+  // The pipeline seed + seed_offset: the networks' init seed.
+  uint64_t init_seed() const { return init_seed_; }
+
+ protected:
+  virtual Status open_network(const ResourceContext& ctx) = 0;
+  // Called only after a successful open.
+  virtual void save_network(StateDict& out) const = 0;
+  virtual Status load_network(const StateDict& in) = 0;
+  bool is_open() const { return open_; }
+
+ private:
+  std::string name_;
+  EnvShape env_;
+  Schedule lr_;
+  uint64_t init_seed_ = 0;
+  int64_t gradient_steps_ = 0;
+  bool open_ = false;
+};
+
+// ---- per-block workspaces -------------------------------------------------------------------
+
+// One workspace per fixed row block of a shardable operator (rows [k*B, (k+1)*B) of the graph
+// batch, B = ctx.block_rows() capped at the row count), so concurrent blocks never share one and
+// process() never allocates once open() warmed each.
+template <class W>
+class BlockWorkspaces {
+ public:
+  // `warm(W&, rows_in_block)` runs once per workspace at the full block size.
+  template <class Warm>
+  void open(int64_t rows, int64_t block_rows, Warm&& warm) {
+    block_ = std::max<int64_t>(1, std::min(block_rows, rows));
+    ws_.clear();
+    ws_.resize(static_cast<size_t>((rows + block_ - 1) / block_));
+    for (W& w : ws_) warm(w, block_);
+  }
+  size_t count() const { return ws_.size(); }
+  int64_t block_rows() const { return block_; }
+  W& operator[](size_t block) { return ws_[block]; }
+  // The workspace of the block being processed, or an error naming the node.
+  Result<W*> of(const ProcessContext& ctx) {
+    const size_t b = static_cast<size_t>(ctx.block_index());
+    if (b >= ws_.size())
+      return Status::error(ctx.node_id() + ": row block " + std::to_string(b) + " out of range (" +
+                           std::to_string(ws_.size()) + " blocks opened)");
+    return &ws_[b];
+  }
+
+ private:
+  int64_t block_ = 1;
+  std::vector<W> ws_;
+};
+
+// ---- sharded gradients ----------------------------------------------------------------------
+
+// A loss split over fixed row blocks: block k accumulates its gradient into buffer k (whichever
+// thread runs it), then reduce_into sums the buffers in block order into the store's grads, so
+// the result depends on the block size only, never on the thread count.
+template <class T>
+class ShardedGradients {
+ public:
+  void open(const nn::ParamStore<T>& store, size_t blocks) {
+    buffers_.clear();
+    buffers_.reserve(blocks);
+    for (size_t b = 0; b < blocks; ++b) buffers_.emplace_back(store);
+    order_.clear();
+    for (const auto& g : buffers_) order_.push_back(&g);
+  }
+  size_t blocks() const { return buffers_.size(); }
+  nn::GradBuffer<T>& block(size_t b) { return buffers_[b]; }
+  void zero() {
+    for (auto& g : buffers_) g.zero();
+  }
+  // store.grads = buffer 0 + buffer 1 + ... (block order).
+  void reduce_into(nn::ParamStore<T>& store) const { store.reduce_grads(order_); }
+
+ private:
+  std::vector<nn::GradBuffer<T>> buffers_;
+  std::vector<const nn::GradBuffer<T>*> order_;  // built once: reduce_into does not allocate
+};
+
+}  // namespace mf::kit

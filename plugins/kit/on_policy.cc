@@ -1,0 +1,139 @@
+#include "plugins/kit/on_policy.h"
+
+#include <utility>
+
+#include "graph/contract_builder.h"
+#include "graph/operator.h"
+#include "plugins/kit/kit.h"
+
+namespace mf::kit {
+
+const rl::RunningNorm* value_norm_of(const Resource* r) {
+  const ValueNormSource* s = interface_cast<ValueNormSource>(r);
+  return s == nullptr ? nullptr : s->value_norm();
+}
+
+ResourceContract RolloutResource::contract(std::string type_key) {
+  ResourceContract rc;
+  rc.type_key = std::move(type_key);
+  rc.doc =
+      "On-policy rollout of one episode (steps = the env's max_cycles, its envs and agents), "
+      "GAE settings. Sized for the actor / critic inputs when the store node opens.";
+  rc.params =
+      params_of(env_param(), float_param("gamma", 0.99, "discount").range(0.0, 1.0),
+                float_param("gae_lambda", 0.95, "GAE lambda").range(0.0, 1.0),
+                bool_param("normalize_advantages", true, "normalise advantages over the rollout"));
+  rc.dependencies = {env_dependency()};
+  return rc;
+}
+
+Status RolloutResource::open(const ResourceContext& ctx) {
+  name_ = ctx.name;
+  auto shape = env_shape(ctx);
+  if (!shape.ok()) return shape.status();
+  envs_ = shape.value().envs;
+  agents_ = shape.value().agents;
+  steps_ = shape.value().episode_length;
+  gamma_ = static_cast<float>(ctx.param_double("gamma"));
+  lambda_ = static_cast<float>(ctx.param_double("gae_lambda"));
+  normalize_ = ctx.param_bool("normalize_advantages");
+  return Status();
+}
+
+Status RolloutResource::configure(int actor_dim, int critic_dim) {
+  if (buffer_ && buffer_->config().obs_dim == actor_dim &&
+      buffer_->config().critic_dim == critic_dim)
+    return Status();
+  rl::RolloutConfig c;
+  c.steps = steps_;
+  c.envs = envs_;
+  c.agents = agents_;
+  c.obs_dim = actor_dim;
+  c.critic_dim = critic_dim;
+  if (std::string e = c.check(); !e.empty()) return Status::error(name_ + ": " + e);
+  buffer_ = std::make_unique<rl::RolloutBuffer>(c);
+  return Status();
+}
+
+Status RolloutResource::check_dims(const std::string& who, int E, int N) const {
+  if (envs_ == E && agents_ == N) return Status();
+  return Status::error(who + ": inputs are [E=" + std::to_string(E) + ", N=" + std::to_string(N) +
+                       "], rollout '" + name_ + "' was sized for E=" + std::to_string(envs_) +
+                       ", N=" + std::to_string(agents_));
+}
+
+Status RolloutResource::check_filled(const std::string& who) const {
+  if (configured() && buffer_->steps_stored() > 0) return Status();
+  return Status::error(who + ": rollout '" + name_ + "' is empty");
+}
+
+namespace {
+
+class AdvantagesOp : public Operator {
+ public:
+  static constexpr In kNextValues = In::f32(
+      0, "next_values", "E, N", "critic values of the observation after the last stored step");
+  static constexpr Out kReady =
+      Out::i32(0, "ready", "1", "steps in the rollout (an ordering edge)");
+
+  Status open(OpenContext& ctx) override {
+    critic_ = ctx.resource_base("critic");
+    if (critic_ == nullptr)
+      return Status::error(ctx.node_id() + ": resource slot 'critic' is unbound");
+    E_ = static_cast<int>(ctx.symbol("E"));
+    N_ = static_cast<int>(ctx.symbol("N"));
+    MF_RETURN_IF_ERROR(require_resource(ctx, "rollout", ro_));
+    return ro_->check_dims(ctx.node_id(), E_, N_);
+  }
+  Status process(ProcessContext& ctx) override {
+    MF_RETURN_IF_ERROR(ro_->check_filled(ctx.node_id()));
+    rl::RolloutBuffer& b = ro_->buffer();
+    const int T = b.steps_stored();
+    for (int t = 0; t + 1 < T; ++t)
+      for (int e = 0; e < E_; ++e)
+        if (b.truncated(t)[e] != 0)
+          return Status::error(ctx.node_id() + ": env " + std::to_string(e) +
+                               " was truncated at step " + std::to_string(t) +
+                               ", before the last stored step; one rollout = one episode");
+    const float* next = ctx.in(kNextValues).f32();
+    const uint8_t* tr = b.truncated(T - 1);
+    float* tv = b.truncation_values(T - 1);
+    float* last = b.last_values();
+    for (int e = 0; e < E_; ++e) {
+      const size_t r0 = static_cast<size_t>(e) * N_;
+      for (int i = 0; i < N_; ++i) {
+        // Truncated: bootstrap V(s_T) at the truncation; otherwise it is the rollout's tail.
+        tv[r0 + i] = tr[e] ? next[r0 + i] : 0.0f;
+        last[r0 + i] = tr[e] ? 0.0f : next[r0 + i];
+      }
+    }
+    b.compute_advantages(ro_->gamma(), ro_->lambda(), value_norm_of(critic_));
+    if (ro_->normalize()) b.normalize_advantages();
+    ctx.out(kReady).i32()[0] = T;
+    return Status();
+  }
+
+ private:
+  const Resource* critic_ = nullptr;
+  RolloutResource* ro_ = nullptr;
+  int E_ = 0, N_ = 0;
+};
+
+}  // namespace
+
+Status register_advantages(Registry& registry, const PluginOwner* owner, const std::string& name,
+                           const std::string& rollout_type, const std::string& critic_type) {
+  const Uses rollout{"rollout", rollout_type, Access::kWrite, "the rollout"};
+  const Uses critic{"critic", critic_type, Access::kRead, "value normaliser"};
+  const OperatorContract c =
+      ContractBuilder(name,
+                      "Bootstrap V(s_T) at the truncation of the last stored step (or as the tail "
+                      "value), GAE(lambda) with ValueNorm denormalisation, advantage "
+                      "normalisation.")
+          .inputs({AdvantagesOp::kNextValues})
+          .outputs({AdvantagesOp::kReady})
+          .uses(rollout, critic);
+  return registry.add_operator(c, operator_factory_of<AdvantagesOp>(), owner);
+}
+
+}  // namespace mf::kit

@@ -1,0 +1,63 @@
+// On-policy pieces any actor-critic plugin reuses: a rollout resource of one episode sized by
+// its env dependency, and an advantages operator (bootstrap + GAE + normalisation). Neither
+// knows the critic's type: the advantages node reaches the value normaliser through
+// ValueNormSource, an interface any critic resource can provide (or not: raw values).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "graph/registry.h"
+#include "graph/resource.h"
+#include "operators/rl/rollout_buffer.h"
+
+namespace mf::kit {
+
+// A critic whose values are normalised (MAPPO's ValueNorm) provides this under kInterfaceId
+// (find_interface, contract `provides`); a resource without it is read as raw values.
+class ValueNormSource {
+ public:
+  static constexpr std::string_view kInterfaceId = "mf.value_norm";
+  virtual ~ValueNormSource() = default;
+  // The normaliser to denormalise values with, or nullptr when values are in return scale.
+  virtual const rl::RunningNorm* value_norm() const = 0;
+};
+// The value normaliser of `r` (nullptr when r does not provide ValueNormSource or has none).
+const rl::RunningNorm* value_norm_of(const Resource* r);
+
+// rl::RolloutBuffer of one episode (steps = the env's episode length, its envs and agents).
+// Params env, gamma, gae_lambda, normalize_advantages; no state between episodes.
+class RolloutResource : public Resource {
+ public:
+  static ResourceContract contract(std::string type_key);
+  Status open(const ResourceContext& ctx) override;
+  // Allocates the buffer for these input widths (once; again only if they change).
+  Status configure(int actor_dim, int critic_dim);
+  bool configured() const { return buffer_ != nullptr; }
+  rl::RolloutBuffer& buffer() { return *buffer_; }
+  int envs() const { return envs_; }
+  int agents() const { return agents_; }
+  const std::string& name() const { return name_; }
+  float gamma() const { return gamma_; }
+  float lambda() const { return lambda_; }
+  bool normalize() const { return normalize_; }
+  // Errors unless the rollout was sized for [E, N]; `who` names the asking node.
+  Status check_dims(const std::string& who, int E, int N) const;
+  // Errors unless at least one step is stored.
+  Status check_filled(const std::string& who) const;
+
+ private:
+  std::string name_;
+  int envs_ = 0, agents_ = 0, steps_ = 0;
+  float gamma_ = 0.99f, lambda_ = 0.95f;
+  bool normalize_ = true;
+  std::unique_ptr<rl::RolloutBuffer> buffer_;
+};
+
+// Registers operator `name`: next_values [E, N] -> ready i32 [1]; writes slot "rollout"
+// (rollout_type), reads slot "critic" (critic_type) for its ValueNormSource.
+Status register_advantages(Registry& registry, const PluginOwner* owner, const std::string& name,
+                           const std::string& rollout_type, const std::string& critic_type);
+
+}  // namespace mf::kit
