@@ -1,5 +1,6 @@
 #include "plugins/kit/kit.h"
 
+#include <cstdio>
 #include <optional>
 #include <utility>
 
@@ -42,6 +43,21 @@ Status require_discrete_actions(const ResourceContext& ctx, const EnvShape& shap
   if (shape.action.kind == ActionKind::kDiscrete) return Status();
   return Status::error(ctx.name + ": parameter env names '" + ctx.param_string("env") +
                        "', whose action space is continuous; this resource needs discrete actions");
+}
+
+Status bind_agents(const OpenContext& ctx, const EnvShape& env, const In& obs, int* E, int* N) {
+  *E = static_cast<int>(ctx.symbol("E"));
+  *N = static_cast<int>(ctx.symbol("N"));
+  if (*N != env.agents)
+    return Status::error(ctx.node_id() + ": inputs have N = " + std::to_string(*N) +
+                         " agents, the env has " + std::to_string(env.agents));
+  const std::vector<std::string>& dims = ctx.contract().inputs[obs.index].shape;
+  const auto width = dims.empty() ? std::nullopt : eval_dim(dims.back(), ctx.symbols());
+  if (!width || *width != env.obs_width)
+    return Status::error(ctx.node_id() + ": port " + std::string(obs.name) + " declares width '" +
+                         (dims.empty() ? "" : dims.back()) + "', the env observes " +
+                         std::to_string(env.obs_width) + " floats per agent");
+  return Status();
 }
 
 std::vector<ParamSpec> NetworkResource::network_params(const std::string& who) {
@@ -94,6 +110,7 @@ Status NetworkResource::open(const ResourceContext& ctx) {
 Status NetworkResource::save_state(StateDict& out) const {
   if (!open_) return Status::error(name_ + ": save_state before open");
   save_network(out);
+  if (!variant_key_.empty()) out.strings[variant_key_] = variant_;
   out.ints["gradient_steps"] = gradient_steps_;
   return Status();
 }
@@ -104,6 +121,17 @@ Status NetworkResource::load_state(const StateDict& in) {
   // network (e.g. a critic of another kind after a swap).
   auto g = in.ints.find("gradient_steps");
   gradient_steps_ = g == in.ints.end() ? 0 : g->second;
+  if (!variant_key_.empty()) {
+    auto it = in.strings.find(variant_key_);
+    if (it != in.strings.end() && it->second != variant_) {
+      std::fprintf(stderr,
+                   "[%s] %s rebuilt: the state holds an %s %s, this one is %s; starting from "
+                   "fresh weights\n",
+                   name_.c_str(), variant_what_.c_str(), it->second.c_str(), variant_what_.c_str(),
+                   variant_.c_str());
+      return Status();
+    }
+  }
   return load_network(in);
 }
 

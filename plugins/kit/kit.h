@@ -14,14 +14,17 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "base/schedule.h"
 #include "graph/contract_builder.h"
 #include "graph/env_shape.h"
 #include "graph/operator.h"
+#include "graph/registry.h"
 #include "graph/report.h"
 #include "graph/resource.h"
 #include "operators/nn/params.h"
@@ -48,6 +51,18 @@ Status require_resource(const OpenContext& ctx, std::string_view slot, T*& out) 
   out = r.value();
   return Status();
 }
+
+// A resource factory constructing R(args...) (copies of args, for each instance).
+template <class R, class... A>
+ResourceFactory factory_of(A... args) {
+  return [=](const ResourceContext&) -> Result<std::unique_ptr<Resource>> {
+    return std::unique_ptr<Resource>(std::make_unique<R>(args...));
+  };
+}
+
+// E and N as bound on the node (symbols "E", "N"), checked against the env: N must be its
+// agent count and the last dimension of port `obs` (symbolic, e.g. "6*N") its observation width.
+Status bind_agents(const OpenContext& ctx, const EnvShape& env, const In& obs, int* E, int* N);
 
 // ---- network resources ----------------------------------------------------------------------
 
@@ -80,6 +95,14 @@ class NetworkResource : public Resource, public CounterSource {
   const std::string& name() const { return name_; }
   // The pipeline seed + seed_offset: the networks' init seed.
   uint64_t init_seed() const { return init_seed_; }
+  // Networks whose architecture depends on a variant (a critic's input kind): save_state writes
+  // strings[key] = value; loading a state of another variant keeps the fresh network (its
+  // shapes differ), logs "<what> rebuilt" and only carries the gradient-step counter over.
+  void set_variant(std::string key, std::string value, std::string what) {
+    variant_key_ = std::move(key);
+    variant_ = std::move(value);
+    variant_what_ = std::move(what);
+  }
 
  protected:
   virtual Status open_network(const ResourceContext& ctx) = 0;
@@ -93,6 +116,7 @@ class NetworkResource : public Resource, public CounterSource {
   EnvShape env_;
   Schedule lr_;
   uint64_t init_seed_ = 0;
+  std::string variant_key_, variant_, variant_what_;
   int64_t gradient_steps_ = 0;
   bool open_ = false;
 };

@@ -1,5 +1,7 @@
 #include "plugins/kit/on_policy.h"
 
+#include <algorithm>
+#include <cstring>
 #include <utility>
 
 #include "graph/contract_builder.h"
@@ -65,6 +67,32 @@ Status RolloutResource::check_dims(const std::string& who, int E, int N) const {
 Status RolloutResource::check_filled(const std::string& who) const {
   if (configured() && buffer_->steps_stored() > 0) return Status();
   return Status::error(who + ": rollout '" + name_ + "' is empty");
+}
+
+Result<int> RolloutResource::begin_step(const std::string& who, int64_t tick_step) {
+  if (!configured()) return Status::error(who + ": rollout '" + name_ + "' was never configured");
+  if (tick_step == 0) buffer_->clear();
+  if (buffer_->full())
+    return Status::error(who + ": rollout '" + name_ + "' is full (" + std::to_string(steps_) +
+                         " steps = the env's max_cycles); the step graph ran more often");
+  return buffer_->steps_stored();
+}
+
+void RolloutResource::store_step(int t, const int32_t* actions, const float* log_probs,
+                                 const float* values, const float* rewards,
+                                 const int32_t* truncated) {
+  rl::RolloutBuffer& b = *buffer_;
+  const size_t rows = static_cast<size_t>(envs_) * agents_;
+  std::memcpy(b.actions(t), actions, rows * sizeof(int32_t));
+  std::memcpy(b.log_probs(t), log_probs, rows * sizeof(float));
+  std::memcpy(b.values(t), values, rows * sizeof(float));
+  std::memcpy(b.rewards(t), rewards, rows * sizeof(float));
+  for (int e = 0; e < envs_; ++e) {
+    b.terminated(t)[e] = 0;
+    b.truncated(t)[e] = static_cast<uint8_t>(truncated[e] != 0);
+  }
+  std::fill(b.truncation_values(t), b.truncation_values(t) + rows, 0.0f);
+  b.commit_step();
 }
 
 namespace {

@@ -44,6 +44,13 @@ class RolloutResource : public Resource {
   bool normalize() const { return normalize_; }
   // Errors unless the rollout was sized for [E, N]; `who` names the asking node.
   Status check_dims(const std::string& who, int E, int N) const;
+  // The step about to be stored: clears the rollout at tick step 0 (one rollout = one episode);
+  // an error naming `who` when it is full.
+  Result<int> begin_step(const std::string& who, int64_t tick_step);
+  // Copies step t's E*N rows (truncated: one flag per env; never terminated), zeroes its
+  // truncation values (advantages bootstraps them) and commits the step.
+  void store_step(int t, const int32_t* actions, const float* log_probs, const float* values,
+                  const float* rewards, const int32_t* truncated);
   // Errors unless at least one step is stored.
   Status check_filled(const std::string& who) const;
 

@@ -1,11 +1,8 @@
 #include "plugins/ppo_common/ppo_plugin.h"
 
-#include <algorithm>
-#include <cstdio>
-#include <cstring>
+#include <array>
 #include <memory>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "base/counter_rng.h"
@@ -26,8 +23,9 @@ const char* kind_name(ppo::CriticKind k) {
   return k == ppo::CriticKind::kCentralised ? "centralised" : "independent";
 }
 
-// PPO parameters beside the kit's network parameters.
-std::vector<ParamSpec> ppo_params() {
+// PPO parameters beside the kit's network parameters, then `extra`.
+template <class... P>
+std::vector<ParamSpec> ppo_params(const P&... extra) {
   return params_of(
       int_param("epochs", 10, "PPO epochs per update").range(1, 1000),
       int_param("minibatches", 1, "minibatches per epoch").range(1, 4096),
@@ -36,14 +34,17 @@ std::vector<ParamSpec> ppo_params() {
                  "see docs/learning.md)"),
       bool_param("normalize_inputs", false,
                  "running mean/std input normalisation (frozen per rollout; off by default, see "
-                 "docs/learning.md)"));
+                 "docs/learning.md)"),
+      extra...);
 }
 
+// The config both networks share; `net` is the one this resource builds.
 Result<ppo::PpoConfig> base_config(const ResourceContext& ctx, const EnvShape& env,
-                                   ppo::CriticKind kind, ppo::NetConfig& net) {
+                                   ppo::CriticKind kind, ppo::NetConfig ppo::PpoConfig::*net_of) {
   MF_RETURN_IF_ERROR(kit::require_discrete_actions(ctx, env));
   ppo::PpoConfig c;
   c.critic = kind;
+  ppo::NetConfig& net = c.*net_of;
   net.hidden = static_cast<int>(ctx.param_int("hidden"));
   net.layers = static_cast<int>(ctx.param_int("layers"));
   c.epochs = static_cast<int>(ctx.param_int("epochs"));
@@ -62,18 +63,26 @@ class ActorResource : public kit::NetworkResource {
  public:
   explicit ActorResource(ppo::CriticKind kind) : kind_(kind) {}
   ppo::PpoActor& actor() { return *actor_; }
+  // For UpdateOp: slot, network, its rollout inputs and its metrics.
+  static constexpr const char* kSlot = "actor";
+  static constexpr std::array kMetrics = {"policy_loss", "entropy", "approx_kl", "clip_fraction",
+                                          "grad_norm"};
+  ppo::PpoActor& net() { return *actor_; }
+  static const float* inputs(rl::RolloutBuffer& b, int t) { return b.obs(t); }
+  static std::array<double, 5> metrics(const ppo::ActorStats& s) {
+    return {s.policy_loss, s.entropy, s.approx_kl, s.clip_fraction, s.grad_norm};
+  }
 
  protected:
   Status open_network(const ResourceContext& ctx) override {
-    ppo::NetConfig net;
-    auto c = base_config(ctx, env(), kind_, net);
-    if (!c.ok()) return c.status();
-    c.value().actor_net = net;
-    c.value().lr_actor = ctx.param_double("lr");
-    c.value().clip = ctx.param_double("clip");
-    c.value().entropy_coef = ctx.param_double("entropy_coef");
-    if (std::string e = c.value().check(); !e.empty()) return Status::error(ctx.name + ": " + e);
-    actor_ = std::make_unique<ppo::PpoActor>(c.value(), task_of(env()), init_seed());
+    auto r = base_config(ctx, env(), kind_, &ppo::PpoConfig::actor_net);
+    if (!r.ok()) return r.status();
+    ppo::PpoConfig& c = r.value();
+    c.lr_actor = ctx.param_double("lr");
+    c.clip = ctx.param_double("clip");
+    c.entropy_coef = ctx.param_double("entropy_coef");
+    if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
+    actor_ = std::make_unique<ppo::PpoActor>(c, task_of(env()), init_seed());
     return Status();
   }
   void save_network(StateDict& out) const override { actor_->save_state(out, ""); }
@@ -88,6 +97,13 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
  public:
   explicit CriticResource(ppo::CriticKind kind) : kind_(kind) {}
   ppo::PpoCritic& critic() { return *critic_; }
+  static constexpr const char* kSlot = "critic";
+  static constexpr std::array kMetrics = {"value_loss", "grad_norm", "clip_fraction"};
+  ppo::PpoCritic& net() { return *critic_; }
+  static const float* inputs(rl::RolloutBuffer& b, int t) { return b.critic_input(t); }
+  static std::array<double, 3> metrics(const ppo::CriticStats& s) {
+    return {s.value_loss, s.grad_norm, s.clip_fraction};
+  }
   const rl::RunningNorm* value_norm() const override { return critic_->value_norm(); }
   const void* find_interface(std::string_view id) const override {
     if (id == kit::ValueNormSource::kInterfaceId) return static_cast<const ValueNormSource*>(this);
@@ -96,11 +112,9 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
 
  protected:
   Status open_network(const ResourceContext& ctx) override {
-    ppo::NetConfig net;
-    auto r = base_config(ctx, env(), kind_, net);
+    auto r = base_config(ctx, env(), kind_, &ppo::PpoConfig::critic_net);
     if (!r.ok()) return r.status();
     ppo::PpoConfig& c = r.value();
-    c.critic_net = net;
     c.lr_critic = ctx.param_double("lr");
     c.value_clip = ctx.param_double("value_clip");
     c.use_value_clip = c.value_clip > 0;
@@ -109,26 +123,13 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
     c.use_value_norm = ctx.param_bool("value_norm");
     if (kind_ == ppo::CriticKind::kIndependent) c.critic_agent_id = ctx.param_bool("agent_id");
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
+    // An IPPO -> MAPPO swap loads the other kind's critic, whose input differs: rebuilt.
+    set_variant("critic_kind", kind_name(kind_), "critic");
     critic_ = std::make_unique<ppo::PpoCritic>(c, task_of(env()), init_seed());
     return Status();
   }
-  void save_network(StateDict& out) const override {
-    critic_->save_state(out, "");
-    out.strings["critic_kind"] = kind_name(kind_);
-  }
-  Status load_network(const StateDict& in) override {
-    auto it = in.strings.find("critic_kind");
-    if (it != in.strings.end() && it->second != kind_name(kind_)) {
-      // Another algorithm's critic (e.g. IPPO -> MAPPO swap): its input differs, so keep the
-      // freshly initialised critic.
-      std::fprintf(stderr,
-                   "[%s] critic rebuilt: the state holds an %s critic, this one is %s; starting "
-                   "from fresh weights\n",
-                   name().c_str(), it->second.c_str(), kind_name(kind_));
-      return Status();
-    }
-    return critic_->load_state(in, "");
-  }
+  void save_network(StateDict& out) const override { critic_->save_state(out, ""); }
+  Status load_network(const StateDict& in) override { return critic_->load_state(in, ""); }
 
  private:
   ppo::CriticKind kind_;
@@ -139,31 +140,16 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
 
 constexpr In kObs = In::f32(0, "obs", "E, N, 6*N", "observations (env.observe obs)");
 
-// E and N bound on the node; checks them against the network's env and the obs port's
-// symbolic width against the env's observation width.
-Status bind_en(OpenContext& ctx, const kit::NetworkResource& net, int* E, int* N) {
-  *E = static_cast<int>(ctx.symbol("E"));
-  *N = static_cast<int>(ctx.symbol("N"));
-  if (*N != net.env().agents)
-    return Status::error(ctx.node_id() + ": inputs have N = " + std::to_string(*N) + " agents, '" +
-                         net.name() + "' was built for " + std::to_string(net.env().agents));
-  const auto& dims = ctx.contract().inputs[kObs.index].shape;
-  const auto width = eval_dim(dims.back(), ctx.symbols());
-  if (!width || *width != net.env().obs_width)
-    return Status::error(ctx.node_id() + ": port obs is [" + dims.back() + "] wide, the env of '" +
-                         net.name() + "' observes " + std::to_string(net.env().obs_width));
-  return Status();
-}
-
 class ActOp : public Operator {
  public:
-  static constexpr Out kActions = Out::i32(0, "actions", "E, N", "discrete actions");
+  static constexpr Out kActions =
+      Out::i32(0, "actions", "E, N", "discrete actions 0 .. actions-1 of the env");
   static constexpr Out kLogProbs = Out::f32(1, "log_probs", "E, N", "log pi(a | o)");
   static constexpr Param<bool> kGreedy = bool_param("greedy", false, "argmax instead of sampling");
 
   Status open(OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "actor", res_));
-    MF_RETURN_IF_ERROR(bind_en(ctx, *res_, &E_, &N_));
+    MF_RETURN_IF_ERROR(kit::bind_agents(ctx, res_->env(), kObs, &E_, &N_));
     greedy_ = ctx.param(kGreedy);
     const ppo::PpoActor& a = res_->actor();
     in_.assign(static_cast<size_t>(E_) * N_ * a.input_dim(), 0.0f);
@@ -204,7 +190,7 @@ class ValueOp : public Operator {
 
   Status open(OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "critic", res_));
-    MF_RETURN_IF_ERROR(bind_en(ctx, *res_, &E_, &N_));
+    MF_RETURN_IF_ERROR(kit::bind_agents(ctx, res_->env(), kObs, &E_, &N_));
     const ppo::PpoCritic& c = res_->critic();
     task_ = task_of(res_->env());
     in_.assign(static_cast<size_t>(E_) * N_ * c.input_dim(), 0.0f);
@@ -248,36 +234,23 @@ class StoreOp : public Operator {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "actor", actor_));
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "critic", critic_));
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "rollout", ro_));
-    MF_RETURN_IF_ERROR(bind_en(ctx, *actor_, &E_, &N_));
-    MF_RETURN_IF_ERROR(bind_en(ctx, *critic_, &E_, &N_));
+    MF_RETURN_IF_ERROR(kit::bind_agents(ctx, actor_->env(), kObsTaken, &E_, &N_));
+    MF_RETURN_IF_ERROR(kit::bind_agents(ctx, critic_->env(), kObsTaken, &E_, &N_));
     MF_RETURN_IF_ERROR(ro_->check_dims(ctx.node_id(), E_, N_));
     task_ = task_of(critic_->env());
     return ro_->configure(actor_->actor().input_dim(), critic_->critic().input_dim());
   }
   Status process(ProcessContext& ctx) override {
+    auto t = ro_->begin_step(ctx.node_id(), ctx.tick().step);
+    if (!t.ok()) return t.status();
     rl::RolloutBuffer& b = ro_->buffer();
-    if (ctx.tick().step == 0) b.clear();
-    if (b.full())
-      return Status::error(ctx.node_id() + ": rollout '" + ro_->name() + "' is full (" +
-                           std::to_string(b.config().steps) +
-                           " steps = the env's max_cycles); the step graph ran more often");
-    const int t = b.steps_stored();
-    const size_t rows = static_cast<size_t>(E_) * N_;
     const float* obs = ctx.in(kObsTaken).f32();
     const ppo::PpoActor& a = actor_->actor();
-    ppo::build_actor_input_rows(a.config(), a.shape(), 0, E_, obs, b.obs(t));
-    ppo::build_critic_input_rows(critic_->critic().config(), task_, 0, E_, obs, b.critic_input(t));
-    std::memcpy(b.actions(t), ctx.in(kActionsTaken).i32(), rows * sizeof(int32_t));
-    std::memcpy(b.log_probs(t), ctx.in(kLogProbsTaken).f32(), rows * sizeof(float));
-    std::memcpy(b.values(t), ctx.in(kValuesTaken).f32(), rows * sizeof(float));
-    std::memcpy(b.rewards(t), ctx.in(kReward).f32(), rows * sizeof(float));
-    const int32_t* trunc = ctx.in(kTruncated).i32();
-    for (int e = 0; e < E_; ++e) {
-      b.terminated(t)[e] = 0;
-      b.truncated(t)[e] = static_cast<uint8_t>(trunc[e] != 0);
-    }
-    std::fill(b.truncation_values(t), b.truncation_values(t) + rows, 0.0f);
-    b.commit_step();
+    ppo::build_actor_input_rows(a.config(), a.shape(), 0, E_, obs, b.obs(t.value()));
+    ppo::build_critic_input_rows(critic_->critic().config(), task_, 0, E_, obs,
+                                 b.critic_input(t.value()));
+    ro_->store_step(t.value(), ctx.in(kActionsTaken).i32(), ctx.in(kLogProbsTaken).f32(),
+                    ctx.in(kValuesTaken).f32(), ctx.in(kReward).f32(), ctx.in(kTruncated).i32());
     ctx.out(kStored).i32()[0] = b.steps_stored();
     return Status();
   }
@@ -293,63 +266,31 @@ class StoreOp : public Operator {
 constexpr In kReady = In::i32(0, "ready", "1", "advantages.ready");
 constexpr Out kStats = Out::metrics(0, "stats", "update statistics");
 
-// What update_actor and update_critic differ in: slot, network, its rollout inputs, metrics.
-const char* slot_of(const ActorResource*) {
-  return "actor";
-}
-const char* slot_of(const CriticResource*) {
-  return "critic";
-}
-ppo::PpoActor& net_of(ActorResource& r) {
-  return r.actor();
-}
-ppo::PpoCritic& net_of(CriticResource& r) {
-  return r.critic();
-}
-const float* inputs_of(const ppo::PpoActor&, rl::RolloutBuffer& b, int t) {
-  return b.obs(t);
-}
-const float* inputs_of(const ppo::PpoCritic&, rl::RolloutBuffer& b, int t) {
-  return b.critic_input(t);
-}
-std::vector<std::pair<const char*, double>> metrics_of(const ppo::ActorStats& s) {
-  return {{"policy_loss", s.policy_loss},
-          {"entropy", s.entropy},
-          {"approx_kl", s.approx_kl},
-          {"clip_fraction", s.clip_fraction},
-          {"grad_norm", s.grad_norm}};
-}
-std::vector<std::pair<const char*, double>> metrics_of(const ppo::CriticStats& s) {
-  return {
-      {"value_loss", s.value_loss}, {"grad_norm", s.grad_norm}, {"clip_fraction", s.clip_fraction}};
-}
-
 // Folds the rollout's inputs into the input normaliser, trains at the scheduled lr, commits the
 // statistics and counts the optimiser steps (once per update: allocation here is not per agent).
 template <class Res>
 class UpdateOp : public Operator {
  public:
   Status open(OpenContext& ctx) override {
-    MF_RETURN_IF_ERROR(kit::require_resource(ctx, slot_of(net_), net_));
+    MF_RETURN_IF_ERROR(kit::require_resource(ctx, Res::kSlot, net_));
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "rollout", ro_));
     MetricRecord& m = ctx.out_metrics(kStats);
     m.clear();
-    using Stats = decltype(net_of(*net_).train(ro_->buffer(), 0, 0));
-    for (const auto& [name, v] : metrics_of(Stats{})) m.add(name);
+    for (const char* name : Res::kMetrics) m.add(name);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
     MF_RETURN_IF_ERROR(ro_->check_filled(ctx.node_id()));
     rl::RolloutBuffer& b = ro_->buffer();
-    auto& n = net_of(*net_);
+    auto& n = net_->net();
     const int64_t rows = static_cast<int64_t>(b.config().rows());
-    for (int t = 0; t < b.steps_stored(); ++t) n.observe_inputs(inputs_of(n, b, t), rows);
+    for (int t = 0; t < b.steps_stored(); ++t) n.observe_inputs(Res::inputs(b, t), rows);
     n.set_lr(net_->lr_at(ctx.tick().episode));
     const auto s = n.train(b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode));
     n.commit_input_stats();
     net_->count_gradient_steps(s.minibatches);
     int k = 0;
-    for (const auto& [name, v] : metrics_of(s)) ctx.out_metrics(kStats).set(k++, v);
+    for (double v : Res::metrics(s)) ctx.out_metrics(kStats).set(k++, v);
     return Status();
   }
 
@@ -365,34 +306,24 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
   const std::string algo = kind == ppo::CriticKind::kCentralised ? "MAPPO" : "IPPO";
   const bool central = kind == ppo::CriticKind::kCentralised;
   const std::string actor_t = p + ".actor", critic_t = p + ".critic", rollout_t = p + ".rollout";
-  auto factory = [kind]<class R>(R*) {
-    return [kind](const ResourceContext&) -> Result<std::unique_ptr<Resource>> {
-      return std::unique_ptr<Resource>(std::make_unique<R>(kind));
-    };
-  };
-  std::vector<ParamSpec> actor_extra = ppo_params();
-  for (ParamSpec& s :
-       params_of(float_param("clip", 0.2, "surrogate ratio clip").range(0.0, 10.0),
-                 float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0)))
-    actor_extra.push_back(std::move(s));
   MF_RETURN_IF_ERROR(reg.add_resource(
       kit::NetworkResource::contract(
           actor_t,
           algo + " shared-parameter categorical actor (PpoActor) with its Adam optimiser; "
                  "identical across mappo and ippo, so a swap keeps it. Init from (seed + "
                  "seed_offset).",
-          "actor", std::move(actor_extra)),
-      factory(static_cast<ActorResource*>(nullptr)), owner));
-  std::vector<ParamSpec> critic_extra = ppo_params();
-  for (ParamSpec& s : params_of(
-           float_param("value_clip", 0.0,
-                       "value clipping around the rollout's values, normalised scale (0 = off, "
-                       "the default: see docs/learning.md)")
-               .range(0.0, 100.0),
-           float_param("huber_delta", 10.0, "Huber delta").range(1e-6, 1e9),
-           bool_param("value_norm", false,
-                      "ValueNorm on the value targets (off by default: see docs/learning.md)")))
-    critic_extra.push_back(std::move(s));
+          "actor",
+          ppo_params(float_param("clip", 0.2, "surrogate ratio clip").range(0.0, 10.0),
+                     float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0))),
+      kit::factory_of<ActorResource>(kind), owner));
+  std::vector<ParamSpec> critic_extra = ppo_params(
+      float_param("value_clip", 0.0,
+                  "value clipping around the rollout's values, normalised scale (0 = off, the "
+                  "default: see docs/learning.md)")
+          .range(0.0, 100.0),
+      float_param("huber_delta", 10.0, "Huber delta").range(1e-6, 1e9),
+      bool_param("value_norm", false,
+                 "ValueNorm on the value targets (off by default: see docs/learning.md)"));
   if (!central)
     critic_extra.push_back(bool_param("agent_id", false, "append a one-hot agent id").spec());
   MF_RETURN_IF_ERROR(reg.add_resource(
@@ -403,7 +334,7 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
                        : ": the agent's own observation (+ optional one-hot)") +
               ") with Adam and ValueNorm. Loading another kind's state rebuilds it (logged).",
           "critic", std::move(critic_extra), {std::string(kit::ValueNormSource::kInterfaceId)}),
-      factory(static_cast<CriticResource*>(nullptr)), owner));
+      kit::factory_of<CriticResource>(kind), owner));
   MF_RETURN_IF_ERROR(reg.add_resource(RolloutResource::contract(rollout_t),
                                       resource_factory_of<RolloutResource>(), owner));
 
