@@ -95,6 +95,33 @@ void RolloutResource::store_step(int t, const int32_t* actions, const float* log
   b.commit_step();
 }
 
+Status compute_advantages(const std::string& who, RolloutResource& rollout,
+                          const float* next_values, const Resource* critic) {
+  MF_RETURN_IF_ERROR(rollout.check_filled(who));
+  rl::RolloutBuffer& b = rollout.buffer();
+  const int T = b.steps_stored(), E = rollout.envs(), N = rollout.agents();
+  for (int t = 0; t + 1 < T; ++t)
+    for (int e = 0; e < E; ++e)
+      if (b.truncated(t)[e] != 0)
+        return Status::error(who + ": env " + std::to_string(e) + " was truncated at step " +
+                             std::to_string(t) +
+                             ", before the last stored step; one rollout = one episode");
+  const uint8_t* tr = b.truncated(T - 1);
+  float* tv = b.truncation_values(T - 1);
+  float* last = b.last_values();
+  for (int e = 0; e < E; ++e) {
+    const size_t r0 = static_cast<size_t>(e) * N;
+    for (int i = 0; i < N; ++i) {
+      // Truncated: bootstrap V(s_T) at the truncation; otherwise it is the rollout's tail.
+      tv[r0 + i] = tr[e] ? next_values[r0 + i] : 0.0f;
+      last[r0 + i] = tr[e] ? 0.0f : next_values[r0 + i];
+    }
+  }
+  b.compute_advantages(rollout.gamma(), rollout.lambda(), value_norm_of(critic));
+  if (rollout.normalize()) b.normalize_advantages();
+  return Status();
+}
+
 namespace {
 
 class AdvantagesOp : public Operator {
@@ -114,30 +141,8 @@ class AdvantagesOp : public Operator {
     return ro_->check_dims(ctx.node_id(), E_, N_);
   }
   Status process(ProcessContext& ctx) override {
-    MF_RETURN_IF_ERROR(ro_->check_filled(ctx.node_id()));
-    rl::RolloutBuffer& b = ro_->buffer();
-    const int T = b.steps_stored();
-    for (int t = 0; t + 1 < T; ++t)
-      for (int e = 0; e < E_; ++e)
-        if (b.truncated(t)[e] != 0)
-          return Status::error(ctx.node_id() + ": env " + std::to_string(e) +
-                               " was truncated at step " + std::to_string(t) +
-                               ", before the last stored step; one rollout = one episode");
-    const float* next = ctx.in(kNextValues).f32();
-    const uint8_t* tr = b.truncated(T - 1);
-    float* tv = b.truncation_values(T - 1);
-    float* last = b.last_values();
-    for (int e = 0; e < E_; ++e) {
-      const size_t r0 = static_cast<size_t>(e) * N_;
-      for (int i = 0; i < N_; ++i) {
-        // Truncated: bootstrap V(s_T) at the truncation; otherwise it is the rollout's tail.
-        tv[r0 + i] = tr[e] ? next[r0 + i] : 0.0f;
-        last[r0 + i] = tr[e] ? 0.0f : next[r0 + i];
-      }
-    }
-    b.compute_advantages(ro_->gamma(), ro_->lambda(), value_norm_of(critic_));
-    if (ro_->normalize()) b.normalize_advantages();
-    ctx.out(kReady).i32()[0] = T;
+    MF_RETURN_IF_ERROR(compute_advantages(ctx.node_id(), *ro_, ctx.in(kNextValues).f32(), critic_));
+    ctx.out(kReady).i32()[0] = ro_->buffer().steps_stored();
     return Status();
   }
 

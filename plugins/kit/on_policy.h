@@ -62,6 +62,13 @@ class RolloutResource : public Resource {
   std::unique_ptr<rl::RolloutBuffer> buffer_;
 };
 
+// The advantages step on a filled rollout: next_values [E*N] bootstraps V(s_T) at the
+// truncation of the last stored step (or is the tail value), then GAE(lambda) with the
+// normaliser of `critic` (value_norm_of: none = raw values) and, if set, advantage
+// normalisation. Errors (naming `who`) on an empty rollout or a truncation before the last step.
+Status compute_advantages(const std::string& who, RolloutResource& rollout,
+                          const float* next_values, const Resource* critic);
+
 // Registers operator `name`: next_values [E, N] -> ready i32 [1]; writes slot "rollout"
 // (rollout_type), reads slot "critic" (critic_type) for its ValueNormSource.
 Status register_advantages(Registry& registry, const PluginOwner* owner, const std::string& name,
