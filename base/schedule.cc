@@ -93,7 +93,12 @@ double Schedule::value_at(double position) const {
       for (size_t k = 1; k < points.size(); ++k) {
         const auto& [x0, v0] = points[k - 1];
         const auto& [x1, v1] = points[k];
-        if (x <= x1) return x1 == x0 ? v1 : v0 + (v1 - v0) * ((x - x0) / (x1 - x0));
+        // At a point exactly its value (the interpolation would round).
+        if (x >= x1) {
+          if (x == x1) return v1;
+          continue;
+        }
+        return v0 + (v1 - v0) * ((x - x0) / (x1 - x0));
       }
       return points.back().second;
     }
