@@ -14,6 +14,13 @@ add_library(mf_graph SHARED
   json_util.cc
   pipeline.cc
   pipeline_extends.cc
+  validate/context.cc
+  validate/top_level.cc
+  validate/plugins.cc
+  validate/nodes.cc
+  validate/edges.cc
+  validate/races.cc
+  validate/evaluation.cc
   schema.cc
   trace.cc
   executor.cc

@@ -274,5 +274,22 @@ TEST(Validate, AsksThePluginLoaderForEachPlugin) {
   EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/plugins/1", "failed to load: no such plugin"));
 }
 
+// Plugin problems come in list order, whether a name is not a string or fails to load.
+TEST(Validate, ReportsPluginProblemsInListOrder) {
+  json j = one_graph({{{"id", "c"}, {"op", "core.constant"}}});
+  j["plugins"] = json::array({"broken", 7, "fine"});
+  LoadOptions opt;
+  opt.load_plugin = [](const std::string& n, Registry&) {
+    return n == "fine" ? Status() : Status::error("no such plugin");
+  };
+  auto r = load_pipeline_json(j, testing::test_registry(), opt);
+  ASSERT_EQ(r.diagnostics.size(), 2u);
+  EXPECT_EQ(r.diagnostics[0].pointer, "/plugins/0");
+  EXPECT_EQ(r.diagnostics[0].message, "plugin 'broken' failed to load: no such plugin");
+  EXPECT_EQ(r.diagnostics[1].pointer, "/plugins/1");
+  EXPECT_EQ(r.diagnostics[1].message, "plugin name must be a string");
+  EXPECT_EQ(r.merged["plugins"].size(), 3u);
+}
+
 }  // namespace
 }  // namespace mf
