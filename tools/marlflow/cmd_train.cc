@@ -357,58 +357,71 @@ Result<std::string> current_plugin(const std::vector<std::string>& plugins) {
   return plugins.front();
 }
 
-void run_train(const TrainArgs& args) {
-  const auto wall0 = std::chrono::steady_clock::now();
-  registry();
-  PluginLoader& loader = PluginLoader::global();
-  const bool resuming = !args.resume.empty();
-
-  std::string run_dir;
+// What a run starts from: its pipeline, the run.json record, the swaps and the thread count.
+struct RunStart {
+  std::string run_dir;  // set when resuming; a new run's directory is made by make_run_directory
   ojson run;
   std::vector<Swap> swaps;
-  std::optional<int> threads = args.pipeline->threads;
+  std::optional<int> threads;
   std::shared_ptr<const Pipeline> pipeline;
+};
 
-  if (resuming) {
-    run_dir = args.resume;
-    if (!args.pipeline->file.empty())
-      fail("--resume takes the pipeline from " + run_dir + "/pipeline.json; drop PIPELINE");
-    if (!args.swap_at.empty() || !args.pipeline->sets.empty() || args.pipeline->seed)
-      fail("--resume re-applies the recorded seed, --set and --swap-at of " + run_dir +
-           "/run.json; do not pass them again");
-    const std::string run_path = (fs::path(run_dir) / "run.json").string();
-    if (!fs::exists(run_path))
-      fail("'" + run_dir + "' is not a marlflow train run directory (no run.json)");
-    try {
-      run = ojson::parse(read_text(run_path));
-    } catch (const std::exception& e) {
-      fail("'" + run_path + "' is not valid JSON: " + e.what());
-    }
-    if (run.value("version", 0) != kRunFormatVersion)
-      fail("'" + run_path + "' has run format version " + std::to_string(run.value("version", 0)) +
-           ", this marlflow writes version " + std::to_string(kRunFormatVersion));
-    std::vector<std::string> sets = run.value("sets", std::vector<std::string>{});
-    LoadResult r = load_with((fs::path(run_dir) / "pipeline.json").string(),
-                             run.at("seed").get<uint64_t>(), sets);
-    if (!r.ok()) fail("cannot reload " + run_dir + "/pipeline.json");
-    pipeline = r.pipeline;
-    if (pipeline_hash(pipeline->canonical) != run.value("pipeline_hash", ""))
-      fail(run_dir + "/pipeline.json does not match the hash recorded in run.json (edited?)");
-    if (!threads && run.contains("threads") && run["threads"].is_number_integer())
-      threads = run["threads"].get<int>();
-    for (const auto& s : run.value("swap_at", ojson::array()))
-      swaps.push_back(Swap{s.at("episode").get<int64_t>(), s.at("plugin").get<std::string>()});
-  } else {
-    if (args.pipeline->file.empty()) fail("PIPELINE is required (or --resume RUN_DIR)");
-    auto parsed = parse_swaps(args.swap_at);
-    if (!parsed.ok()) fail(parsed.status().message());
-    swaps = parsed.value();
-    LoadResult r = load_with(args.pipeline->file, args.pipeline->seed, args.pipeline->sets);
-    if (!r.ok()) throw Exit{1};
-    pipeline = r.pipeline;
+// --resume RUN_DIR: the recorded pipeline, seed, --set and --swap-at, checked against run.json.
+RunStart reopen_run(const TrainArgs& args) {
+  RunStart rs;
+  rs.threads = args.pipeline->threads;
+  rs.run_dir = args.resume;
+  const std::string& run_dir = rs.run_dir;
+  if (!args.pipeline->file.empty())
+    fail("--resume takes the pipeline from " + run_dir + "/pipeline.json; drop PIPELINE");
+  if (!args.swap_at.empty() || !args.pipeline->sets.empty() || args.pipeline->seed)
+    fail("--resume re-applies the recorded seed, --set and --swap-at of " + run_dir +
+         "/run.json; do not pass them again");
+  const std::string run_path = (fs::path(run_dir) / "run.json").string();
+  if (!fs::exists(run_path))
+    fail("'" + run_dir + "' is not a marlflow train run directory (no run.json)");
+  try {
+    rs.run = ojson::parse(read_text(run_path));
+  } catch (const std::exception& e) {
+    fail("'" + run_path + "' is not valid JSON: " + e.what());
   }
+  const ojson& run = rs.run;
+  if (run.value("version", 0) != kRunFormatVersion)
+    fail("'" + run_path + "' has run format version " + std::to_string(run.value("version", 0)) +
+         ", this marlflow writes version " + std::to_string(kRunFormatVersion));
+  std::vector<std::string> sets = run.value("sets", std::vector<std::string>{});
+  LoadResult r = load_with((fs::path(run_dir) / "pipeline.json").string(),
+                           run.at("seed").get<uint64_t>(), sets);
+  if (!r.ok()) fail("cannot reload " + run_dir + "/pipeline.json");
+  rs.pipeline = r.pipeline;
+  if (pipeline_hash(rs.pipeline->canonical) != run.value("pipeline_hash", ""))
+    fail(run_dir + "/pipeline.json does not match the hash recorded in run.json (edited?)");
+  if (!rs.threads && run.contains("threads") && run["threads"].is_number_integer())
+    rs.threads = run["threads"].get<int>();
+  for (const auto& s : run.value("swap_at", ojson::array()))
+    rs.swaps.push_back(Swap{s.at("episode").get<int64_t>(), s.at("plugin").get<std::string>()});
+  return rs;
+}
+
+// A new run: PIPELINE with --seed/--set, the --swap-at list parsed.
+RunStart start_run(const TrainArgs& args) {
+  RunStart rs;
+  rs.threads = args.pipeline->threads;
+  if (args.pipeline->file.empty()) fail("PIPELINE is required (or --resume RUN_DIR)");
+  auto parsed = parse_swaps(args.swap_at);
+  if (!parsed.ok()) fail(parsed.status().message());
+  rs.swaps = parsed.value();
+  LoadResult r = load_with(args.pipeline->file, args.pipeline->seed, args.pipeline->sets);
+  if (!r.ok()) throw Exit{1};
+  rs.pipeline = r.pipeline;
+  return rs;
+}
+
+// Swap planning, before anything is written: each swap's episode range and plugin (loaded), then
+// the pipeline that runs after the swaps (pipeline_final.json), validated. Returns that pipeline.
+std::shared_ptr<const Pipeline> plan_swaps(const std::shared_ptr<const Pipeline>& pipeline,
+                                           const std::vector<Swap>& swaps, PluginLoader& loader) {
   const int64_t total = pipeline->schedule.episodes;
-  // Swaps: episode range and plugins, checked before anything is written.
   std::vector<std::string> plugins = pipeline->plugins;
   for (const Swap& s : swaps) {
     if (s.episode < 1 || s.episode > total - 1)
@@ -428,230 +441,310 @@ void run_train(const TrainArgs& args) {
            ": unknown plugin: " + loaded.status().message());
     plugins = {s.plugin};
   }
-  // What runs after the swaps (pipeline_final.json), validated before training starts.
+  if (swaps.empty()) return pipeline;
   nlohmann::json final_json = pipeline->canonical;
-  std::shared_ptr<const Pipeline> final_pipeline = pipeline;
-  if (!swaps.empty()) {
-    std::string from = pipeline->plugins.front();
-    for (const Swap& s : swaps) {
-      final_json = train::rename_plugin(final_json, from, s.plugin, &registry());
-      from = s.plugin;
-    }
-    auto fp = load_json_pipeline(final_json, "pipeline_final.json");
-    if (!fp.ok()) fail("the pipeline after --swap-at does not validate: " + fp.status().message());
-    final_pipeline = fp.value();
+  std::string from = pipeline->plugins.front();
+  for (const Swap& s : swaps) {
+    final_json = train::rename_plugin(final_json, from, s.plugin, &registry());
+    from = s.plugin;
   }
-  const std::string hash = pipeline_hash(pipeline->canonical);
+  auto fp = load_json_pipeline(final_json, "pipeline_final.json");
+  if (!fp.ok()) fail("the pipeline after --swap-at does not validate: " + fp.status().message());
+  return fp.value();
+}
 
-  if (!resuming) {
-    run_dir = args.out;
-    if (run_dir.empty())
-      run_dir = (fs::path("runs") /
-                 (pipeline->name + "-s" + std::to_string(pipeline->seed) + "-" + utc_stamp()))
-                    .string();
-    if (!dir_is_empty(run_dir)) {
-      if (!fs::is_directory(run_dir)) fail("--out '" + run_dir + "' exists and is not a directory");
-      if (!args.force) {
-        const std::string rp = (fs::path(run_dir) / "run.json").string();
-        std::string why = "it is not a marlflow train run";
-        if (fs::exists(rp)) {
-          try {
-            ojson other = ojson::parse(read_text(rp));
-            why =
-                other.value("pipeline_hash", "") == hash
+// A new run's directory (--out, else runs/<name>-s<seed>-<UTC>): refuses a non-empty one unless
+// --force (which removes only the known entries); writes pipeline.json and run.json.
+void make_run_directory(const TrainArgs& args, const std::string& hash, RunStart& rs) {
+  const Pipeline& pipeline = *rs.pipeline;
+  std::string& run_dir = rs.run_dir;
+  run_dir = args.out;
+  if (run_dir.empty())
+    run_dir = (fs::path("runs") /
+               (pipeline.name + "-s" + std::to_string(pipeline.seed) + "-" + utc_stamp()))
+                  .string();
+  if (!dir_is_empty(run_dir)) {
+    if (!fs::is_directory(run_dir)) fail("--out '" + run_dir + "' exists and is not a directory");
+    if (!args.force) {
+      const std::string rp = (fs::path(run_dir) / "run.json").string();
+      std::string why = "it is not a marlflow train run";
+      if (fs::exists(rp)) {
+        try {
+          ojson other = ojson::parse(read_text(rp));
+          why = other.value("pipeline_hash", "") == hash
                     ? "it holds a run of this pipeline: continue it with --resume " + run_dir
                     : "it holds a run of another pipeline ('" + other.value("pipeline", "") + "')";
-          } catch (const std::exception&) {
-          }
+        } catch (const std::exception&) {
         }
-        fail("--out '" + run_dir + "' is not empty (" + why + "); use --force to start over");
       }
-      for (const char* e : kRunEntries) fs::remove_all(fs::path(run_dir) / e);
+      fail("--out '" + run_dir + "' is not empty (" + why + "); use --force to start over");
     }
-    std::error_code ec;
-    fs::create_directories(fs::path(run_dir) / "checkpoints", ec);
-    if (ec) fail("cannot create '" + run_dir + "': " + ec.message());
-    run = ojson::object();
-    run["version"] = kRunFormatVersion;
-    run["file"] = args.pipeline->file;
-    run["pipeline"] = pipeline->name;
-    run["pipeline_hash"] = hash;
-    run["seed"] = pipeline->seed;
-    run["threads"] = threads ? ojson(*threads) : ojson(nullptr);
-    run["sets"] = args.pipeline->sets;
-    run["swap_at"] = swaps_json(swaps);
-    run["checkpoint_every"] = args.checkpoint_every;
-    write_json((fs::path(run_dir) / "pipeline.json").string(), ojson(pipeline->canonical));
-    write_json((fs::path(run_dir) / "run.json").string(), run);
+    for (const char* e : kRunEntries) fs::remove_all(fs::path(run_dir) / e);
   }
-  const fs::path dir(run_dir);
-  int64_t every = run.value("checkpoint_every", int64_t{0});
-  if (resuming && args.checkpoint_every > 0) every = args.checkpoint_every;
-  if (every <= 0) every = std::max<int64_t>(1, total / 10);
+  std::error_code ec;
+  fs::create_directories(fs::path(run_dir) / "checkpoints", ec);
+  if (ec) fail("cannot create '" + run_dir + "': " + ec.message());
+  ojson& run = rs.run;
+  run = ojson::object();
+  run["version"] = kRunFormatVersion;
+  run["file"] = args.pipeline->file;
+  run["pipeline"] = pipeline.name;
+  run["pipeline_hash"] = hash;
+  run["seed"] = pipeline.seed;
+  run["threads"] = rs.threads ? ojson(*rs.threads) : ojson(nullptr);
+  run["sets"] = args.pipeline->sets;
+  run["swap_at"] = swaps_json(rs.swaps);
+  run["checkpoint_every"] = args.checkpoint_every;
+  write_json((fs::path(run_dir) / "pipeline.json").string(), ojson(pipeline.canonical));
+  write_json((fs::path(run_dir) / "run.json").string(), run);
+}
 
-  train::SessionOptions so;
-  so.threads = threads;
-  auto made = TrainSession::create(pipeline, so);
-  if (!made.ok()) fail(made.status().message());
-  TrainSession& session = *made.value();
-  write_json((dir / "manifest.json").string(), manifest_json(session.runtime().threads()));
+// metrics.csv, appended to and flushed after every episode; its byte count goes into each
+// checkpoint so that a resumed run cuts off the rows written after that checkpoint.
+class MetricsCsv {
+ public:
+  MetricsCsv(std::string path, int64_t bytes) : path_(std::move(path)), bytes_(bytes) {
+    file_ = std::fopen(path_.c_str(), bytes_ > 0 ? "ab" : "wb");
+    if (file_ == nullptr) fail("cannot write '" + path_ + "'");
+  }
+  ~MetricsCsv() { close(); }
+  MetricsCsv(const MetricsCsv&) = delete;
+  MetricsCsv& operator=(const MetricsCsv&) = delete;
+  void write(const std::string& text) {
+    if (text.empty()) return;
+    if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fflush(file_) != 0)
+      fail("failed writing '" + path_ + "'");
+    bytes_ += static_cast<int64_t>(text.size());
+  }
+  // The rows of `log` (one episode's), as CSV lines.
+  void write_rows(const EpisodeReporter& log) {
+    text_.clear();
+    for (int64_t i = 0; i < log.num_rows(); ++i) {
+      const double* row = log.row(i);
+      for (size_t c = 0; c < log.columns().size(); ++c) {
+        if (c) text_ += ',';
+        append_number(text_, row[c]);
+      }
+      text_ += '\n';
+    }
+    write(text_);
+  }
+  void close() {
+    if (file_ != nullptr) std::fclose(file_);
+    file_ = nullptr;
+  }
+  int64_t bytes() const { return bytes_; }
 
-  EpisodeReporter* log = find_reporter(session.runtime());
-  if (log == nullptr) fail("pipeline '" + pipeline->name + "' has no episode log resource");
-  std::string current = pipeline->plugins.size() == 1 ? pipeline->plugins.front() : "";
-  size_t next_swap = 0;
-  auto apply_swap = [&](const Swap& s, bool print) {
-    auto lines = train::swap_plugin(session, loader, current, s.plugin);
+ private:
+  std::string path_;
+  int64_t bytes_;
+  FILE* file_ = nullptr;
+  std::string text_;  // reused across episodes
+};
+
+// Checkpoint retention: the two newest checkpoints/episode-*.ckpt stay.
+void keep_last_checkpoints(const fs::path& dir) {
+  std::vector<fs::path> ckpts;
+  for (const auto& e : fs::directory_iterator(dir / "checkpoints")) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("episode-", 0) == 0 && e.path().extension() == ".ckpt") ckpts.push_back(e.path());
+  }
+  std::sort(ckpts.begin(), ckpts.end());
+  for (size_t i = 0; i + 2 < ckpts.size(); ++i) fs::remove(ckpts[i]);
+}
+
+// One training process of a run: the session, the swaps still to come, the episode log.
+class TrainRun {
+ public:
+  TrainRun(const TrainArgs& args, RunStart& rs, std::shared_ptr<const Pipeline> final_pipeline,
+           std::chrono::steady_clock::time_point wall0)
+      : args_(args), rs_(rs), dir_(rs.run_dir), final_(std::move(final_pipeline)), wall0_(wall0) {
+    const Pipeline& pipeline = *rs.pipeline;
+    train::SessionOptions so;
+    so.threads = rs.threads;
+    auto made = TrainSession::create(rs.pipeline, so);
+    if (!made.ok()) fail(made.status().message());
+    session_ = std::move(made.value());
+    write_json((dir_ / "manifest.json").string(), manifest_json(session_->runtime().threads()));
+    log_ = find_reporter(session_->runtime());
+    if (log_ == nullptr) fail("pipeline '" + pipeline.name + "' has no episode log resource");
+    current_ = pipeline.plugins.size() == 1 ? pipeline.plugins.front() : "";
+    int64_t every = rs.run.value("checkpoint_every", int64_t{0});
+    if (!args.resume.empty() && args.checkpoint_every > 0) every = args.checkpoint_every;
+    every_ = every <= 0 ? std::max<int64_t>(1, pipeline.schedule.episodes / 10) : every;
+  }
+
+  // Resume: the swaps before the newest checkpoint, its state, metrics.csv cut to its length.
+  // Returns metrics.csv's byte count to continue from (0: write from the start).
+  int64_t resume_from_checkpoint() {
+    auto latest = train::latest_checkpoint(rs_.run_dir);
+    if (!latest.ok()) {
+      if (!args_.quiet)
+        std::cerr << "resuming " << rs_.run_dir << ": no checkpoint yet, starting from episode 0\n";
+      return 0;
+    }
+    auto state = train::read_checkpoint(latest.value());
+    if (!state.ok()) fail(state.status().message());
+    const auto ne = state.value().ints.find("session.next_episode");
+    const int64_t at = ne == state.value().ints.end() ? 0 : ne->second;
+    // Swaps that happened before the checkpoint: create, swap, then load the state.
+    while (next_swap_ < rs_.swaps.size() && rs_.swaps[next_swap_].episode < at)
+      apply_swap(rs_.swaps[next_swap_++], false);
+    StateDict extra;
+    check(session_->load_state(state.value(), &extra), "checkpoint '" + latest.value() + "'");
+    const int64_t csv_bytes =
+        extra.ints.count("metrics_csv_bytes") ? extra.ints.at("metrics_csv_bytes") : 0;
+    wall_before_ = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
+    const std::string csv_path = (dir_ / "metrics.csv").string();
+    if (!fs::exists(csv_path) || static_cast<int64_t>(fs::file_size(csv_path)) < csv_bytes)
+      fail(csv_path + " is shorter than checkpoint '" + latest.value() + "' records (" +
+           std::to_string(csv_bytes) + " bytes)");
+    fs::resize_file(csv_path, static_cast<uintmax_t>(csv_bytes));
+    if (!args_.quiet)
+      std::cerr << "resuming " << rs_.run_dir << " from " << latest.value() << " (episode " << at
+                << "/" << rs_.pipeline->schedule.episodes << ")\n";
+    return csv_bytes;
+  }
+
+  // The episodes left: swaps at their episodes, metrics.csv rows, progress, checkpoints.
+  void train(int64_t csv_bytes) {
+    MetricsCsv csv((dir_ / "metrics.csv").string(), csv_bytes);
+    if (csv.bytes() == 0) csv.write(csv_header(*log_));
+    log_->clear();
+    TrainSession& session = *session_;
+    Progress progress(args_.quiet, session);
+    while (!session.done()) {
+      if (next_swap_ < rs_.swaps.size() &&
+          rs_.swaps[next_swap_].episode == session.next_episode()) {
+        progress.interrupt();
+        apply_swap(rs_.swaps[next_swap_++], true);
+      }
+      check(session.run_episode());
+      csv.write_rows(*log_);
+      progress.update(session, log_, session.done());
+      log_->clear();
+      if (args_.halt_after >= 0 && session.next_episode() == args_.halt_after) {
+        csv.close();
+        progress.interrupt();
+        std::cerr << "halted after episode " << args_.halt_after << " (--halt-after-episode)\n";
+        throw Exit{kHaltExitCode};
+      }
+      if (session.next_episode() % every_ == 0 || session.done()) checkpoint(csv.bytes());
+    }
+  }
+
+  // summary.json (and eval.csv through the final evaluation).
+  void write_summary(const std::string& hash) {
+    const Pipeline& pipeline = *rs_.pipeline;
+    TrainSession& session = *session_;
+    const train::Counters c = session.counters();
+    ojson summary;
+    summary["pipeline"] = pipeline.name;
+    summary["pipeline_hash"] = hash;
+    if (!rs_.swaps.empty()) summary["final_plugin"] = current_;
+    summary["seed"] = pipeline.seed;
+    summary["threads"] = session.runtime().threads();
+    summary["schedule_episodes"] = session.next_episode();
+    summary["episodes"] = c.episodes;
+    summary["env_steps"] = c.env_steps;
+    summary["agent_steps"] = c.agent_steps;
+    summary["gradient_steps"] = c.gradient_steps;
+    summary["train_s"] = session.train_seconds();
+    summary["env_steps_per_s"] = session.train_seconds() > 0
+                                     ? static_cast<double>(c.env_steps) / session.train_seconds()
+                                     : 0.0;
+    int64_t tail_rows = 0;
+    ojson tail = tail_means((dir_ / "metrics.csv").string(), &tail_rows);
+    summary["train_tail"] = {{"rows", tail_rows}, {"means", tail}};
+    summary["eval"] = final_evaluation();
+    summary["peak_rss_mb"] = peak_rss_mb();
+    summary["wall_s"] = wall_seconds();
+    write_json((dir_ / "summary.json").string(), summary);
+  }
+
+ private:
+  void apply_swap(const Swap& s, bool print) {
+    auto lines = train::swap_plugin(*session_, PluginLoader::global(), current_, s.plugin);
     if (!lines.ok()) fail(lines.status().message());
     if (print) {
-      std::cerr << "swap at episode " << s.episode << ": " << current << " -> " << s.plugin << "\n";
+      std::cerr << "swap at episode " << s.episode << ": " << current_ << " -> " << s.plugin
+                << "\n";
       for (const auto& l : lines.value()) std::cerr << "  " << l.text() << "\n";
     }
-    current = s.plugin;
-    log = find_reporter(session.runtime());  // the log is not a plugin's, but look again
-    if (log == nullptr) fail("the episode log is gone after the swap to " + s.plugin);
+    current_ = s.plugin;
+    log_ = find_reporter(session_->runtime());  // the log is not a plugin's, but look again
+    if (log_ == nullptr) fail("the episode log is gone after the swap to " + s.plugin);
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
     // finds what ran.
-    write_json((dir / "pipeline_final.json").string(), ojson(final_pipeline->canonical));
-  };
-
-  const std::string csv_path = (dir / "metrics.csv").string();
-  int64_t csv_bytes = 0;
-  double wall_before = 0;  // wall seconds of earlier processes of this run
-  if (resuming) {
-    auto latest = train::latest_checkpoint(run_dir);
-    if (latest.ok()) {
-      auto state = train::read_checkpoint(latest.value());
-      if (!state.ok()) fail(state.status().message());
-      const auto ne = state.value().ints.find("session.next_episode");
-      const int64_t at = ne == state.value().ints.end() ? 0 : ne->second;
-      // Swaps that happened before the checkpoint: create, swap, then load the state.
-      while (next_swap < swaps.size() && swaps[next_swap].episode < at)
-        apply_swap(swaps[next_swap++], false);
-      StateDict extra;
-      check(session.load_state(state.value(), &extra), "checkpoint '" + latest.value() + "'");
-      csv_bytes = extra.ints.count("metrics_csv_bytes") ? extra.ints.at("metrics_csv_bytes") : 0;
-      wall_before = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
-      if (!fs::exists(csv_path) || static_cast<int64_t>(fs::file_size(csv_path)) < csv_bytes)
-        fail(csv_path + " is shorter than checkpoint '" + latest.value() + "' records (" +
-             std::to_string(csv_bytes) + " bytes)");
-      fs::resize_file(csv_path, static_cast<uintmax_t>(csv_bytes));
-      if (!args.quiet)
-        std::cerr << "resuming " << run_dir << " from " << latest.value() << " (episode " << at
-                  << "/" << total << ")\n";
-    } else if (!args.quiet) {
-      std::cerr << "resuming " << run_dir << ": no checkpoint yet, starting from episode 0\n";
-    }
+    write_json((dir_ / "pipeline_final.json").string(), ojson(final_->canonical));
   }
-  FILE* csv = std::fopen(csv_path.c_str(), csv_bytes > 0 ? "ab" : "wb");
-  if (csv == nullptr) fail("cannot write '" + csv_path + "'");
-  auto write_csv = [&](const std::string& text) {
-    if (text.empty()) return;
-    if (std::fwrite(text.data(), 1, text.size(), csv) != text.size() || std::fflush(csv) != 0)
-      fail("failed writing '" + csv_path + "'");
-    csv_bytes += static_cast<int64_t>(text.size());
-  };
-  if (csv_bytes == 0) write_csv(csv_header(*log));
-  log->clear();
 
-  auto keep_checkpoints = [&]() {
-    std::vector<fs::path> ckpts;
-    for (const auto& e : fs::directory_iterator(dir / "checkpoints")) {
-      const std::string n = e.path().filename().string();
-      if (n.rfind("episode-", 0) == 0 && e.path().extension() == ".ckpt") ckpts.push_back(e.path());
-    }
-    std::sort(ckpts.begin(), ckpts.end());
-    for (size_t i = 0; i + 2 < ckpts.size(); ++i) fs::remove(ckpts[i]);
-  };
-  auto checkpoint = [&]() {
+  void checkpoint(int64_t csv_bytes) {
     StateDict extra;
     extra.ints["metrics_csv_bytes"] = csv_bytes;
-    extra.scalars["wall_seconds"] =
-        wall_before +
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-    const std::string path = train::checkpoint_path(run_dir, session.next_episode());
-    check(session.save_checkpoint(path, &extra));
-    check(train::write_file_atomic((dir / "checkpoints" / "LATEST").string(),
+    extra.scalars["wall_seconds"] = wall_seconds();
+    const std::string path = train::checkpoint_path(rs_.run_dir, session_->next_episode());
+    check(session_->save_checkpoint(path, &extra));
+    check(train::write_file_atomic((dir_ / "checkpoints" / "LATEST").string(),
                                    fs::path(path).filename().string() + "\n"));
-    keep_checkpoints();
-  };
-
-  Progress progress(args.quiet, session);
-  std::string text;
-  while (!session.done()) {
-    if (next_swap < swaps.size() && swaps[next_swap].episode == session.next_episode()) {
-      progress.interrupt();
-      apply_swap(swaps[next_swap++], true);
-    }
-    check(session.run_episode());
-    const int64_t rows = log->num_rows();
-    text.clear();
-    for (int64_t i = 0; i < rows; ++i) {
-      const double* row = log->row(i);
-      for (size_t c = 0; c < log->columns().size(); ++c) {
-        if (c) text += ',';
-        append_number(text, row[c]);
-      }
-      text += '\n';
-    }
-    write_csv(text);
-    progress.update(session, log, session.done());
-    log->clear();
-    if (args.halt_after >= 0 && session.next_episode() == args.halt_after) {
-      std::fclose(csv);
-      progress.interrupt();
-      std::cerr << "halted after episode " << args.halt_after << " (--halt-after-episode)\n";
-      throw Exit{kHaltExitCode};
-    }
-    if (session.next_episode() % every == 0 || session.done()) checkpoint();
+    keep_last_checkpoints(dir_);
   }
-  std::fclose(csv);
 
-  const train::Counters c = session.counters();
-  ojson summary;
-  summary["pipeline"] = pipeline->name;
-  summary["pipeline_hash"] = hash;
-  if (!swaps.empty()) summary["final_plugin"] = current;
-  summary["seed"] = pipeline->seed;
-  summary["threads"] = session.runtime().threads();
-  summary["schedule_episodes"] = session.next_episode();
-  summary["episodes"] = c.episodes;
-  summary["env_steps"] = c.env_steps;
-  summary["agent_steps"] = c.agent_steps;
-  summary["gradient_steps"] = c.gradient_steps;
-  summary["train_s"] = session.train_seconds();
-  summary["env_steps_per_s"] = session.train_seconds() > 0
-                                   ? static_cast<double>(c.env_steps) / session.train_seconds()
-                                   : 0.0;
-  int64_t tail_rows = 0;
-  ojson tail = tail_means(csv_path, &tail_rows);
-  summary["train_tail"] = {{"rows", tail_rows}, {"means", tail}};
-
-  if (args.no_eval) {
-    summary["eval"] = nullptr;
-  } else if (!final_pipeline->evaluation.present) {
-    if (!args.quiet) std::cerr << "no \"evaluation\" section: skipping the final evaluation\n";
-    summary["eval"] = nullptr;
-  } else {
+  // The final evaluation (eval.csv, the summary's "eval"); null when skipped.
+  ojson final_evaluation() {
+    if (args_.no_eval) return nullptr;
+    if (!final_->evaluation.present) {
+      if (!args_.quiet) std::cerr << "no \"evaluation\" section: skipping the final evaluation\n";
+      return nullptr;
+    }
     train::EvalOptions eo;
-    eo.threads = session.runtime().threads();
+    eo.threads = session_->runtime().threads();
     eo.load_plugin = plugin_loader();
-    auto ev = train::Evaluator::create(*final_pipeline, registry(), eo);
+    auto ev = train::Evaluator::create(*final_, registry(), eo);
     if (!ev.ok()) fail(ev.status().message(), 1);
     StateDict trained;
-    check(session.runtime().save_state(trained));
+    check(session_->runtime().save_state(trained));
     auto res = ev.value()->evaluate(trained);
     if (!res.ok()) fail(res.status().message());
-    check(train::write_text_atomic((dir / "eval.csv").string(), train::eval_csv(res.value())));
-    summary["eval"] = train::eval_json(res.value());
-    if (!args.quiet)
-      std::cout << train::format_eval_table(res.value(), pipeline->name + " evaluation");
+    check(train::write_text_atomic((dir_ / "eval.csv").string(), train::eval_csv(res.value())));
+    if (!args_.quiet)
+      std::cout << train::format_eval_table(res.value(), rs_.pipeline->name + " evaluation");
+    return train::eval_json(res.value());
   }
-  summary["peak_rss_mb"] = peak_rss_mb();
-  summary["wall_s"] =
-      wall_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  write_json((dir / "summary.json").string(), summary);
-  if (!args.quiet) std::cerr << "run directory: " << run_dir << "\n";
+
+  // Wall seconds of this run so far, earlier processes (before a resume) included.
+  double wall_seconds() const {
+    return wall_before_ +
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0_).count();
+  }
+
+  const TrainArgs& args_;
+  RunStart& rs_;
+  const fs::path dir_;
+  std::shared_ptr<const Pipeline> final_;
+  std::chrono::steady_clock::time_point wall0_;
+  std::unique_ptr<TrainSession> session_;
+  EpisodeReporter* log_ = nullptr;
+  std::string current_;  // the plugin running now ("" unless the pipeline lists exactly one)
+  size_t next_swap_ = 0;
+  int64_t every_ = 1;
+  double wall_before_ = 0;  // wall seconds of earlier processes of this run
+};
+
+void run_train(const TrainArgs& args) {
+  const auto wall0 = std::chrono::steady_clock::now();
+  registry();
+  const bool resuming = !args.resume.empty();
+  RunStart rs = resuming ? reopen_run(args) : start_run(args);
+  std::shared_ptr<const Pipeline> final_pipeline =
+      plan_swaps(rs.pipeline, rs.swaps, PluginLoader::global());
+  const std::string hash = pipeline_hash(rs.pipeline->canonical);
+  if (!resuming) make_run_directory(args, hash, rs);
+  TrainRun run(args, rs, final_pipeline, wall0);
+  const int64_t csv_bytes = resuming ? run.resume_from_checkpoint() : 0;
+  run.train(csv_bytes);
+  run.write_summary(hash);
+  if (!args.quiet) std::cerr << "run directory: " << rs.run_dir << "\n";
 }
 
 }  // namespace
