@@ -93,6 +93,26 @@ std::string check_range(std::string_view name, double v, const std::string& poin
   return {};
 }
 
+// The kinds a curriculum accepts (its JSON names only these three; cosine and piecewise schedules
+// have no curriculum form).
+bool curriculum_kind(ScheduleKind kind) {
+  return kind == ScheduleKind::kLinear || kind == ScheduleKind::kExponential ||
+         kind == ScheduleKind::kConstant;
+}
+
+// Schedule::check() in the curriculum's own words: a linear schedule's span is its
+// "decay_episodes" and an exponential's its "time_constant", the keys the curriculum JSON uses.
+std::string check_schedule(const Schedule& s) {
+  if (!curriculum_kind(s.kind)) {
+    return cat("a curriculum schedule is linear, exponential or constant, got ", to_string(s.kind));
+  }
+  if (s.kind == ScheduleKind::kLinear && std::isfinite(s.start) && std::isfinite(s.end) &&
+      !(s.span > 0.0 && std::isfinite(s.span))) {
+    return "decay_episodes must be a positive number";
+  }
+  return s.check();
+}
+
 struct Defaults {
   ScheduleKind kind = ScheduleKind::kLinear;
   bool has_episodes = false;
@@ -138,8 +158,12 @@ std::string build(ScheduleKind kind, double v0, double v1, const Defaults& d,
       }
       *out = Schedule::constant(v0);
       break;
+    case ScheduleKind::kCosine:
+    case ScheduleKind::kPiecewise:
+      return at(pointer, cat("a curriculum schedule is linear, exponential or constant, got ",
+                             to_string(kind)));
   }
-  std::string problem = out->check();
+  std::string problem = check_schedule(*out);
   return problem.empty() ? problem : at(pointer, problem);
 }
 
@@ -150,7 +174,7 @@ std::string parse_kind(const json& v, const std::string& pointer, ScheduleKind* 
                            v.type_name());
   }
   const std::string text = v.get<std::string>();
-  if (!parse_schedule_kind(text, kind)) {
+  if (!parse_schedule_kind(text, kind) || !curriculum_kind(*kind)) {
     return at(pointer, "unknown schedule kind \"" + text +
                            "\" (expected \"linear\", \"exponential\" or \"constant\")");
   }
@@ -291,7 +315,7 @@ CurriculumParse Curriculum::from_json_text(std::string_view text, ScheduleKind d
 
 std::string Curriculum::add(std::string name, const Schedule& schedule) {
   const std::string pointer = escape_token(name);
-  if (std::string problem = schedule.check(); !problem.empty()) return at(pointer, problem);
+  if (std::string problem = check_schedule(schedule); !problem.empty()) return at(pointer, problem);
   if (std::string e = check_range(name, schedule.start, pointer + "/values/0"); !e.empty()) {
     return e;
   }
@@ -357,8 +381,9 @@ json Curriculum::to_json() const {
       continue;
     }
     json item = {{"kind", std::string(to_string(s.kind))}, {"values", {s.start, s.end}}};
-    if (s.kind == ScheduleKind::kLinear) item["decay_episodes"] = s.decay_episodes;
-    if (s.kind == ScheduleKind::kExponential) item["time_constant"] = s.time_constant;
+    // One span field holds both: the linear decay length and the exponential time constant.
+    if (s.kind == ScheduleKind::kLinear) item["decay_episodes"] = s.span;
+    if (s.kind == ScheduleKind::kExponential) item["time_constant"] = s.span;
     out[names_[i]] = std::move(item);
   }
   return out;

@@ -1,7 +1,7 @@
 // A curriculum: several named schedules (e.g. local_ratio 1.0 -> 0.5 and coverage_threshold
 // 0.5 -> 0.15) advanced by training episode, configurable from JSON.
 //
-// JSON (the params of a `curriculum.linear` / `curriculum.exponential` resource):
+// JSON (the params of a `curriculum.schedule` resource, see curriculum_ops.h):
 //   {"kind": "linear", "episodes": 1500,
 //    "local_ratio": [1.0, 0.5], "coverage_threshold": [0.5, 0.15]}
 // Top-level keys:
@@ -16,6 +16,8 @@
 //                   "decay_episodes" / "time_constant" override the top-level ones).
 // Known ranges: local_ratio in [0, 1]; coverage_threshold > 0.
 // Evaluation always uses final_values() (v1 of every schedule).
+// Each schedule is an mf::Schedule (base/schedule.h) of kind linear, exponential or constant; its
+// one `span` field is E_decay for linear and T for exponential schedules.
 #pragma once
 
 #include <cstdint>
@@ -25,7 +27,7 @@
 #include <string_view>
 #include <vector>
 
-#include "operators/curriculum/schedule.h"
+#include "base/schedule.h"
 
 namespace mf::curriculum {
 
@@ -35,14 +37,15 @@ class Curriculum {
  public:
   Curriculum() = default;
 
-  // Parses and validates the JSON above. `default_kind` applies when "kind" is absent
-  // (a `curriculum.exponential` resource passes kExponential).
+  // Parses and validates the JSON above. `default_kind` (linear, exponential or constant)
+  // applies when "kind" is absent.
   static CurriculumParse from_json(const nlohmann::json& params,
                                    ScheduleKind default_kind = ScheduleKind::kLinear);
   static CurriculumParse from_json_text(std::string_view text,
                                         ScheduleKind default_kind = ScheduleKind::kLinear);
 
-  // Adds (or replaces) a schedule; returns an error message naming `name` if it is invalid.
+  // Adds (or replaces) a schedule; returns an error message naming `name` if it is invalid or
+  // of a kind the curriculum has no JSON form for (cosine, piecewise).
   std::string add(std::string name, const Schedule& schedule);
 
   size_t size() const { return names_.size(); }

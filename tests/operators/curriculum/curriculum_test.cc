@@ -44,7 +44,7 @@ TEST(CurriculumJson, KindDefaultsToLinearAndCanBeGivenByTheResourceType) {
                                                   ScheduleKind::kExponential);
   ASSERT_TRUE(ex.ok()) << ex.error;
   EXPECT_EQ(ex.value->schedules()[0].kind, ScheduleKind::kExponential);
-  EXPECT_DOUBLE_EQ(ex.value->schedules()[0].time_constant, 20.0);  // episodes / 5
+  EXPECT_DOUBLE_EQ(ex.value->schedules()[0].span, 20.0);  // episodes / 5
 }
 
 TEST(CurriculumJson, DecayEpisodesShortensTheRamp) {
@@ -156,6 +156,22 @@ TEST(CurriculumAdd, ValidatesAndReplaces) {
   EXPECT_EQ(c.add("local_ratio", Schedule::constant(0.25)), "");
   EXPECT_EQ(c.size(), 1u);
   EXPECT_EQ(c.value_at("local_ratio", 3), 0.25);
+}
+
+// The curriculum's JSON knows linear, exponential and constant only, so it refuses the other
+// kinds of mf::Schedule rather than hold a schedule to_json() could not write back.
+TEST(CurriculumAdd, RefusesKindsWithoutACurriculumForm) {
+  Curriculum c;
+  EXPECT_EQ(c.add("local_ratio", Schedule::cosine(1.0, 0.5, 10)),
+            "/local_ratio: a curriculum schedule is linear, exponential or constant, got cosine");
+  EXPECT_EQ(c.add("local_ratio", Schedule::piecewise({{0.0, 1.0}, {10.0, 0.5}})),
+            "/local_ratio: a curriculum schedule is linear, exponential or constant, got "
+            "piecewise");
+  EXPECT_EQ(c.size(), 0u);
+  CurriculumParse p =
+      Curriculum::from_json_text(R"({"episodes":10,"local_ratio":[1,0.5]})", ScheduleKind::kCosine);
+  EXPECT_EQ(p.error,
+            "/local_ratio: a curriculum schedule is linear, exponential or constant, got cosine");
 }
 
 TEST(CurriculumState, AdvancesAndRoundTripsThroughSaveLoad) {
