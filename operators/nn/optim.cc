@@ -192,17 +192,6 @@ double clip_grad_norm(std::span<ParamStore<T>* const> stores, double max_norm) {
   return n;
 }
 
-// ---------------------------------------------------------------- schedules
-
-double LrSchedule::at(int64_t step) const {
-  if (step < warmup_steps) return base * static_cast<double>(step + 1) / warmup_steps;
-  if (kind == Kind::kConstant) return base;
-  const int64_t span = std::max<int64_t>(total_steps - warmup_steps, 1);
-  const double f = std::min(1.0, static_cast<double>(step - warmup_steps) / span);
-  if (kind == Kind::kLinear) return base + (final_lr - base) * f;
-  return final_lr + 0.5 * (base - final_lr) * (1.0 + std::cos(3.14159265358979323846 * f));
-}
-
 template class Adam<float>;
 template class Adam<double>;
 template class Rmsprop<float>;

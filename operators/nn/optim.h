@@ -1,5 +1,6 @@
 // Optimisers with PyTorch's update rules, each a single pass over a ParamStore's flat value and
-// gradient buffers; gradient-norm clipping; learning-rate schedules.
+// gradient buffers; gradient-norm clipping. Learning-rate schedules are mf::Schedule
+// (base/schedule.h), read by the caller before each step (set_lr).
 #pragma once
 
 #include <cstdint>
@@ -7,8 +8,8 @@
 #include <string_view>
 #include <vector>
 
-#include "operators/nn/params.h"
 #include "base/state_dict.h"
+#include "operators/nn/params.h"
 
 namespace mf::nn {
 
@@ -101,18 +102,5 @@ template <class T>
 double clip_grad_norm(ParamStore<T>& store, double max_norm);
 template <class T>
 double clip_grad_norm(std::span<ParamStore<T>* const> stores, double max_norm);
-
-// Learning rate as a function of the update index (0-based). Optional linear warm-up from 0 over
-// warmup_steps, then constant / linear / cosine from base to final_lr over the remaining
-// total_steps - warmup_steps; after total_steps it stays at final_lr (constant: base).
-struct LrSchedule {
-  enum class Kind : uint8_t { kConstant, kLinear, kCosine };
-  Kind kind = Kind::kConstant;
-  double base = 1e-3;
-  double final_lr = 0.0;
-  int64_t total_steps = 1;
-  int64_t warmup_steps = 0;
-  double at(int64_t step) const;
-};
 
 }  // namespace mf::nn

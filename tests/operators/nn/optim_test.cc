@@ -168,26 +168,5 @@ TEST(GradClip, ScalesToTheMaxNormOverSeveralStoresAndLeavesSmallGradients) {
   EXPECT_EQ(clip_coefficient(0.5, 1.0), 1.0);
 }
 
-TEST(LrSchedule, ConstantLinearCosineAndWarmup) {
-  LrSchedule c{LrSchedule::Kind::kConstant, 0.1, 0.0, 100, 0};
-  EXPECT_EQ(c.at(0), 0.1);
-  EXPECT_EQ(c.at(1000), 0.1);
-  LrSchedule l{LrSchedule::Kind::kLinear, 1.0, 0.0, 10, 0};
-  EXPECT_NEAR(l.at(0), 1.0, 1e-15);
-  EXPECT_NEAR(l.at(5), 0.5, 1e-15);
-  EXPECT_NEAR(l.at(10), 0.0, 1e-15);
-  EXPECT_NEAR(l.at(50), 0.0, 1e-15);
-  LrSchedule k{LrSchedule::Kind::kCosine, 1.0, 0.1, 10, 0};
-  EXPECT_NEAR(k.at(0), 1.0, 1e-15);
-  EXPECT_NEAR(k.at(5), 0.55, 1e-12);
-  EXPECT_NEAR(k.at(10), 0.1, 1e-12);
-  EXPECT_NEAR(k.at(2), 0.1 + 0.45 * (1 + std::cos(M_PI * 0.2)), 1e-12);
-  LrSchedule w{LrSchedule::Kind::kLinear, 1.0, 0.0, 12, 2};
-  EXPECT_NEAR(w.at(0), 0.5, 1e-15);
-  EXPECT_NEAR(w.at(1), 1.0, 1e-15);
-  EXPECT_NEAR(w.at(2), 1.0, 1e-15);
-  EXPECT_NEAR(w.at(7), 0.5, 1e-15);
-}
-
 }  // namespace
 }  // namespace mf::nn
