@@ -93,7 +93,9 @@ double Schedule::value_at(double position) const {
       for (size_t k = 1; k < points.size(); ++k) {
         const auto& [x0, v0] = points[k - 1];
         const auto& [x1, v1] = points[k];
-        if (x <= x1) return x1 == x0 ? v1 : v0 + (v1 - v0) * ((x - x0) / (x1 - x0));
+        // std::lerp is exact at both ends, so the schedule passes through every point
+        // (v0 + (v1 - v0) * 1 need not round to v1).
+        if (x <= x1) return x1 == x0 ? v1 : std::lerp(v0, v1, (x - x0) / (x1 - x0));
       }
       return points.back().second;
     }
@@ -120,9 +122,9 @@ std::string Schedule::check() const {
   if (!std::isfinite(start) || !std::isfinite(end)) return "start and end values must be finite";
   if (kind == ScheduleKind::kConstant && start != end)
     return "a constant schedule needs equal start and end values";
+  // Named after the field (and the JSON key) it checks, whatever the kind calls it.
   if (kind != ScheduleKind::kConstant && !positive_finite(span))
-    return std::string(kind == ScheduleKind::kExponential ? "time_constant" : "span") +
-           " must be a positive number";
+    return "span must be a positive number";
   return {};
 }
 

@@ -12,6 +12,7 @@
 // exponential (its asymptote) and cosine, the last point's value for piecewise.
 #pragma once
 
+#include <concepts>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -43,7 +44,12 @@ struct Schedule {
   static Schedule piecewise(std::vector<std::pair<double, double>> points);
 
   double value_at(double position) const;
-  double value_at(int64_t position) const { return value_at(static_cast<double>(position)); }
+  // Any integer position (episode, step counter); a template so that value_at(5) is not
+  // ambiguous between double and int64_t.
+  template <std::integral Integer>
+  double value_at(Integer position) const {
+    return value_at(static_cast<double>(position));
+  }
   double final_value() const;
 
   // Empty when usable, otherwise a message (without a field prefix).

@@ -106,9 +106,10 @@ std::string check_schedule(const Schedule& s) {
   if (!curriculum_kind(s.kind)) {
     return cat("a curriculum schedule is linear, exponential or constant, got ", to_string(s.kind));
   }
-  if (s.kind == ScheduleKind::kLinear && std::isfinite(s.start) && std::isfinite(s.end) &&
+  if (s.kind != ScheduleKind::kConstant && std::isfinite(s.start) && std::isfinite(s.end) &&
       !(s.span > 0.0 && std::isfinite(s.span))) {
-    return "decay_episodes must be a positive number";
+    return s.kind == ScheduleKind::kLinear ? "decay_episodes must be a positive number"
+                                           : "time_constant must be a positive number";
   }
   return s.check();
 }

@@ -51,10 +51,28 @@ TEST(Schedule, PiecewiseInterpolatesAndHoldsTheEnds) {
   EXPECT_EQ(step.value_at(int64_t{11}), 0.0);
 }
 
+// The removed nn::LrSchedule's linear warm-up (lr (k + 1) / W for update k < W) followed by a
+// linear decay is a piecewise schedule: base 1, warm-up 2 updates, decay to 0 at update 12.
+TEST(Schedule, WarmupThenDecayIsPiecewise) {
+  const Schedule w = Schedule::piecewise({{0, 0.5}, {1, 1.0}, {2, 1.0}, {12, 0.0}});
+  EXPECT_EQ(w.value_at(0), 0.5);
+  EXPECT_EQ(w.value_at(1), 1.0);
+  EXPECT_EQ(w.value_at(2), 1.0);
+  EXPECT_EQ(w.value_at(7), 0.5);
+  EXPECT_EQ(w.value_at(40), 0.0);
+}
+
+// Plain int positions resolve to the integer overload (and give the double overload's value).
+TEST(Schedule, IntegerPositionsOfAnyWidth) {
+  const Schedule l = Schedule::linear(1.0, 0.0, 10);
+  EXPECT_EQ(l.value_at(5), l.value_at(5.0));
+  EXPECT_EQ(l.value_at(uint32_t{5}), 0.5);
+}
+
 TEST(Schedule, CheckRefusesUnusableSchedules) {
   EXPECT_EQ(Schedule::linear(1, 0, 10).check(), "");
   EXPECT_NE(Schedule::linear(1, 0, 0).check(), "");
-  EXPECT_NE(Schedule::exponential(1, 0, -1).check(), "");
+  EXPECT_EQ(Schedule::exponential(1, 0, -1).check(), "span must be a positive number");
   EXPECT_NE(Schedule::linear(NAN, 0, 1).check(), "");
   EXPECT_NE(Schedule::piecewise({}).check(), "");
   EXPECT_NE(Schedule::piecewise({{10, 1}, {5, 0}}).check(), "");
@@ -76,6 +94,8 @@ TEST(Schedule, JsonRoundTripAndErrorsWithPointers) {
   EXPECT_EQ(message(json{{"kind", "linear"}, {"values", {1, 0}}}),
             "/p/eps/span: expected a positive number");
   EXPECT_EQ(message(json{{"kind", "linear"}, {"values", {1, 0}}, {"span", 0}}),
+            "/p/eps: span must be a positive number");
+  EXPECT_EQ(message(json{{"kind", "exponential"}, {"values", {1, 0}}, {"span", -3}}),
             "/p/eps: span must be a positive number");
   EXPECT_EQ(message(json{{"kind", "steps"}}).rfind("/p/eps/kind: unknown kind 'steps'", 0), 0u);
   EXPECT_EQ(message(json{{"kind", "linear"}, {"values", {1, 0}}, {"span", 5}, {"x", 1}}),

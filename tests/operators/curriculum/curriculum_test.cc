@@ -158,6 +158,15 @@ TEST(CurriculumAdd, ValidatesAndReplaces) {
   EXPECT_EQ(c.value_at("local_ratio", 3), 0.25);
 }
 
+// mf::Schedule's one `span` is reported under the curriculum's key for each kind.
+TEST(CurriculumAdd, NamesTheSpanByTheCurriculumKey) {
+  Curriculum c;
+  EXPECT_EQ(c.add("local_ratio", Schedule::exponential(1.0, 0.5, 0)),
+            "/local_ratio: time_constant must be a positive number");
+  EXPECT_EQ(c.add("local_ratio", Schedule::linear(1.0, 0.5, -1)),
+            "/local_ratio: decay_episodes must be a positive number");
+}
+
 // The curriculum's JSON knows linear, exponential and constant only, so it refuses the other
 // kinds of mf::Schedule rather than hold a schedule to_json() could not write back.
 TEST(CurriculumAdd, RefusesKindsWithoutACurriculumForm) {
