@@ -1187,7 +1187,7 @@ class Validator {
   void schedule(const json& j, Pipeline& p) {
     json cs = json::object();
     const json* s = get(j, "schedule");
-    Schedule& sc = p.schedule;
+    PipelineSchedule& sc = p.schedule;
     if (s == nullptr) {
       // Default: one episode running every graph once, in name order.
       cs["episodes"] = 1;

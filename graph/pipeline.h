@@ -70,7 +70,9 @@ struct EveryEntry {
   std::vector<ScheduleEntry> run;
 };
 
-struct Schedule {
+// The pipeline's "schedule" section (which graphs run per episode). Not mf::Schedule
+// (base/schedule.h), the scheduled value of training progress.
+struct PipelineSchedule {
   int64_t episodes = 1;
   std::vector<ScheduleEntry> episode;
   std::vector<EveryEntry> every;
@@ -99,7 +101,7 @@ struct Pipeline {
   std::vector<std::string> plugins;
   std::vector<ResourceSpec> resources;
   std::vector<GraphSpec> graphs;
-  Schedule schedule;
+  PipelineSchedule schedule;
   EvaluationSpec evaluation;
   nlohmann::json canonical;  // the pipeline with every default filled in
 

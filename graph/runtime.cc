@@ -137,7 +137,7 @@ Status Runtime::run_ticks(const std::string& name, int64_t n, int64_t episode) {
 }
 
 Status Runtime::run_episode(int64_t ep) {
-  const Schedule& s = pipeline_->schedule;
+  const PipelineSchedule& s = pipeline_->schedule;
   for (const auto& e : s.episode)
     for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
   for (const auto& every : s.every) {
@@ -149,7 +149,7 @@ Status Runtime::run_episode(int64_t ep) {
 }
 
 Status Runtime::run_schedule(const std::function<Status(int64_t)>& after_episode) {
-  const Schedule& s = pipeline_->schedule;
+  const PipelineSchedule& s = pipeline_->schedule;
   for (int64_t ep = 0; ep < s.episodes; ++ep) {
     MF_RETURN_IF_ERROR(run_episode(ep));
     if (after_episode) MF_RETURN_IF_ERROR(after_episode(ep));
