@@ -120,7 +120,7 @@ std::vector<std::pair<std::string, const json*>> plugin_list(Context& cx, const 
 void schedule(Context& cx, const json& j, Pipeline& p) {
   json cs = json::object();
   const json* s = get(j, "schedule");
-  Schedule& sc = p.schedule;
+  PipelineSchedule& sc = p.schedule;
   if (s == nullptr) {
     // Default: one episode running every graph once, in name order.
     cs["episodes"] = 1;
