@@ -74,23 +74,28 @@ void BM_ShuffleAndGatherEpoch(benchmark::State& state) {
 }
 BENCHMARK(BM_ShuffleAndGatherEpoch)->Arg(10)->Arg(128)->Arg(1024);
 
+// The report's setting: 10,000 transitions (133 episodes of 75 steps), batch 64.
 void BM_ReplaySample64(benchmark::State& state) {
   mf::rl::ReplayConfig c;
-  c.capacity = 10000;
+  c.capacity = 133;
+  c.episode_length = 75;
+  c.envs = 1;
   c.agents = 3;
   c.obs_dim = 18;
-  c.state_dim = 54;
   mf::rl::ReplayBuffer b(c);
-  std::vector<float> obs(3 * 18, 1.0f), st(54, 2.0f), rew(3, -1.0f);
-  std::vector<int32_t> act(3, 1);
-  std::vector<uint8_t> term(1, 0);
+  std::vector<float> obs(3 * 18, 1.0f), rew(3, -1.0f);
+  std::vector<int32_t> act(3, 1), term(1, 0);
   for (int k = 0; k < c.capacity; ++k) {
-    b.push(1, obs.data(), st.data(), act.data(), rew.data(), obs.data(), st.data(), term.data());
+    if (!b.begin_episodes().ok()) return state.SkipWithError("begin_episodes");
+    for (int t = 0; t < c.episode_length; ++t)
+      (void)b.write_step(t, obs.data(), act.data(), rew.data(), term.data());
+    (void)b.write_final(obs.data());
+    if (!b.commit().ok()) return state.SkipWithError("commit");
   }
-  mf::rl::ReplayBatch batch(c, 64);
+  mf::rl::TransitionBatch batch(c, 64);
   uint64_t u = 0;
   for (auto _ : state) {
-    b.sample(1, u++, 64, batch);
+    b.sample_transitions(mf::rng::StreamKey::make(1, 2, u++, 0), 64, batch);
     benchmark::DoNotOptimize(batch.obs.data());
   }
   state.SetItemsProcessed(state.iterations() * 64);

@@ -1,108 +1,270 @@
 #include "operators/rl/replay_buffer.h"
 
+#include <algorithm>
+#include <cstddef>
 #include <cstring>
-
-#include "base/counter_rng.h"
+#include <utility>
 
 namespace mf::rl {
 
 std::string ReplayConfig::check() const {
-  if (capacity <= 0) return "replay: capacity must be positive";
-  if (agents <= 0) return "replay: agents must be positive";
-  if (obs_dim <= 0) return "replay: obs_dim must be positive";
-  if (state_dim < 0) return "replay: state_dim must be >= 0";
-  return {};
+  if (episode_length <= 0) return "episode_length must be positive";
+  if (envs <= 0) return "envs must be positive";
+  if (agents <= 0) return "agents must be positive";
+  if (obs_dim <= 0) return "obs_dim must be positive";
+  if (capacity <= 0) return "capacity must be positive";
+  return "";
 }
 
-ReplayBatch::ReplayBatch(const ReplayConfig& c, int max_batch)
+std::string ReplayConfig::check_writable() const {
+  if (capacity < envs)
+    return "capacity (" + std::to_string(capacity) + " episodes) must hold at least the " +
+           std::to_string(envs) + " episodes written together (one per env)";
+  return "";
+}
+
+TransitionBatch::TransitionBatch(const ReplayConfig& c, int max_batch)
     : obs(static_cast<Eigen::Index>(max_batch) * c.agents, c.obs_dim),
       next_obs(static_cast<Eigen::Index>(max_batch) * c.agents, c.obs_dim),
-      state(max_batch, c.state_dim),
-      next_state(max_batch, c.state_dim),
-      actions(static_cast<size_t>(max_batch) * c.agents),
+      actions(static_cast<size_t>(max_batch) * c.agents, 0),
       rewards(static_cast<Eigen::Index>(max_batch) * c.agents),
       terminated(max_batch),
-      slots(static_cast<size_t>(max_batch)) {}
+      drawn(static_cast<size_t>(max_batch), 0) {}
 
-ReplayBuffer::ReplayBuffer(const ReplayConfig& c)
-    : config_(c),
-      obs_stride_(static_cast<int64_t>(c.agents) * c.obs_dim),
-      state_stride_(c.state_dim) {
-  const size_t cap = static_cast<size_t>(c.capacity);
-  obs_.assign(cap * obs_stride_, 0.0f);
-  next_obs_.assign(cap * obs_stride_, 0.0f);
-  state_.assign(cap * state_stride_, 0.0f);
-  next_state_.assign(cap * state_stride_, 0.0f);
-  rewards_.assign(cap * c.agents, 0.0f);
-  actions_.assign(cap * c.agents, 0);
-  terminated_.assign(cap, 0);
+EpisodeBatch::EpisodeBatch(const ReplayConfig& c, int max_batch)
+    : obs(static_cast<Eigen::Index>(c.episode_length + 1) * max_batch * c.agents, c.obs_dim),
+      actions(static_cast<size_t>(c.episode_length) * max_batch * c.agents, 0),
+      rewards(static_cast<Eigen::Index>(c.episode_length) * max_batch * c.agents),
+      terminated(static_cast<Eigen::Index>(c.episode_length) * max_batch),
+      drawn(static_cast<size_t>(max_batch), 0) {}
+
+ReplayBuffer::ReplayBuffer(const ReplayConfig& config) : config_(config) {}
+
+void ReplayBuffer::allocate() {
+  const size_t slots = static_cast<size_t>(config_.capacity);
+  const size_t steps = slots * static_cast<size_t>(config_.episode_length);
+  obs_.assign(slots * static_cast<size_t>(config_.floats_per_slot()), 0.0f);
+  actions_.assign(steps * static_cast<size_t>(config_.agents), 0);
+  rewards_.assign(steps * static_cast<size_t>(config_.agents), 0.0f);
+  terminated_.assign(steps, 0);
 }
 
 void ReplayBuffer::clear() {
-  size_ = 0;
-  head_ = 0;
-  pushed_ = 0;
+  size_ = head_ = pushed_ = 0;
+  writing_ = false;
+  steps_written_ = 0;
+  final_written_ = false;
 }
 
-void ReplayBuffer::push(int envs, const float* obs, const float* state, const int32_t* actions,
-                        const float* rewards, const float* next_obs, const float* next_state,
-                        const uint8_t* terminated) {
-  const size_t os = static_cast<size_t>(obs_stride_);
-  const size_t ss = static_cast<size_t>(state_stride_);
-  const size_t N = static_cast<size_t>(config_.agents);
-  for (int e = 0; e < envs; ++e) {
-    const size_t h = static_cast<size_t>(head_);
-    const size_t ue = static_cast<size_t>(e);
-    std::memcpy(obs_.data() + h * os, obs + ue * os, os * sizeof(float));
-    std::memcpy(next_obs_.data() + h * os, next_obs + ue * os, os * sizeof(float));
-    if (ss != 0) {
-      std::memcpy(state_.data() + h * ss, state + ue * ss, ss * sizeof(float));
-      std::memcpy(next_state_.data() + h * ss, next_state + ue * ss, ss * sizeof(float));
+Status ReplayBuffer::begin_episodes() {
+  if (writing_) return Status::error("replay: begin_episodes while the previous episodes are open");
+  if (std::string e = config_.check_writable(); !e.empty()) return Status::error("replay: " + e);
+  if (!allocated()) allocate();
+  // The E slots about to be overwritten leave the sampleable set now.
+  size_ = std::min<int64_t>(size_, config_.capacity - config_.envs);
+  writing_ = true;
+  steps_written_ = 0;
+  final_written_ = false;
+  return Status();
+}
+
+Status ReplayBuffer::write_step(int t, const float* obs, const int32_t* actions,
+                                const float* rewards, const int32_t* terminated) {
+  if (!writing_) return Status::error("replay: write_step without begin_episodes");
+  if (t != steps_written_ || t >= config_.episode_length)
+    return Status::error("replay: step " + std::to_string(t) + " written, expected step " +
+                         std::to_string(steps_written_) + " of " +
+                         std::to_string(config_.episode_length));
+  const int N = config_.agents, d = config_.obs_dim, T = config_.episode_length;
+  for (int e = 0; e < config_.envs; ++e) {
+    const int64_t slot = (head_ + e) % config_.capacity;
+    std::memcpy(obs_.data() + slot * config_.floats_per_slot() + static_cast<int64_t>(t) * N * d,
+                obs + static_cast<int64_t>(e) * N * d, sizeof(float) * N * d);
+    const int64_t step = slot * T + t;
+    std::memcpy(actions_.data() + step * N, actions + static_cast<int64_t>(e) * N,
+                sizeof(int32_t) * N);
+    std::memcpy(rewards_.data() + step * N, rewards + static_cast<int64_t>(e) * N,
+                sizeof(float) * N);
+    terminated_[static_cast<size_t>(step)] = terminated[e] != 0 ? 1 : 0;
+  }
+  ++steps_written_;
+  return Status();
+}
+
+Status ReplayBuffer::write_final(const float* obs) {
+  if (!writing_) return Status::error("replay: write_final without begin_episodes");
+  const int N = config_.agents, d = config_.obs_dim, T = config_.episode_length;
+  for (int e = 0; e < config_.envs; ++e) {
+    const int64_t slot = (head_ + e) % config_.capacity;
+    std::memcpy(obs_.data() + slot * config_.floats_per_slot() + static_cast<int64_t>(T) * N * d,
+                obs + static_cast<int64_t>(e) * N * d, sizeof(float) * N * d);
+  }
+  final_written_ = true;
+  return Status();
+}
+
+Status ReplayBuffer::commit() {
+  if (!writing_) return Status::error("replay: commit without begin_episodes");
+  if (steps_written_ != config_.episode_length || !final_written_)
+    return Status::error("replay: commit after " + std::to_string(steps_written_) + " of " +
+                         std::to_string(config_.episode_length) + " steps" +
+                         (final_written_ ? "" : " and without the final observation"));
+  head_ = (head_ + config_.envs) % config_.capacity;
+  size_ += config_.envs;
+  pushed_ += config_.envs;
+  writing_ = false;
+  return Status();
+}
+
+int64_t ReplayBuffer::slot_of(int64_t k) const {
+  return ((head_ - size_ + k) % config_.capacity + config_.capacity) % config_.capacity;
+}
+
+const float* ReplayBuffer::obs(int64_t slot, int t) const {
+  return obs_.data() + slot * config_.floats_per_slot() +
+         static_cast<int64_t>(t) * config_.agents * config_.obs_dim;
+}
+const int32_t* ReplayBuffer::actions(int64_t slot, int t) const {
+  return actions_.data() + (slot * config_.episode_length + t) * config_.agents;
+}
+const float* ReplayBuffer::rewards(int64_t slot, int t) const {
+  return rewards_.data() + (slot * config_.episode_length + t) * config_.agents;
+}
+
+void ReplayBuffer::sample_transitions(rng::StreamKey key, int batch, TransitionBatch& out) const {
+  const int B = std::min<int>(batch, static_cast<int>(out.drawn.size()));
+  out.rows = transitions() == 0 ? 0 : B;
+  const int N = config_.agents, d = config_.obs_dim, T = config_.episode_length;
+  const size_t nd = sizeof(float) * N * d;
+  for (int b = 0; b < out.rows; ++b) {
+    const auto j = static_cast<int64_t>(key.uniform(static_cast<uint64_t>(b), 0, 0) *
+                                        static_cast<double>(transitions()));
+    const int64_t k = j / T;
+    const int t = static_cast<int>(j % T);
+    const int64_t slot = slot_of(k);
+    out.drawn[static_cast<size_t>(b)] = j;
+    std::memcpy(out.obs.data() + static_cast<int64_t>(b) * N * d, obs(slot, t), nd);
+    std::memcpy(out.next_obs.data() + static_cast<int64_t>(b) * N * d, obs(slot, t + 1), nd);
+    std::memcpy(out.actions.data() + static_cast<int64_t>(b) * N, actions(slot, t),
+                sizeof(int32_t) * N);
+    std::memcpy(out.rewards.data() + static_cast<int64_t>(b) * N, rewards(slot, t),
+                sizeof(float) * N);
+    out.terminated[b] = terminated_[static_cast<size_t>(slot * T + t)] != 0 ? 1.0f : 0.0f;
+  }
+}
+
+void ReplayBuffer::sample_episodes(rng::StreamKey key, int batch, EpisodeBatch& out) const {
+  const int B = std::min<int>(batch, static_cast<int>(out.drawn.size()));
+  out.rows = size_ == 0 ? 0 : B;
+  const int N = config_.agents, d = config_.obs_dim, T = config_.episode_length;
+  const size_t nd = sizeof(float) * N * d;
+  for (int b = 0; b < out.rows; ++b) {
+    const auto k = static_cast<int64_t>(key.uniform(static_cast<uint64_t>(b), 0, 0) *
+                                        static_cast<double>(size_));
+    const int64_t slot = slot_of(k);
+    out.drawn[static_cast<size_t>(b)] = k;
+    for (int t = 0; t <= T; ++t)
+      std::memcpy(out.obs.data() + (static_cast<int64_t>(t) * out.rows + b) * N * d, obs(slot, t),
+                  nd);
+    for (int t = 0; t < T; ++t) {
+      const int64_t row = (static_cast<int64_t>(t) * out.rows + b) * N;
+      std::memcpy(out.actions.data() + row, actions(slot, t), sizeof(int32_t) * N);
+      std::memcpy(out.rewards.data() + row, rewards(slot, t), sizeof(float) * N);
+      out.terminated[static_cast<int64_t>(t) * out.rows + b] =
+          terminated_[static_cast<size_t>(slot * T + t)] != 0 ? 1.0f : 0.0f;
     }
-    std::memcpy(actions_.data() + h * N, actions + ue * N, N * sizeof(int32_t));
-    std::memcpy(rewards_.data() + h * N, rewards + ue * N, N * sizeof(float));
-    terminated_[h] = terminated[e] != 0 ? 1 : 0;
-    head_ = (head_ + 1) % config_.capacity;
-    if (size_ < config_.capacity) ++size_;
-    ++pushed_;
   }
 }
 
-void ReplayBuffer::sample(uint64_t seed, uint64_t update, int batch, ReplayBatch& out) const {
-  static constexpr uint64_t kStream = rng::stream_id("rl.replay");
-  const rng::StreamKey key = rng::StreamKey::make(seed, kStream, update, 0);
-  const uint32_t n = static_cast<uint32_t>(size_);
-  if (n == 0) {
-    out.rows = 0;
-    return;
-  }
-  if (batch > static_cast<int>(out.slots.size())) batch = static_cast<int>(out.slots.size());
-  for (int b = 0; b < batch; ++b) {
-    out.slots[static_cast<size_t>(b)] =
-        static_cast<int32_t>(key.below(n, 0, 0, static_cast<uint64_t>(b)));
-  }
-  gather(out.slots.data(), batch, out);
+int64_t ReplayBuffer::slots_in_use() const {
+  // Slots are claimed in order from 0, so everything ever written lies below this bound.
+  return std::min<int64_t>(config_.capacity, pushed_ + (writing_ ? config_.envs : 0));
 }
 
-void ReplayBuffer::gather(const int32_t* slots, int batch, ReplayBatch& out) const {
-  const size_t os = static_cast<size_t>(obs_stride_);
-  const size_t ss = static_cast<size_t>(state_stride_);
-  const size_t N = static_cast<size_t>(config_.agents);
-  for (int b = 0; b < batch; ++b) {
-    const size_t s = static_cast<size_t>(slots[b]);
-    const size_t ub = static_cast<size_t>(b);
-    if (slots != out.slots.data()) out.slots[ub] = slots[b];
-    std::memcpy(out.obs.data() + ub * os, obs_.data() + s * os, os * sizeof(float));
-    std::memcpy(out.next_obs.data() + ub * os, next_obs_.data() + s * os, os * sizeof(float));
-    if (ss != 0) {
-      std::memcpy(out.state.data() + ub * ss, state_.data() + s * ss, ss * sizeof(float));
-      std::memcpy(out.next_state.data() + ub * ss, next_state_.data() + s * ss, ss * sizeof(float));
-    }
-    std::memcpy(out.actions.data() + ub * N, actions_.data() + s * N, N * sizeof(int32_t));
-    std::memcpy(out.rewards.data() + ub * N, rewards_.data() + s * N, N * sizeof(float));
-    out.terminated[static_cast<Eigen::Index>(b)] = terminated_[s] != 0 ? 1.0f : 0.0f;
+namespace {
+
+Tensor tensor_of(DType dtype, std::initializer_list<int64_t> dims, const void* data, size_t bytes) {
+  Tensor t(dtype, Shape(dims));
+  std::memcpy(t.data<std::byte>(), data, bytes);
+  return t;
+}
+
+Status read_tensor(const StateDict& dict, const std::string& name, DType dtype, const Shape& shape,
+                   void* out, size_t bytes) {
+  auto it = dict.tensors.find(name);
+  if (it == dict.tensors.end()) return Status::error("replay state: missing tensor '" + name + "'");
+  if (it->second.dtype() != dtype || it->second.shape() != shape)
+    return Status::error("replay state: tensor '" + name + "' is " +
+                         std::string(it->second.type_key()) + " " + it->second.shape().to_string() +
+                         ", expected " + std::string(dtype_type_key(dtype)) + " " +
+                         shape.to_string());
+  std::memcpy(out, it->second.data<std::byte>(), bytes);
+  return Status();
+}
+
+}  // namespace
+
+void ReplayBuffer::save(StateDict& dict, const std::string& p) const {
+  const int64_t S = slots_in_use();
+  const int64_t T = config_.episode_length, N = config_.agents, d = config_.obs_dim;
+  dict.ints[p + ".size"] = size_;
+  dict.ints[p + ".head"] = head_;
+  dict.ints[p + ".pushed"] = pushed_;
+  dict.ints[p + ".slots"] = S;
+  dict.ints[p + ".capacity"] = config_.capacity;
+  if (S == 0) return;
+  dict.tensors[p + ".obs"] =
+      tensor_of(DType::kF32, {S, (T + 1) * N, d}, obs_.data(), sizeof(float) * S * (T + 1) * N * d);
+  dict.tensors[p + ".actions"] =
+      tensor_of(DType::kI32, {S, T * N}, actions_.data(), sizeof(int32_t) * S * T * N);
+  dict.tensors[p + ".rewards"] =
+      tensor_of(DType::kF32, {S, T * N}, rewards_.data(), sizeof(float) * S * T * N);
+  dict.tensors[p + ".terminated"] =
+      tensor_of(DType::kI32, {S, T}, terminated_.data(), sizeof(int32_t) * S * T);
+}
+
+Status ReplayBuffer::load(const StateDict& dict, const std::string& p) {
+  int64_t size = 0, head = 0, pushed = 0, S = 0;
+  MF_RETURN_IF_ERROR(dict.get_int(p + ".size", size));
+  MF_RETURN_IF_ERROR(dict.get_int(p + ".head", head));
+  MF_RETURN_IF_ERROR(dict.get_int(p + ".pushed", pushed));
+  MF_RETURN_IF_ERROR(dict.get_int(p + ".slots", S));
+  const int64_t cap = config_.capacity;
+  int64_t saved_cap = 0;
+  MF_RETURN_IF_ERROR(dict.get_int(p + ".capacity", saved_cap));
+  if (saved_cap != cap)
+    return Status::error("replay state: saved by a buffer of " + std::to_string(saved_cap) +
+                         " episodes, this one holds " + std::to_string(cap));
+  if (size < 0 || size > cap || head < 0 || head >= cap || pushed < size || S < 0 || S > cap ||
+      size > S)
+    return Status::error("replay state: size " + std::to_string(size) + ", head " +
+                         std::to_string(head) + ", pushed " + std::to_string(pushed) + ", slots " +
+                         std::to_string(S) + " do not fit a buffer of " + std::to_string(cap) +
+                         " episodes");
+  clear();
+  if (S > 0) {
+    const int64_t T = config_.episode_length, N = config_.agents, d = config_.obs_dim;
+    std::vector<float> obs(static_cast<size_t>(cap * (T + 1) * N * d), 0.0f);
+    std::vector<float> rew(static_cast<size_t>(cap * T * N), 0.0f);
+    std::vector<int32_t> act(static_cast<size_t>(cap * T * N), 0),
+        term(static_cast<size_t>(cap * T), 0);
+    MF_RETURN_IF_ERROR(read_tensor(dict, p + ".obs", DType::kF32, Shape({S, (T + 1) * N, d}),
+                                   obs.data(), sizeof(float) * S * (T + 1) * N * d));
+    MF_RETURN_IF_ERROR(read_tensor(dict, p + ".actions", DType::kI32, Shape({S, T * N}), act.data(),
+                                   sizeof(int32_t) * S * T * N));
+    MF_RETURN_IF_ERROR(read_tensor(dict, p + ".rewards", DType::kF32, Shape({S, T * N}), rew.data(),
+                                   sizeof(float) * S * T * N));
+    MF_RETURN_IF_ERROR(read_tensor(dict, p + ".terminated", DType::kI32, Shape({S, T}), term.data(),
+                                   sizeof(int32_t) * S * T));
+    obs_ = std::move(obs);
+    rewards_ = std::move(rew);
+    actions_ = std::move(act);
+    terminated_ = std::move(term);
   }
-  out.rows = batch;
+  size_ = size;
+  head_ = head;
+  pushed_ = pushed;
+  return Status();
 }
 
 }  // namespace mf::rl

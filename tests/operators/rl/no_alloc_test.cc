@@ -72,21 +72,31 @@ TEST(NoAllocation, PpoUpdatePathAllocatesNothingAfterConstruction) {
   EXPECT_EQ(g_allocations.load() - before, 0);
 }
 
-TEST(NoAllocation, ReplayPushAndSampleAllocateNothing) {
+TEST(NoAllocation, ReplayWriteAndSampleAllocateNothing) {
   ReplayConfig c;
-  c.capacity = 100;
+  c.capacity = 12;
+  c.episode_length = 5;
+  c.envs = 4;
   c.agents = 3;
   c.obs_dim = 18;
-  c.state_dim = 54;
   ReplayBuffer b(c);
-  ReplayBatch batch(c, 64);
-  std::vector<float> obs(4 * 3 * 18, 1.0f), st(4 * 54, 2.0f), rew(4 * 3, -1.0f);
-  std::vector<int32_t> act(4 * 3, 1);
-  std::vector<uint8_t> term(4, 0);
+  TransitionBatch transitions(c, 64);
+  EpisodeBatch episodes(c, 8);
+  std::vector<float> obs(4 * 3 * 18, 1.0f), rew(4 * 3, -1.0f);
+  std::vector<int32_t> act(4 * 3, 1), term(4, 0);
+  auto write = [&] {
+    ASSERT_TRUE(b.begin_episodes().ok());
+    for (int t = 0; t < c.episode_length; ++t)
+      ASSERT_TRUE(b.write_step(t, obs.data(), act.data(), rew.data(), term.data()).ok());
+    ASSERT_TRUE(b.write_final(obs.data()).ok());
+    ASSERT_TRUE(b.commit().ok());
+  };
+  write();  // the first write allocates the storage
   const long before = g_allocations.load();
-  for (int k = 0; k < 40; ++k) {
-    b.push(4, obs.data(), st.data(), act.data(), rew.data(), obs.data(), st.data(), term.data());
-    b.sample(1, k, 64, batch);
+  for (int k = 0; k < 10; ++k) {
+    write();
+    b.sample_transitions(rng::StreamKey::make(1, 2, static_cast<uint64_t>(k), 0), 64, transitions);
+    b.sample_episodes(rng::StreamKey::make(1, 3, static_cast<uint64_t>(k), 0), 8, episodes);
   }
   EXPECT_EQ(g_allocations.load() - before, 0);
 }

@@ -2,143 +2,247 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 namespace mf::rl {
 namespace {
 
-ReplayConfig config(int capacity) {
+ReplayConfig config(int capacity, int envs) {
   ReplayConfig c;
   c.capacity = capacity;
+  c.episode_length = 4;
+  c.envs = envs;
   c.agents = 2;
   c.obs_dim = 3;
-  c.state_dim = 4;
   return c;
 }
 
-// Pushes `envs` transitions whose every field encodes the transition id `first + e`.
-void push_tagged(ReplayBuffer& b, int envs, int first) {
-  const auto& c = b.config();
-  std::vector<float> obs(envs * c.agents * c.obs_dim), next(obs.size());
-  std::vector<float> st(envs * c.state_dim), nst(st.size()), rew(envs * c.agents);
-  std::vector<int32_t> act(envs * c.agents);
-  std::vector<uint8_t> term(envs);
-  for (int e = 0; e < envs; ++e) {
-    const int id = first + e;
-    for (int i = 0; i < c.agents; ++i) {
-      for (int d = 0; d < c.obs_dim; ++d) {
-        obs[(e * c.agents + i) * c.obs_dim + d] = static_cast<float>(id);
-        next[(e * c.agents + i) * c.obs_dim + d] = static_cast<float>(id) + 0.5f;
-      }
-      act[e * c.agents + i] = id * 10 + i;
-      rew[e * c.agents + i] = -static_cast<float>(id);
-    }
-    for (int d = 0; d < c.state_dim; ++d) {
-      st[e * c.state_dim + d] = static_cast<float>(id) + 0.25f;
-      nst[e * c.state_dim + d] = static_cast<float>(id) + 0.75f;
-    }
-    term[e] = (id % 7 == 0) ? 1 : 0;
-  }
-  b.push(envs, obs.data(), st.data(), act.data(), rew.data(), next.data(), nst.data(), term.data());
+// Value encoding (episode id, step, agent, feature) so every read can be checked.
+float tag(int id, int t, int i, int d) {
+  return static_cast<float>(id * 1000 + t * 100 + i * 10 + d);
 }
 
-TEST(ReplayBuffer, RingWrapsAroundOverwritingOldest) {
-  ReplayBuffer b(config(5));
-  push_tagged(b, 3, 0);  // ids 0..2
-  EXPECT_EQ(b.size(), 3);
-  push_tagged(b, 4, 3);  // ids 3..6: 5 and 6 overwrite slots 0 and 1
+// Writes and commits E episodes with ids first .. first+E-1.
+void write_tagged(ReplayBuffer& b, int first) {
+  const ReplayConfig& c = b.config();
+  const int E = c.envs, N = c.agents, D = c.obs_dim;
+  ASSERT_TRUE(b.begin_episodes().ok());
+  std::vector<float> obs(E * N * D), rew(E * N);
+  std::vector<int32_t> act(E * N), term(E, 0);
+  auto fill_obs = [&](int t) {
+    for (int e = 0; e < E; ++e)
+      for (int i = 0; i < N; ++i)
+        for (int d = 0; d < D; ++d) obs[(e * N + i) * D + d] = tag(first + e, t, i, d);
+  };
+  for (int t = 0; t < c.episode_length; ++t) {
+    fill_obs(t);
+    for (int e = 0; e < E; ++e) {
+      for (int i = 0; i < N; ++i) {
+        act[e * N + i] = (first + e) * 10 + t;
+        rew[e * N + i] = -static_cast<float>(first + e) - 0.5f * static_cast<float>(i);
+      }
+      term[e] = (t == c.episode_length - 1 && (first + e) % 2 == 1) ? 1 : 0;
+    }
+    ASSERT_TRUE(b.write_step(t, obs.data(), act.data(), rew.data(), term.data()).ok());
+  }
+  fill_obs(c.episode_length);
+  ASSERT_TRUE(b.write_final(obs.data()).ok());
+  ASSERT_TRUE(b.commit().ok());
+}
+
+// The episode id stored in a slot (read back from its first observation).
+int id_of(const ReplayBuffer& b, int64_t slot) {
+  return static_cast<int>(b.obs(slot, 0)[0]) / 1000;
+}
+
+TEST(ReplayBuffer, ConfigCheckNamesTheProblem) {
+  EXPECT_EQ(config(1, 2).check(), "");  // may be loaded and sampled, not written
+  EXPECT_NE(config(1, 2).check_writable().find("capacity"), std::string::npos);
+  ReplayBuffer small(config(1, 2));
+  EXPECT_FALSE(small.begin_episodes().ok());
+  EXPECT_FALSE(small.allocated());
+  ReplayConfig c = config(8, 2);
+  EXPECT_EQ(c.check(), "");
+  c.episode_length = 0;
+  EXPECT_NE(c.check().find("episode_length"), std::string::npos);
+}
+
+TEST(ReplayBuffer, AllocatesOnlyWhenFirstWritten) {
+  ReplayBuffer b(config(8, 2));
+  EXPECT_FALSE(b.allocated());
+  write_tagged(b, 0);
+  EXPECT_TRUE(b.allocated());
+  EXPECT_EQ(b.size(), 2);
+  EXPECT_EQ(b.transitions(), 8);
+}
+
+TEST(ReplayBuffer, WrapsKeepingTheNewestEpisodes) {
+  ReplayBuffer b(config(5, 2));  // capacity not a multiple of E: slots wrap mid-group
+  for (int g = 0; g < 4; ++g) write_tagged(b, 2 * g);  // ids 0..7
   EXPECT_EQ(b.size(), 5);
-  EXPECT_EQ(b.total_pushed(), 7);
-  EXPECT_EQ(b.next_slot(), 2);
-  const int expected_id[5] = {5, 6, 2, 3, 4};
-  for (int s = 0; s < 5; ++s) {
-    EXPECT_EQ(b.obs(s)[0], static_cast<float>(expected_id[s])) << s;
-    EXPECT_EQ(b.actions(s)[1], expected_id[s] * 10 + 1) << s;
-  }
+  EXPECT_EQ(b.total_pushed(), 8);
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(id_of(b, b.slot_of(k)), 3 + k) << k;  // oldest first
 }
 
-TEST(ReplayBuffer, GatherReturnsWholeTransitionsConsistently) {
-  ReplayBuffer b(config(16));
-  push_tagged(b, 10, 0);
-  ReplayBatch batch(b.config(), 4);
-  const int32_t slots[3] = {7, 0, 7};
-  b.gather(slots, 3, batch);
-  ASSERT_EQ(batch.rows, 3);
-  for (int k = 0; k < 3; ++k) {
-    const float id = static_cast<float>(slots[k]);
-    for (int i = 0; i < 2; ++i) {
-      for (int d = 0; d < 3; ++d) {
-        EXPECT_EQ(batch.obs(k * 2 + i, d), id);
-        EXPECT_EQ(batch.next_obs(k * 2 + i, d), id + 0.5f);
+TEST(ReplayBuffer, OpenEpisodesAreNotSampleable) {
+  ReplayBuffer b(config(4, 2));
+  write_tagged(b, 0);
+  write_tagged(b, 2);
+  ASSERT_TRUE(b.begin_episodes().ok());  // full: the two oldest leave now
+  EXPECT_EQ(b.size(), 2);
+  for (int k = 0; k < 2; ++k) EXPECT_EQ(id_of(b, b.slot_of(k)), 2 + k);
+  EXPECT_FALSE(b.begin_episodes().ok());
+  EXPECT_FALSE(b.commit().ok());  // no step written
+}
+
+TEST(ReplayBuffer, StepOrderIsEnforced) {
+  ReplayBuffer b(config(4, 1));
+  ASSERT_TRUE(b.begin_episodes().ok());
+  std::vector<float> obs(6), rew(2);
+  std::vector<int32_t> act(2), term(1);
+  EXPECT_FALSE(b.write_step(1, obs.data(), act.data(), rew.data(), term.data()).ok());
+  EXPECT_TRUE(b.write_step(0, obs.data(), act.data(), rew.data(), term.data()).ok());
+}
+
+TEST(ReplayBuffer, TransitionsDeriveNextObservationAndState) {
+  ReplayBuffer b(config(6, 2));
+  write_tagged(b, 0);
+  write_tagged(b, 2);
+  TransitionBatch batch(b.config(), 32);
+  b.sample_transitions(rng::StreamKey::make(7, 1, 0, 0), 32, batch);
+  ASSERT_EQ(batch.rows, 32);
+  const int N = 2, D = 3, T = 4;
+  for (int r = 0; r < batch.rows; ++r) {
+    const int64_t j = batch.drawn[r];
+    const int id = static_cast<int>(j / T), t = static_cast<int>(j % T);  // k == id here
+    for (int i = 0; i < N; ++i) {
+      for (int d = 0; d < D; ++d) {
+        EXPECT_EQ(batch.obs((r * N + i), d), tag(id, t, i, d));
+        EXPECT_EQ(batch.next_obs((r * N + i), d), tag(id, t + 1, i, d));
       }
-      EXPECT_EQ(batch.actions[k * 2 + i], slots[k] * 10 + i);
-      EXPECT_EQ(batch.rewards(k * 2 + i), -id);
+      EXPECT_EQ(batch.actions[r * N + i], id * 10 + t);
+      EXPECT_EQ(batch.rewards[r * N + i], -static_cast<float>(id) - 0.5f * i);
     }
-    EXPECT_EQ(batch.state(k, 3), id + 0.25f);
-    EXPECT_EQ(batch.next_state(k, 0), id + 0.75f);
-    EXPECT_EQ(batch.terminated(k), slots[k] % 7 == 0 ? 1.0f : 0.0f);
+    EXPECT_EQ(batch.terminated[r], (t == T - 1 && id % 2 == 1) ? 1.0f : 0.0f);
+    // The state of row r is its N observations side by side: obs data rows r*N .. r*N+N-1.
+    EXPECT_EQ(batch.obs.data()[(r * N + 1) * D], tag(id, t, 1, 0));
   }
 }
 
-TEST(ReplayBuffer, SamplingIsDeterministicByKeyAndDiffersByUpdate) {
-  ReplayBuffer b(config(100));
-  push_tagged(b, 100, 0);
-  ReplayBatch x(b.config(), 64), y(b.config(), 64);
-  b.sample(3, 17, 64, x);
-  b.sample(3, 17, 64, y);
-  EXPECT_EQ(x.slots, y.slots);
-  b.sample(3, 18, 64, y);
-  EXPECT_NE(x.slots, y.slots);
-}
-
-TEST(ReplayBuffer, SamplesOnlyValidSlotsBeforeFull) {
-  ReplayBuffer b(config(1000));
-  push_tagged(b, 13, 0);
-  ReplayBatch batch(b.config(), 64);
-  for (int u = 0; u < 50; ++u) {
-    b.sample(1, u, 64, batch);
-    for (int32_t s : batch.slots) {
-      ASSERT_GE(s, 0);
-      ASSERT_LT(s, 13);
-    }
+TEST(ReplayBuffer, EpisodesAreTimeMajor) {
+  ReplayBuffer b(config(6, 2));
+  write_tagged(b, 0);
+  write_tagged(b, 2);
+  EpisodeBatch batch(b.config(), 5);
+  b.sample_episodes(rng::StreamKey::make(3, 1, 2, 0), 5, batch);
+  ASSERT_EQ(batch.rows, 5);
+  const int B = 5, N = 2, T = 4;
+  for (int r = 0; r < B; ++r) {
+    const int id = static_cast<int>(batch.drawn[r]);
+    for (int t = 0; t <= T; ++t) EXPECT_EQ(batch.obs(((t * B + r) * N + 1), 2), tag(id, t, 1, 2));
+    for (int t = 0; t < T; ++t) EXPECT_EQ(batch.actions[(t * B + r) * N], id * 10 + t);
   }
 }
 
-// Chi-square over 20 slots, 2,000 batches of 64 draws (fixed seed).
-TEST(ReplayBuffer, SamplingIsUniformOverStoredTransitions) {
-  const int n = 20;
-  ReplayBuffer b(config(n));
-  push_tagged(b, n + 7, 0);  // wrapped
-  ReplayBatch batch(b.config(), 64);
-  std::vector<int> count(n, 0);
-  const int updates = 2000;
-  for (int u = 0; u < updates; ++u) {
-    b.sample(11, u, 64, batch);
-    for (int32_t s : batch.slots) ++count[s];
-  }
-  const double expected = updates * 64.0 / n;
-  double chi2 = 0.0;
-  for (int c : count) chi2 += (c - expected) * (c - expected) / expected;
-  EXPECT_LT(chi2, 43.82);  // p = 0.001 for 19 degrees of freedom
-}
-
-TEST(ReplayBuffer, SamplingEmptyBufferYieldsNoRowsAndBatchIsClamped) {
-  ReplayBuffer b(config(10));
-  ReplayBatch batch(b.config(), 8);
-  batch.rows = 5;
-  b.sample(1, 0, 8, batch);
+TEST(ReplayBuffer, EmptyBufferSamplesNothing) {
+  ReplayBuffer b(config(4, 1));
+  TransitionBatch batch(b.config(), 8);
+  b.sample_transitions(rng::StreamKey::make(1, 1, 0, 0), 8, batch);
   EXPECT_EQ(batch.rows, 0);
-  push_tagged(b, 3, 0);
-  b.sample(1, 0, 100, batch);
-  EXPECT_EQ(batch.rows, 8);
 }
 
-TEST(ReplayConfig, RejectsBadSizes) {
-  ReplayConfig c = config(0);
-  EXPECT_FALSE(c.check().empty());
-  c.capacity = 10;
-  EXPECT_TRUE(c.check().empty());
+// Uniformity over all committed transitions: chi-square with a fixed seed, 1000 draws per cell.
+TEST(ReplayBuffer, TransitionSamplingIsUniform) {
+  ReplayBuffer b(config(5, 1));
+  for (int id = 0; id < 7; ++id) write_tagged(b, id);  // wrapped: 5 episodes x 4 steps = 20 cells
+  const int cells = 20, per_batch = 200, batches = 100;
+  std::vector<int> count(cells, 0);
+  TransitionBatch batch(b.config(), per_batch);
+  for (int u = 0; u < batches; ++u) {
+    b.sample_transitions(rng::StreamKey::make(11, 5, static_cast<uint64_t>(u), 0), per_batch,
+                         batch);
+    for (int r = 0; r < batch.rows; ++r) ++count[static_cast<size_t>(batch.drawn[r])];
+  }
+  const double expected = static_cast<double>(per_batch) * batches / cells;
+  double chi2 = 0;
+  for (int c : count) chi2 += (c - expected) * (c - expected) / expected;
+  EXPECT_LT(chi2, 43.8);  // 99.9% quantile of chi-square with 19 degrees of freedom
+  EXPECT_GT(chi2, 3.0);   // far too even would mean it is not drawing at random
+}
+
+TEST(ReplayBuffer, SameKeysSameDraws) {
+  ReplayBuffer b(config(6, 2));
+  write_tagged(b, 0);
+  TransitionBatch x(b.config(), 16), y(b.config(), 16);
+  b.sample_transitions(rng::StreamKey::make(5, 9, 3, 1), 16, x);
+  b.sample_transitions(rng::StreamKey::make(5, 9, 3, 1), 16, y);
+  EXPECT_EQ(x.drawn, y.drawn);
+  b.sample_transitions(rng::StreamKey::make(5, 9, 3, 2), 16, y);
+  EXPECT_NE(x.drawn, y.drawn);
+}
+
+TEST(ReplayBuffer, PartiallyFilledBufferRoundTripsBitForBit) {
+  ReplayBuffer a(config(10, 2));
+  write_tagged(a, 0);
+  write_tagged(a, 2);
+  StateDict dict;
+  a.save(dict, "replay");
+  EXPECT_EQ(dict.tensors.at("replay.obs").shape(), Shape({4, 10, 3}));  // only the filled slots
+
+  ReplayBuffer b(config(10, 2));
+  ASSERT_TRUE(b.load(dict, "replay").ok());
+  EXPECT_EQ(b.size(), a.size());
+  EXPECT_EQ(b.head(), a.head());
+  EXPECT_EQ(b.total_pushed(), a.total_pushed());
+  // Both continue identically: same next write, same samples.
+  write_tagged(a, 4);
+  write_tagged(b, 4);
+  TransitionBatch x(a.config(), 64), y(b.config(), 64);
+  a.sample_transitions(rng::StreamKey::make(1, 2, 3, 4), 64, x);
+  b.sample_transitions(rng::StreamKey::make(1, 2, 3, 4), 64, y);
+  EXPECT_EQ(x.drawn, y.drawn);
+  EXPECT_EQ(0, std::memcmp(x.obs.data(), y.obs.data(), sizeof(float) * x.obs.size()));
+  EXPECT_EQ(0, std::memcmp(x.next_obs.data(), y.next_obs.data(), sizeof(float) * x.obs.size()));
+  EXPECT_EQ(x.actions, y.actions);
+  EXPECT_EQ(x.rewards, y.rewards);
+  EXPECT_EQ(x.terminated, y.terminated);
+  StateDict da, db;
+  a.save(da, "r");
+  b.save(db, "r");
+  for (const auto& [name, t] : da.tensors)
+    EXPECT_TRUE(t.bitwise_equal(db.tensors.at(name))) << name;
+  EXPECT_EQ(da.ints, db.ints);
+}
+
+TEST(ReplayBuffer, WrappedBufferRoundTrips) {
+  ReplayBuffer a(config(5, 2));
+  for (int g = 0; g < 4; ++g) write_tagged(a, 2 * g);
+  StateDict dict;
+  a.save(dict, "replay");
+  ReplayBuffer b(config(5, 2));
+  ASSERT_TRUE(b.load(dict, "replay").ok());
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(id_of(b, b.slot_of(k)), 3 + k);
+}
+
+TEST(ReplayBuffer, LoadRefusesAnotherShape) {
+  ReplayBuffer a(config(10, 2));
+  write_tagged(a, 0);
+  StateDict dict;
+  a.save(dict, "replay");
+  ReplayConfig other = config(10, 2);
+  other.obs_dim = 4;
+  ReplayBuffer b(other);
+  const Status s = b.load(dict, "replay");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("replay.obs"), std::string::npos) << s.message();
+  ReplayBuffer small(config(3, 2));
+  const Status cap = small.load(dict, "replay");
+  ASSERT_FALSE(cap.ok());
+  EXPECT_NE(cap.message().find("10 episodes, this one holds 3"), std::string::npos)
+      << cap.message();
 }
 
 }  // namespace
