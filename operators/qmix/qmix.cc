@@ -1,0 +1,324 @@
+#include "operators/qmix/qmix.h"
+
+#include <algorithm>
+#include <cstring>
+#include <limits>
+#include <utility>
+
+namespace mf::qmix {
+
+std::string QmixConfig::check() const {
+  if (agents <= 0 || obs_dim <= 0 || actions <= 0)
+    return "agents, obs_dim and actions must be positive";
+  if (hidden <= 0 || layers <= 0) return "hidden and layers must be positive";
+  if (embed <= 0 || hypernet_hidden <= 0) return "embed and hypernet_hidden must be positive";
+  if (hypernet_layers != 1 && hypernet_layers != 2) return "hypernet_layers must be 1 or 2";
+  if (!(gamma >= 0 && gamma <= 1)) return "gamma must be in [0, 1]";
+  if (!(lr >= 0)) return "lr must be >= 0";
+  if (!(tau >= 0 && tau <= 1)) return "tau must be in [0, 1]";
+  if (tau == 0 && target_update_every <= 0)
+    return "target_update_every must be positive for hard target updates (tau = 0)";
+  if (block_rows <= 0) return "block_rows must be positive";
+  return "";
+}
+
+double EpsilonSchedule::at(int64_t env_steps) const {
+  return Schedule::linear(start, finish, static_cast<double>(anneal_steps)).value_at(env_steps);
+}
+
+// ---- mixer ----------------------------------------------------------------------------------
+
+namespace {
+
+// Xavier-uniform weights (gain 1), close to PyTorch's default Linear init that QMIX's reference
+// implementations use: orthogonal init with ReLU gain makes the product of the two hypernetwork
+// outputs, the gain from each q_a to Q_tot, tens of times larger, and the TD bootstrap diverges.
+constexpr nn::Init kInit{nn::InitKind::kXavierUniform, 1.0};
+
+nn::MlpConfig hyper(int in, int hidden, int layers, int out) {
+  nn::MlpConfig c;
+  c.in = in;
+  if (layers == 2) c.hidden = {hidden};
+  c.out = out;
+  c.act = nn::Act::kRelu;
+  c.hidden_init = c.out_init = kInit;
+  return c;
+}
+
+// |x| as max(x, -x): the gradient is sign(x), +1 at 0 (ties go to the first argument).
+template <class T>
+nn::Var abs_of(nn::Tape<T>& tape, nn::Var x) {
+  return tape.maximum(x, tape.scale(x, T(-1)));
+}
+
+}  // namespace
+
+template <class T>
+Mixer<T>::Mixer(nn::ParamStore<T>& store, const std::string& name, const QmixConfig& c,
+                rng::StreamKey key)
+    : agents_(c.agents), embed_(c.embed) {
+  const int S = c.state_dim();
+  w1_ = nn::Mlp<T>(store, name + ".hyper_w1",
+                   hyper(S, c.hypernet_hidden, c.hypernet_layers, c.agents * c.embed), key);
+  b1_ = nn::Mlp<T>(store, name + ".hyper_b1", hyper(S, 0, 1, c.embed), key);
+  w2_ = nn::Mlp<T>(store, name + ".hyper_w2",
+                   hyper(S, c.hypernet_hidden, c.hypernet_layers, c.embed), key);
+  v_ = nn::Mlp<T>(store, name + ".v", hyper(S, c.embed, 2, 1), key);
+}
+
+template <class T>
+nn::Var Mixer<T>::forward(nn::Tape<T>& tape, std::span<const nn::Var> q, nn::Var state) const {
+  const nn::Var w1 = abs_of(tape, w1_.forward(tape, state));  // B x N*embed
+  nn::Var h = b1_.forward(tape, state);                       // B x embed
+  for (int a = 0; a < agents_; ++a)
+    h = tape.add(h,
+                 tape.mul_col(tape.slice_cols(w1, a * embed_, embed_), q[static_cast<size_t>(a)]));
+  h = tape.elu(h);
+  const nn::Var w2 = abs_of(tape, w2_.forward(tape, state));  // B x embed
+  return tape.add(tape.sum_cols(tape.mul(h, w2)), v_.forward(tape, state));
+}
+
+template class Mixer<float>;
+template class Mixer<double>;
+
+// ---- Qmix -----------------------------------------------------------------------------------
+
+struct Qmix::Block {
+  explicit Block(const nn::ParamStore<float>& store) : grads(store) {}
+  nn::Tape<float> tape, target_tape;
+  nn::GradBuffer<float> grads;
+  nn::Workspace<float> ws_online, ws_target;
+  std::vector<float> in, next_in;   // agent inputs [rows*N, input_dim]
+  std::vector<float> q_next;        // [N][rows]: target agent Q at the chosen next action
+  std::vector<float> y;             // [rows] TD targets
+  std::vector<int32_t> agent_rows;  // [N][rows]: b * N + i
+  std::vector<nn::Var> cols;
+  int begin = 0, rows = 0;
+  double loss = 0, q_taken = 0, target = 0;
+};
+
+namespace {
+
+nn::MlpConfig agent_config(const QmixConfig& c) {
+  nn::MlpConfig m;
+  m.in = c.input_dim();
+  m.hidden.assign(static_cast<size_t>(c.layers), c.hidden);
+  m.out = c.actions;
+  m.act = nn::Act::kRelu;
+  m.hidden_init = kInit;
+  // A small Q head: every agent starts near Q = 0 everywhere, so the first targets are the
+  // rewards rather than a random network's extrapolation to far-away states (which the greedy
+  // policy then chases; measured in docs/learning.md).
+  m.out_init = nn::Init{nn::InitKind::kXavierUniform, 0.01};
+  return m;
+}
+
+}  // namespace
+
+Qmix::Qmix(const QmixConfig& config, uint64_t seed) : config_(config) {
+  const auto key = rng::StreamKey::make(seed, rng::stream_id("qmix.init"), 0, 0);
+  agent_ = nn::Mlp<float>(store_, "agent", agent_config(config_), key);
+  mixer_ = Mixer<float>(store_, "mixer", config_, key);
+  target_agent_ = nn::Mlp<float>(target_store_, "agent", agent_config(config_), key);
+  target_mixer_ = Mixer<float>(target_store_, "mixer", config_, key);
+  copy_to_target();
+  if (config_.optimiser == Optimiser::kAdam) {
+    nn::AdamConfig a;
+    a.lr = config_.lr;
+    adam_ = std::make_unique<nn::Adam<float>>(store_, a);
+  } else {
+    nn::RmspropConfig r;
+    r.lr = config_.lr;
+    r.alpha = config_.rms_alpha;
+    r.eps = config_.rms_eps;
+    rms_ = std::make_unique<nn::Rmsprop<float>>(store_, r);
+  }
+}
+
+Qmix::~Qmix() = default;
+
+void Qmix::set_lr(double lr) {
+  if (adam_) adam_->set_lr(lr);
+  if (rms_) rms_->set_lr(lr);
+}
+
+void Qmix::build_inputs(const float* obs, int agent_rows, float* out) const {
+  const int N = config_.agents, d = config_.obs_dim, w = config_.input_dim();
+  for (int r = 0; r < agent_rows; ++r) {
+    float* row = out + static_cast<int64_t>(r) * w;
+    std::memcpy(row, obs + static_cast<int64_t>(r) * d, sizeof(float) * d);
+    std::fill(row + d, row + w, 0.0f);
+    row[d + r % N] = 1.0f;
+  }
+}
+
+nn::CMatMap<float> Qmix::q_values(const float* inputs, int agent_rows,
+                                  nn::Workspace<float>& ws) const {
+  return agent_.infer(nn::CMatMap<float>(inputs, agent_rows, config_.input_dim()), ws);
+}
+
+namespace {
+
+int argmax_row(const float* q, int n) {
+  int best = 0;
+  for (int a = 1; a < n; ++a)
+    if (q[a] > q[best]) best = a;
+  return best;
+}
+
+}  // namespace
+
+void Qmix::act_rows(int begin, int end, const float* inputs, double epsilon, rng::StreamKey key,
+                    int32_t* actions, nn::Workspace<float>& ws) const {
+  const int N = config_.agents, A = config_.actions;
+  const auto q =
+      q_values(inputs + static_cast<int64_t>(begin) * config_.input_dim(), end - begin, ws);
+  for (int r = begin; r < end; ++r) {
+    const auto e = static_cast<uint64_t>(r / N), i = static_cast<uint64_t>(r % N);
+    if (epsilon > 0 && key.uniform(e, i, 0) < epsilon)
+      actions[r] = static_cast<int32_t>(key.below(static_cast<uint32_t>(A), e, i, 1));
+    else
+      actions[r] = argmax_row(q.data() + static_cast<int64_t>(r - begin) * A, A);
+  }
+}
+
+void Qmix::begin_batch(const BatchView& batch) {
+  batch_ = batch;
+  const int B = config_.block_rows, N = config_.agents;
+  blocks_ = (batch.rows + B - 1) / B;
+  while (static_cast<int>(block_.size()) < blocks_) {
+    auto blk = std::make_unique<Block>(store_);
+    const size_t agent_rows = static_cast<size_t>(B) * N;
+    blk->in.assign(agent_rows * config_.input_dim(), 0.0f);
+    blk->next_in.assign(blk->in.size(), 0.0f);
+    blk->q_next.assign(agent_rows, 0.0f);
+    blk->y.assign(static_cast<size_t>(B), 0.0f);
+    blk->agent_rows.assign(agent_rows, 0);
+    blk->cols.assign(static_cast<size_t>(N), nn::Var{});
+    block_.push_back(std::move(blk));
+  }
+  for (int k = 0; k < blocks_; ++k) {
+    Block& b = *block_[static_cast<size_t>(k)];
+    b.begin = k * B;
+    b.rows = std::min(B, batch.rows - b.begin);
+    for (int i = 0; i < N; ++i)
+      for (int r = 0; r < b.rows; ++r)
+        b.agent_rows[static_cast<size_t>(i * b.rows + r)] = r * N + i;
+  }
+}
+
+void Qmix::compute_block(int k) {
+  Block& b = *block_[static_cast<size_t>(k)];
+  const int N = config_.agents, d = config_.obs_dim, A = config_.actions, M = b.rows;
+  const int64_t off = static_cast<int64_t>(b.begin) * N;
+  build_inputs(batch_.obs + off * d, M * N, b.in.data());
+  build_inputs(batch_.next_obs + off * d, M * N, b.next_in.data());
+
+  // TD targets (no gradient): a* = argmax of the online Q (double Q) or of the target Q,
+  // evaluated by the target agent, mixed by the target mixer on the next state.
+  {
+    const auto qt = target_agent_.infer(
+        nn::CMatMap<float>(b.next_in.data(), M * N, config_.input_dim()), b.ws_target);
+    const float* choose = qt.data();
+    if (config_.double_q)
+      choose =
+          agent_
+              .infer(nn::CMatMap<float>(b.next_in.data(), M * N, config_.input_dim()), b.ws_online)
+              .data();
+    for (int r = 0; r < M * N; ++r) {
+      const int a = argmax_row(choose + static_cast<int64_t>(r) * A, A);
+      b.q_next[static_cast<size_t>((r % N) * M + r / N)] = qt(r, a);
+    }
+    nn::Tape<float>& t = b.target_tape;
+    t.reset();
+    for (int i = 0; i < N; ++i)
+      b.cols[static_cast<size_t>(i)] = t.view(b.q_next.data() + i * M, M, 1);
+    const nn::Var state = t.view(batch_.next_obs + off * d, M, N * d);
+    const auto qtot = t.value(target_mixer_.forward(t, b.cols, state));
+    b.target = 0;
+    for (int r = 0; r < M; ++r) {
+      const float* rew = batch_.rewards + off + static_cast<int64_t>(r) * N;
+      float team = 0;
+      for (int i = 0; i < N; ++i) team += rew[i];
+      if (config_.team_reward == TeamReward::kMean) team /= static_cast<float>(N);
+      const float cont = 1.0f - batch_.terminated[b.begin + r];
+      b.y[static_cast<size_t>(r)] = team + static_cast<float>(config_.gamma) * cont * qtot(r, 0);
+      b.target += b.y[static_cast<size_t>(r)];
+    }
+  }
+
+  // Online Q_tot of the taken actions and the squared TD error.
+  nn::Tape<float>& t = b.tape;
+  t.reset();
+  const nn::Var q = agent_.forward(t, t.view(b.in.data(), M * N, config_.input_dim()));
+  const nn::Var taken =
+      t.select_cols(q, std::span<const int32_t>(batch_.actions + off, static_cast<size_t>(M) * N));
+  for (int i = 0; i < N; ++i)
+    b.cols[static_cast<size_t>(i)] = t.gather_rows(
+        taken, std::span<const int32_t>(b.agent_rows.data() + static_cast<size_t>(i) * M,
+                                        static_cast<size_t>(M)));
+  const nn::Var qtot = mixer_.forward(t, b.cols, t.view(batch_.obs + off * d, M, N * d));
+  const nn::Var loss = t.mse_loss(qtot, t.view(b.y.data(), M, 1));
+  b.grads.zero();
+  t.backward(loss, static_cast<float>(M) / static_cast<float>(batch_.rows), &b.grads);
+  b.loss = static_cast<double>(t.scalar(loss)) * M;
+  b.q_taken = 0;
+  const auto qv = t.value(qtot);
+  for (int r = 0; r < M; ++r) b.q_taken += qv(r, 0);
+}
+
+TrainStats Qmix::apply() {
+  TrainStats s;
+  s.transitions = batch_.rows;
+  if (batch_.rows == 0) return s;
+  std::vector<const nn::GradBuffer<float>*> order;  // once per gradient step, not per agent
+  order.reserve(static_cast<size_t>(blocks_));
+  for (int k = 0; k < blocks_; ++k) {
+    const Block& b = *block_[static_cast<size_t>(k)];
+    order.push_back(&b.grads);
+    s.loss += b.loss;
+    s.q_taken += b.q_taken;
+    s.target += b.target;
+  }
+  s.loss /= batch_.rows;
+  s.q_taken /= batch_.rows;
+  s.target /= batch_.rows;
+  store_.reduce_grads(order);
+  s.grad_norm = nn::grad_norm(store_);
+  const double coef =
+      config_.max_grad_norm > 0 ? nn::clip_coefficient(s.grad_norm, config_.max_grad_norm) : 1.0;
+  if (adam_) adam_->step(static_cast<float>(coef));
+  if (rms_) rms_->step(static_cast<float>(coef));
+  ++steps_;
+  if (config_.tau > 0) {
+    const float tau = static_cast<float>(config_.tau);
+    float* tv = target_store_.values();
+    const float* v = store_.values();
+    for (size_t i = 0; i < store_.size(); ++i) tv[i] = tau * v[i] + (1.0f - tau) * tv[i];
+  } else if (steps_ % config_.target_update_every == 0) {
+    copy_to_target();
+  }
+  return s;
+}
+
+void Qmix::copy_to_target() {
+  std::memcpy(target_store_.values(), store_.values(), sizeof(float) * store_.size());
+}
+
+void Qmix::save_state(StateDict& dict) const {
+  store_.save(dict, "params/");
+  target_store_.save(dict, "target/");
+  if (adam_) adam_->save(dict, "opt/");
+  if (rms_) rms_->save(dict, "opt/");
+  dict.ints["steps"] = steps_;
+}
+
+Status Qmix::load_state(const StateDict& dict) {
+  MF_RETURN_IF_ERROR(store_.load(dict, "params/"));
+  MF_RETURN_IF_ERROR(target_store_.load(dict, "target/"));
+  if (adam_) MF_RETURN_IF_ERROR(adam_->load(dict, "opt/"));
+  if (rms_) MF_RETURN_IF_ERROR(rms_->load(dict, "opt/"));
+  return dict.get_int("steps", steps_);
+}
+
+}  // namespace mf::qmix
