@@ -175,7 +175,11 @@ Status prepare_resource(ResourcePlan& p, const std::string& new_type,
   const std::string& old_type = slot.entry->contract.type_key;
   std::string what = "resource '" + slot.context.name + "'";
   p.entry = lookup ? lookup(new_type) : nullptr;
-  if (!p.entry) return Status::error(what + ": no resource type '" + new_type + "' to swap to");
+  if (!p.entry)
+    return Status::error(what + " (" + old_type + "): no resource type '" + new_type +
+                         "' to swap to; a swap moves every entry to the same-named entry of the "
+                         "new plugin, so plugins with different operators and state (another "
+                         "algorithm) cannot replace each other in a running pipeline");
   MF_RETURN_IF_ERROR(
       check_resource_compatible(slot.entry->contract, p.entry->contract, slot.context.params)
           .with_prefix(what));
@@ -215,7 +219,11 @@ Status prepare_node(NodePlan& p, const std::string& new_name, const NameMap& map
   } else {
     p.entry = lookup ? lookup(new_name) : nullptr;
   }
-  if (!p.entry) return Status::error(what + ": no operator '" + new_name + "' to swap to");
+  if (!p.entry)
+    return Status::error(what + " (" + old_name + "): no operator '" + new_name +
+                         "' to swap to; a swap moves every entry to the same-named entry of the "
+                         "new plugin, so plugins with different operators and state (another "
+                         "algorithm) cannot replace each other in a running pipeline");
   if (p.entry != slot.entry) {
     MF_RETURN_IF_ERROR(
         check_operator_compatible(slot.entry->contract, p.entry->contract, b->params, map)
