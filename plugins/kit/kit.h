@@ -7,8 +7,12 @@
 //                     save/load of the counter around the derived network's state
 //   BlockWorkspaces   one workspace per fixed row block, warmed in open()
 //   ShardedGradients  one gradient buffer per fixed row block, summed in block order
+//   for_each_block    runs fn(k) for k = 0 .. n-1 on the executor's threads (inside an update)
 //   ValueNormSource   how a critic exposes its value normaliser (see on_policy.h)
 #pragma once
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cstddef>
@@ -181,5 +185,21 @@ class ShardedGradients {
   std::vector<nn::GradBuffer<T>> buffers_;
   std::vector<const nn::GradBuffer<T>*> order_;  // built once: reduce_into does not allocate
 };
+
+// ---- blocks inside one node ------------------------------------------------------------------
+
+// Runs fn(k) for every block k in [0, n) on the threads of the calling executor's arena (one
+// thread: in order). For work whose blocks are independent (each writes only its own buffers),
+// so the result does not depend on which thread ran which block, e.g. one gradient step of a loss
+// split over fixed row blocks inside an update node.
+template <class Fn>
+void for_each_block(int n, Fn&& fn) {
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, n, 1),
+      [&fn](const tbb::blocked_range<int>& r) {
+        for (int k = r.begin(); k < r.end(); ++k) fn(k);
+      },
+      tbb::simple_partitioner());
+}
 
 }  // namespace mf::kit

@@ -10,9 +10,6 @@
 //   qmix.update   obs (post-episode) -> stats: completes the episodes, then `updates` gradient
 //                 steps on batches drawn with (seed, "qmix.replay", episode, update), the batch
 //                 split over fixed row blocks that run on every executor thread
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <array>
 #include <memory>
 #include <optional>
@@ -346,12 +343,7 @@ class UpdateOp : public Operator {
                                               static_cast<uint64_t>(ctx.tick().episode),
                                               static_cast<uint64_t>(u));
         q.begin_batch(sample(r, key));
-        tbb::parallel_for(
-            tbb::blocked_range<int>(0, q.blocks(), 1),
-            [&q](const tbb::blocked_range<int>& br) {
-              for (int k = br.begin(); k < br.end(); ++k) q.compute_block(k);
-            },
-            tbb::simple_partitioner());
+        kit::for_each_block(q.blocks(), [&q](int k) { q.compute_block(k); });
         const TrainStats s = q.apply();
         const std::array<double, kMetrics.size()> v = {s.loss, s.q_taken, s.target, s.grad_norm};
         for (size_t k = 0; k < v.size(); ++k) sum[k] += v[k];

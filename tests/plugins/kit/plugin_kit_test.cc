@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -320,6 +321,24 @@ TEST(PluginKit, RolloutRefusesMoreStepsThanAnEpisodeAndEmptyAdvantages) {
   EXPECT_NE(more.status().message().find("is full"), std::string::npos);
   EXPECT_FALSE(ro.check_dims("node x", 3, 3).ok());
   EXPECT_TRUE(ro.check_dims("node x", 3, 2).ok());
+}
+
+// Every block runs exactly once, on one thread or two, and inside a 2-thread arena both threads
+// can take blocks.
+TEST(PluginKit, ForEachBlockRunsEveryBlockOnceOnTheArenasThreads) {
+  for (int threads : {1, 2}) {
+    std::vector<int> runs(37, 0);
+    std::vector<int> thread_of(37, -1);
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      for_each_block(37, [&](int k) {
+        ++runs[static_cast<size_t>(k)];
+        thread_of[static_cast<size_t>(k)] = tbb::this_task_arena::current_thread_index();
+      });
+    });
+    for (int k = 0; k < 37; ++k) EXPECT_EQ(runs[static_cast<size_t>(k)], 1) << k;
+    for (int t : thread_of) EXPECT_LT(t, threads);
+  }
 }
 
 }  // namespace
