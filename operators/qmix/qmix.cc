@@ -87,15 +87,30 @@ struct Qmix::Block {
   explicit Block(const nn::ParamStore<float>& store) : grads(store) {}
   nn::Tape<float> tape, target_tape;
   nn::GradBuffer<float> grads;
-  nn::Workspace<float> ws_online, ws_target;
-  std::vector<float> in, next_in;   // agent inputs [rows*N, input_dim]
+  ActWorkspace ws_online, ws_target;
+  std::vector<float> in, next_in;   // agent inputs [rows*N, input_dim] ((T+1) steps, recurrent)
   std::vector<float> q_next;        // [N][rows]: target agent Q at the chosen next action
   std::vector<float> y;             // [rows] TD targets
-  std::vector<int32_t> agent_rows;  // [N][rows]: b * N + i
+  std::vector<int32_t> agent_rows;  // [N][rows]: b * N + i (recurrent: rows = episodes)
   std::vector<nn::Var> cols;
-  int begin = 0, rows = 0;
+  // Recurrent only: target Q of every step [(T+1) * R, actions], its hidden state [R, hidden],
+  // the zero initial state, the online Q of every step on the tape.
+  std::vector<float> target_q, target_h, zero_h;
+  std::vector<nn::Var> q_steps;
+  int begin = 0, rows = 0;              // transitions [begin, begin + rows) (MLP)
+  int first_episode = 0, episodes = 0;  // recurrent
   double loss = 0, q_taken = 0, target = 0;
 };
+
+namespace {
+
+// Grow-only: allocates only when a larger batch than ever before arrives.
+template <class T>
+void ensure(std::vector<T>& v, size_t n) {
+  if (v.size() < n) v.resize(n);
+}
+
+}  // namespace
 
 namespace {
 
@@ -115,11 +130,52 @@ nn::MlpConfig agent_config(const QmixConfig& c) {
 
 }  // namespace
 
+AgentNet::AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::StreamKey key) : c_(c) {
+  if (!c.recurrent) {
+    mlp_ = nn::Mlp<float>(store, "agent", agent_config(c), key);
+    return;
+  }
+  fc1_ = nn::Linear<float>(store, "agent.fc1", c.input_dim(), c.hidden, kInit, key);
+  gru_ = nn::GruCell<float>(store, "agent.gru", c.hidden, c.hidden, key);
+  fc2_ = nn::Linear<float>(store, "agent.fc2", c.hidden, c.actions, agent_config(c).out_init, key);
+}
+
+nn::Var AgentNet::forward(nn::Tape<float>& tape, nn::Var x) const {
+  return mlp_.forward(tape, x);
+}
+
+nn::Var AgentNet::step(nn::Tape<float>& tape, nn::Var x, nn::Var* h) const {
+  *h = gru_.forward(tape, fc1_.forward(tape, x, nn::Act::kRelu), *h);
+  return fc2_.forward(tape, *h);
+}
+
+nn::CMatMap<float> AgentNet::infer(const float* x, int rows, ActWorkspace& ws, const float* h,
+                                   float* h_out) const {
+  if (!c_.recurrent) return mlp_.infer(nn::CMatMap<float>(x, rows, c_.input_dim()), ws.net);
+  const int H = c_.hidden;
+  const size_t rh = static_cast<size_t>(rows) * H;
+  float* q = ws.net.get(3, static_cast<size_t>(rows) * c_.actions);  // highest slot first
+  float* x1 = ws.net.get(0, rh);
+  float* h_new = ws.net.get(2, rh);
+  if (h == nullptr) {
+    float* zero = ws.net.get(1, rh);
+    std::fill(zero, zero + rh, 0.0f);
+    h = zero;
+  }
+  fc1_.infer(nn::CMatMap<float>(x, rows, c_.input_dim()), nn::MatMap<float>(x1, rows, H),
+             nn::Act::kRelu);
+  gru_.infer(nn::CMatMap<float>(x1, rows, H), nn::CMatMap<float>(h, rows, H),
+             nn::MatMap<float>(h_new, rows, H), ws.cell);
+  fc2_.infer(nn::CMatMap<float>(h_new, rows, H), nn::MatMap<float>(q, rows, c_.actions));
+  if (h_out != nullptr) std::memcpy(h_out, h_new, sizeof(float) * rh);  // h_out may be h
+  return nn::CMatMap<float>(q, rows, c_.actions);
+}
+
 Qmix::Qmix(const QmixConfig& config, uint64_t seed) : config_(config) {
   const auto key = rng::StreamKey::make(seed, rng::stream_id("qmix.init"), 0, 0);
-  agent_ = nn::Mlp<float>(store_, "agent", agent_config(config_), key);
+  agent_ = AgentNet(store_, config_, key);
   mixer_ = Mixer<float>(store_, "mixer", config_, key);
-  target_agent_ = nn::Mlp<float>(target_store_, "agent", agent_config(config_), key);
+  target_agent_ = AgentNet(target_store_, config_, key);
   target_mixer_ = Mixer<float>(target_store_, "mixer", config_, key);
   copy_to_target();
   if (config_.optimiser == Optimiser::kAdam) {
@@ -152,9 +208,9 @@ void Qmix::build_inputs(const float* obs, int agent_rows, float* out) const {
   }
 }
 
-nn::CMatMap<float> Qmix::q_values(const float* inputs, int agent_rows,
-                                  nn::Workspace<float>& ws) const {
-  return agent_.infer(nn::CMatMap<float>(inputs, agent_rows, config_.input_dim()), ws);
+nn::CMatMap<float> Qmix::q_values(const float* inputs, int agent_rows, ActWorkspace& ws,
+                                  const float* hidden, float* hidden_out) const {
+  return agent_.infer(inputs, agent_rows, ws, hidden, hidden_out);
 }
 
 namespace {
@@ -169,10 +225,11 @@ int argmax_row(const float* q, int n) {
 }  // namespace
 
 void Qmix::act_rows(int begin, int end, const float* inputs, double epsilon, rng::StreamKey key,
-                    int32_t* actions, nn::Workspace<float>& ws) const {
+                    int32_t* actions, ActWorkspace& ws, float* hidden) const {
   const int N = config_.agents, A = config_.actions;
+  float* h = hidden == nullptr ? nullptr : hidden + static_cast<int64_t>(begin) * config_.hidden;
   const auto q =
-      q_values(inputs + static_cast<int64_t>(begin) * config_.input_dim(), end - begin, ws);
+      q_values(inputs + static_cast<int64_t>(begin) * config_.input_dim(), end - begin, ws, h, h);
   for (int r = begin; r < end; ++r) {
     const auto e = static_cast<uint64_t>(r / N), i = static_cast<uint64_t>(r % N);
     if (epsilon > 0 && key.uniform(e, i, 0) < epsilon)
@@ -184,12 +241,41 @@ void Qmix::act_rows(int begin, int end, const float* inputs, double epsilon, rng
 
 void Qmix::begin_batch(const BatchView& batch) {
   batch_ = batch;
-  const int B = config_.block_rows, N = config_.agents;
+  const int N = config_.agents, w = config_.input_dim();
+  if (config_.recurrent) {
+    // Blocks of whole episodes; every step of an episode stays in its block (the GRU unroll).
+    const int per = config_.block_episodes, T = batch.steps;
+    blocks_ = (batch.episodes + per - 1) / per;
+    while (static_cast<int>(block_.size()) < blocks_)
+      block_.push_back(std::make_unique<Block>(store_));
+    for (int k = 0; k < blocks_; ++k) {
+      Block& b = *block_[static_cast<size_t>(k)];
+      b.first_episode = k * per;
+      b.episodes = std::min(per, batch.episodes - b.first_episode);
+      b.begin = 0;
+      b.rows = T * b.episodes;
+      const size_t R = static_cast<size_t>(b.episodes) * N;
+      ensure(b.in, static_cast<size_t>(T + 1) * R * w);
+      ensure(b.target_q, static_cast<size_t>(T + 1) * R * config_.actions);
+      ensure(b.target_h, R * config_.hidden);
+      if (b.zero_h.size() < R * config_.hidden) b.zero_h.assign(R * config_.hidden, 0.0f);
+      ensure(b.q_steps, static_cast<size_t>(T + 1));
+      ensure(b.q_next, R);
+      ensure(b.y, static_cast<size_t>(T) * b.episodes);
+      ensure(b.agent_rows, R);
+      ensure(b.cols, static_cast<size_t>(N));
+      for (int i = 0; i < N; ++i)
+        for (int e = 0; e < b.episodes; ++e)
+          b.agent_rows[static_cast<size_t>(i * b.episodes + e)] = e * N + i;
+    }
+    return;
+  }
+  const int B = config_.block_rows;
   blocks_ = (batch.rows + B - 1) / B;
   while (static_cast<int>(block_.size()) < blocks_) {
     auto blk = std::make_unique<Block>(store_);
     const size_t agent_rows = static_cast<size_t>(B) * N;
-    blk->in.assign(agent_rows * config_.input_dim(), 0.0f);
+    blk->in.assign(agent_rows * w, 0.0f);
     blk->next_in.assign(blk->in.size(), 0.0f);
     blk->q_next.assign(agent_rows, 0.0f);
     blk->y.assign(static_cast<size_t>(B), 0.0f);
@@ -209,6 +295,7 @@ void Qmix::begin_batch(const BatchView& batch) {
 
 void Qmix::compute_block(int k) {
   Block& b = *block_[static_cast<size_t>(k)];
+  if (config_.recurrent) return compute_recurrent_block(b);
   const int N = config_.agents, d = config_.obs_dim, A = config_.actions, M = b.rows;
   const int64_t off = static_cast<int64_t>(b.begin) * N;
   build_inputs(batch_.obs + off * d, M * N, b.in.data());
@@ -217,14 +304,10 @@ void Qmix::compute_block(int k) {
   // TD targets (no gradient): a* = argmax of the online Q (double Q) or of the target Q,
   // evaluated by the target agent, mixed by the target mixer on the next state.
   {
-    const auto qt = target_agent_.infer(
-        nn::CMatMap<float>(b.next_in.data(), M * N, config_.input_dim()), b.ws_target);
+    const auto qt = target_agent_.infer(b.next_in.data(), M * N, b.ws_target, nullptr, nullptr);
     const float* choose = qt.data();
     if (config_.double_q)
-      choose =
-          agent_
-              .infer(nn::CMatMap<float>(b.next_in.data(), M * N, config_.input_dim()), b.ws_online)
-              .data();
+      choose = agent_.infer(b.next_in.data(), M * N, b.ws_online, nullptr, nullptr).data();
     for (int r = 0; r < M * N; ++r) {
       const int a = argmax_row(choose + static_cast<int64_t>(r) * A, A);
       b.q_next[static_cast<size_t>((r % N) * M + r / N)] = qt(r, a);
@@ -237,10 +320,7 @@ void Qmix::compute_block(int k) {
     const auto qtot = t.value(target_mixer_.forward(t, b.cols, state));
     b.target = 0;
     for (int r = 0; r < M; ++r) {
-      const float* rew = batch_.rewards + off + static_cast<int64_t>(r) * N;
-      float team = 0;
-      for (int i = 0; i < N; ++i) team += rew[i];
-      if (config_.team_reward == TeamReward::kMean) team /= static_cast<float>(N);
+      const float team = team_reward(batch_.rewards + off + static_cast<int64_t>(r) * N);
       const float cont = 1.0f - batch_.terminated[b.begin + r];
       b.y[static_cast<size_t>(r)] = team + static_cast<float>(config_.gamma) * cont * qtot(r, 0);
       b.target += b.y[static_cast<size_t>(r)];
@@ -265,6 +345,85 @@ void Qmix::compute_block(int k) {
   b.q_taken = 0;
   const auto qv = t.value(qtot);
   for (int r = 0; r < M; ++r) b.q_taken += qv(r, 0);
+}
+
+float Qmix::team_reward(const float* rewards) const {
+  float team = 0;
+  for (int i = 0; i < config_.agents; ++i) team += rewards[i];
+  if (config_.team_reward == TeamReward::kMean) team /= static_cast<float>(config_.agents);
+  return team;
+}
+
+// A block of whole episodes: the target agent unrolled forward-only over the T + 1 observations,
+// the online agent unrolled on the tape (backpropagation through time), then per step t the
+// double-Q target from step t + 1 and the mixed Q of the taken actions.
+void Qmix::compute_recurrent_block(Block& b) {
+  const int N = config_.agents, d = config_.obs_dim, A = config_.actions, H = config_.hidden;
+  const int w = config_.input_dim(), T = batch_.steps, B = batch_.episodes, Bb = b.episodes;
+  const int R = Bb * N;
+  const auto rows_at = [&](int t) { return (static_cast<int64_t>(t) * B + b.first_episode) * N; };
+  for (int t = 0; t <= T; ++t)
+    build_inputs(batch_.obs + rows_at(t) * d, R, b.in.data() + static_cast<int64_t>(t) * R * w);
+
+  const float* h = nullptr;  // zero at episode start
+  for (int t = 0; t <= T; ++t) {
+    const auto q = target_agent_.infer(b.in.data() + static_cast<int64_t>(t) * R * w, R,
+                                       b.ws_target, h, b.target_h.data());
+    std::memcpy(b.target_q.data() + static_cast<int64_t>(t) * R * A, q.data(),
+                sizeof(float) * R * A);
+    h = b.target_h.data();
+  }
+
+  nn::Tape<float>& tape = b.tape;
+  tape.reset();
+  nn::Var hv = tape.view(b.zero_h.data(), R, H);
+  for (int t = 0; t <= T; ++t)
+    b.q_steps[static_cast<size_t>(t)] =
+        agent_.step(tape, tape.view(b.in.data() + static_cast<int64_t>(t) * R * w, R, w), &hv);
+
+  nn::Var loss;
+  b.loss = b.q_taken = b.target = 0;
+  for (int t = 0; t < T; ++t) {
+    const float* qt = b.target_q.data() + static_cast<int64_t>(t + 1) * R * A;
+    const float* choose =
+        config_.double_q ? tape.value(b.q_steps[static_cast<size_t>(t + 1)]).data() : qt;
+    for (int r = 0; r < R; ++r) {
+      const int a = argmax_row(choose + static_cast<int64_t>(r) * A, A);
+      b.q_next[static_cast<size_t>((r % N) * Bb + r / N)] = qt[static_cast<int64_t>(r) * A + a];
+    }
+    nn::Tape<float>& tt = b.target_tape;
+    tt.reset();
+    for (int i = 0; i < N; ++i)
+      b.cols[static_cast<size_t>(i)] = tt.view(b.q_next.data() + i * Bb, Bb, 1);
+    const auto qtot_next = tt.value(
+        target_mixer_.forward(tt, b.cols, tt.view(batch_.obs + rows_at(t + 1) * d, Bb, N * d)));
+    float* y = b.y.data() + static_cast<int64_t>(t) * Bb;
+    for (int e = 0; e < Bb; ++e) {
+      const int64_t transition = static_cast<int64_t>(t) * B + b.first_episode + e;
+      const float cont = 1.0f - batch_.terminated[transition];
+      y[e] = team_reward(batch_.rewards + transition * N) +
+             static_cast<float>(config_.gamma) * cont * qtot_next(e, 0);
+      b.target += y[e];
+    }
+    const nn::Var taken = tape.select_cols(
+        b.q_steps[static_cast<size_t>(t)],
+        std::span<const int32_t>(batch_.actions + rows_at(t), static_cast<size_t>(R)));
+    for (int i = 0; i < N; ++i)
+      b.cols[static_cast<size_t>(i)] = tape.gather_rows(
+          taken, std::span<const int32_t>(b.agent_rows.data() + static_cast<size_t>(i) * Bb,
+                                          static_cast<size_t>(Bb)));
+    const nn::Var qtot =
+        mixer_.forward(tape, b.cols, tape.view(batch_.obs + rows_at(t) * d, Bb, N * d));
+    const nn::Var l = tape.mse_loss(qtot, tape.view(y, Bb, 1));
+    loss = loss.valid() ? tape.add(loss, l) : l;
+    b.loss += static_cast<double>(tape.scalar(l)) * Bb;
+    const auto qv = tape.value(qtot);
+    for (int e = 0; e < Bb; ++e) b.q_taken += qv(e, 0);
+  }
+  b.grads.zero();
+  // loss = sum over steps of the block's mean squared error; the batch loss is the mean over
+  // all T * B transitions.
+  tape.backward(loss, static_cast<float>(Bb) / static_cast<float>(batch_.rows), &b.grads);
 }
 
 TrainStats Qmix::apply() {

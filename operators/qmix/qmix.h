@@ -36,9 +36,13 @@ struct QmixConfig {
   int agents = 0;   // N
   int obs_dim = 0;  // per agent
   int actions = 0;
-  // Agent network: MLP over [obs, one-hot id] with `layers` hidden layers of `hidden` (ReLU).
+  // Agent network over [obs, one-hot id]: an MLP with `layers` hidden layers of `hidden` (ReLU),
+  // or (recurrent) PyMARL's RNN agent: Linear(hidden) + ReLU, a GRU cell of `hidden` units whose
+  // state is carried from step to step and zeroed at episode start, Linear(actions).
   int hidden = 64;
   int layers = 2;
+  bool recurrent = false;
+  int block_episodes = 4;  // recurrent: episodes per gradient block (fixed: the summation order)
   // Mixer: hypernetworks on the state.
   int embed = 32;            // mixing hidden width
   int hypernet_hidden = 64;  // hidden width of the two-layer weight hypernetworks
@@ -77,9 +81,13 @@ struct TrainStats {
 };
 
 // One sampled batch, read in place: M transitions with agent rows [M*N, obs_dim] of obs and
-// next_obs, actions and rewards [M*N], terminated [M].
+// next_obs, actions and rewards [M*N], terminated [M]. A recurrent agent needs whole episodes,
+// time-major (rl::EpisodeBatch): M = steps * episodes, transition t * episodes + b, and next_obs
+// = obs + episodes * N rows.
 struct BatchView {
-  int rows = 0;  // M
+  int rows = 0;      // M
+  int steps = 0;     // T (whole episodes only)
+  int episodes = 0;  // B (whole episodes only)
   const float* obs = nullptr;
   const float* next_obs = nullptr;
   const int32_t* actions = nullptr;
@@ -102,6 +110,31 @@ class Mixer {
   nn::Mlp<T> w1_, b1_, w2_, v_;
 };
 
+// Scratch of the forward-only acting path (one per row block).
+struct ActWorkspace {
+  nn::Workspace<float> net, cell;
+};
+
+// The per-agent Q network (MLP or recurrent, see QmixConfig), built in a store under "agent".
+class AgentNet {
+ public:
+  AgentNet() = default;
+  AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::StreamKey key);
+  // MLP: Q of input rows.
+  nn::Var forward(nn::Tape<float>& tape, nn::Var x) const;
+  // Recurrent: Q of one step; *h advances to the new state.
+  nn::Var step(nn::Tape<float>& tape, nn::Var x, nn::Var* h) const;
+  // Forward-only (either kind; h / h_out as in Qmix::q_values).
+  nn::CMatMap<float> infer(const float* x, int rows, ActWorkspace& ws, const float* h,
+                           float* h_out) const;
+
+ private:
+  QmixConfig c_;
+  nn::Mlp<float> mlp_;
+  nn::Linear<float> fc1_, fc2_;
+  nn::GruCell<float> gru_;
+};
+
 class Qmix {
  public:
   // Parameters from counter streams keyed by (seed, "qmix.init"); target = online.
@@ -115,12 +148,16 @@ class Qmix {
   // Agent inputs [rows * N, input_dim] from observations [rows * N, obs_dim].
   void build_inputs(const float* obs, int agent_rows, float* out) const;
   // Q values [rows, actions] of agent input rows of the online network; valid until ws is reused.
-  nn::CMatMap<float> q_values(const float* inputs, int agent_rows, nn::Workspace<float>& ws) const;
+  // Recurrent: one step from hidden state `hidden` [rows, hidden] (nullptr = zero), the new state
+  // into hidden_out [rows, hidden] (may be hidden itself).
+  nn::CMatMap<float> q_values(const float* inputs, int agent_rows, ActWorkspace& ws,
+                              const float* hidden = nullptr, float* hidden_out = nullptr) const;
   // epsilon-greedy over agent rows [begin, end) of a full batch (row r = e * N + i): explore when
-  // key.uniform(e, i, 0) < epsilon, then the action key.uniform_int(e, i, 1, actions);
-  // otherwise argmax Q (ties to the lowest action). inputs are the full batch's agent inputs.
+  // key.uniform(e, i, 0) < epsilon, then the action key.below(actions, e, i, 1); otherwise
+  // argmax Q (ties to the lowest action). inputs (and, recurrent, hidden [rows, hidden], advanced
+  // one step in place) are full-batch pointers.
   void act_rows(int begin, int end, const float* inputs, double epsilon, rng::StreamKey key,
-                int32_t* actions, nn::Workspace<float>& ws) const;
+                int32_t* actions, ActWorkspace& ws, float* hidden = nullptr) const;
 
   // --- training on one batch, in fixed blocks ---
   // Sizes the blocks for a batch of `rows` transitions (allocates only when it grows).
@@ -146,9 +183,11 @@ class Qmix {
 
  private:
   struct Block;
+  void compute_recurrent_block(Block& b);
+  float team_reward(const float* rewards) const;  // of one transition's N rewards
   QmixConfig config_;
   nn::ParamStore<float> store_, target_store_;
-  nn::Mlp<float> agent_, target_agent_;
+  AgentNet agent_, target_agent_;
   Mixer<float> mixer_, target_mixer_;
   std::unique_ptr<nn::Adam<float>> adam_;
   std::unique_ptr<nn::Rmsprop<float>> rms_;

@@ -52,6 +52,14 @@ class LearnerResource : public kit::NetworkResource {
         "all parameters. Init from (seed + seed_offset).",
         "agent and mixer",
         params_of(
+            choice_param("agent", "mlp", {"mlp", "gru"},
+                         "agent network: mlp (layers x hidden ReLU) or gru (PyMARL's RNN agent: "
+                         "Linear(hidden) + ReLU, a GRU cell of hidden units carried from step to "
+                         "step and zeroed at episode start, Linear(actions); layers unused); gru "
+                         "trains on whole episodes (qmix.update sample = episodes)"),
+            int_param("block_episodes", 4,
+                      "gru: episodes per gradient block (fixes the summation order)")
+                .range(1, 1 << 20),
             int_param("embed", 32, "mixing hidden width").range(1, 4096),
             int_param("hypernet_hidden", 64, "hidden width of the weight hypernetworks")
                 .range(1, 4096),
@@ -86,6 +94,8 @@ class LearnerResource : public kit::NetworkResource {
     c.actions = env().action.actions;
     c.hidden = static_cast<int>(ctx.param_int("hidden"));
     c.layers = static_cast<int>(ctx.param_int("layers"));
+    c.recurrent = ctx.param_string("agent") == "gru";
+    c.block_episodes = static_cast<int>(ctx.param_int("block_episodes"));
     c.embed = static_cast<int>(ctx.param_int("embed"));
     c.hypernet_hidden = static_cast<int>(ctx.param_int("hypernet_hidden"));
     c.hypernet_layers = static_cast<int>(ctx.param_int("hypernet_layers"));
@@ -187,9 +197,13 @@ class ActOp : public Operator {
     epsilon_ = EpsilonSchedule{ctx.param(kEpsStart), ctx.param(kEpsFinish), ctx.param(kEpsSteps)};
     const Qmix& q = res_->qmix();
     in_.assign(static_cast<size_t>(E_) * N_ * q.config().input_dim(), 0.0f);
-    ws_.open(E_, ctx.block_rows(), [&](nn::Workspace<float>& ws, int64_t rows) {
-      (void)q.q_values(in_.data(), static_cast<int>(rows) * N_, ws);
+    if (q.config().recurrent)
+      hidden_.assign(static_cast<size_t>(E_) * N_ * q.config().hidden, 0.0f);
+    float* h = hidden_.empty() ? nullptr : hidden_.data();
+    ws_.open(E_, ctx.block_rows(), [&](qmix::ActWorkspace& ws, int64_t rows) {
+      (void)q.q_values(in_.data(), static_cast<int>(rows) * N_, ws, h, h);
     });
+    std::fill(hidden_.begin(), hidden_.end(), 0.0f);
     return Status();
   }
   Status process(ProcessContext& ctx) override {
@@ -208,7 +222,14 @@ class ActOp : public Operator {
     const auto key =
         rng::StreamKey::make(t.seed, rng::stream_id("qmix.act"), static_cast<uint64_t>(t.episode),
                              static_cast<uint64_t>(t.step));
-    q.act_rows(rb, re, in_.data(), eps, key, ctx.out(kActions).i32(), *ws.value());
+    float* h = nullptr;
+    if (!hidden_.empty()) {  // the recurrent state, zeroed at the episode's first step
+      h = hidden_.data();
+      const int H = q.config().hidden;
+      if (t.step == 0)
+        std::fill(h + static_cast<int64_t>(rb) * H, h + static_cast<int64_t>(re) * H, 0.0f);
+    }
+    q.act_rows(rb, re, in_.data(), eps, key, ctx.out(kActions).i32(), *ws.value(), h);
     return Status();
   }
 
@@ -218,7 +239,8 @@ class ActOp : public Operator {
   bool greedy_ = false;
   EpsilonSchedule epsilon_;
   std::vector<float> in_;
-  kit::BlockWorkspaces<nn::Workspace<float>> ws_;
+  std::vector<float> hidden_;  // [E*N, hidden], gru agents only
+  kit::BlockWorkspaces<qmix::ActWorkspace> ws_;
 };
 
 class StoreOp : public Operator {
@@ -314,6 +336,11 @@ class UpdateOp : public Operator {
       return Status::error(ctx.node_id() + ": the replay and the learner see different envs");
     batch_ = static_cast<int>(ctx.param(kBatch));
     episodes_ = ctx.param(kSample) == "episodes";
+    if (learner_->qmix().config().recurrent && !episodes_)
+      return Status::error(ctx.node_id() +
+                           ": parameter sample is 'transitions', but the learner's "
+                           "agent is a gru, which trains on whole episodes: set sample to "
+                           "'episodes'");
     updates_ = ctx.param(kUpdates);
     const int64_t per_draw = episodes_ ? c.episode_length : 1;
     warmup_ = ctx.param(kWarmup) > 0 ? ctx.param(kWarmup) : batch_ * per_draw;
@@ -372,6 +399,8 @@ class UpdateOp : public Operator {
       r.sample_episodes(key, batch_, b);
       // Time-major: transition (t, b) is row t * B + b; its next observation is B rows on.
       v.rows = b.rows * r.config().episode_length;
+      v.steps = r.config().episode_length;
+      v.episodes = b.rows;
       v.obs = b.obs.data();
       v.next_obs = b.obs.data() + static_cast<int64_t>(b.rows) * N * d;
       v.actions = b.actions.data();

@@ -270,7 +270,7 @@ TEST(Qmix, EpsilonGreedyActing) {
   for (size_t i = 0; i < obs.size(); ++i) obs[i] = static_cast<float>(v[i]);
   std::vector<float> in(static_cast<size_t>(rows) * c.input_dim());
   q.build_inputs(obs.data(), rows, in.data());
-  nn::Workspace<float> ws;
+  ActWorkspace ws;
   std::vector<int32_t> greedy(rows), eps(rows), random(rows);
   const auto key = rng::StreamKey::make(1, 2, 3, 4);
   q.act_rows(0, rows, in.data(), 0.0, key, greedy.data(), ws);
@@ -292,6 +292,119 @@ TEST(Qmix, EpsilonGreedyActing) {
   std::vector<int32_t> part(rows, -1);
   q.act_rows(300, 900, in.data(), 0.3, key, part.data(), ws);
   for (int r = 300; r < 900; ++r) ASSERT_EQ(part[r], eps[r]);
+}
+
+// ---- recurrent (GRU) agents ----------------------------------------------------------------
+
+QmixConfig gru_config() {
+  QmixConfig c = small_config();
+  c.recurrent = true;
+  c.block_episodes = 2;
+  return c;
+}
+
+// B whole episodes of T steps, time-major as rl::EpisodeBatch lays them out.
+struct EpisodeData {
+  EpisodeData(const QmixConfig& c, int T, int B, uint64_t seed)
+      : obs(static_cast<size_t>(T + 1) * B * c.agents * c.obs_dim),
+        rewards(static_cast<size_t>(T) * B * c.agents),
+        terminated(static_cast<size_t>(T) * B, 0.0f),
+        actions(static_cast<size_t>(T) * B * c.agents) {
+    const auto o = values(obs.size(), seed), r = values(rewards.size(), seed + 1);
+    for (size_t i = 0; i < obs.size(); ++i) obs[i] = static_cast<float>(o[i]);
+    for (size_t i = 0; i < rewards.size(); ++i) {
+      rewards[i] = static_cast<float>(r[i]);
+      actions[i] = static_cast<int32_t>((i * 7) % static_cast<size_t>(c.actions));
+    }
+    view.rows = T * B;
+    view.steps = T;
+    view.episodes = B;
+    view.obs = obs.data();
+    view.next_obs = obs.data() + static_cast<size_t>(B) * c.agents * c.obs_dim;
+    view.actions = actions.data();
+    view.rewards = rewards.data();
+    view.terminated = terminated.data();
+  }
+  std::vector<float> obs, rewards, terminated;
+  std::vector<int32_t> actions;
+  BatchView view;
+};
+
+TEST(QmixRecurrent, HiddenStateStartsAtZeroAndCarriesMemory) {
+  const QmixConfig c = gru_config();
+  Qmix q(c, 11);
+  const int rows = 6;  // 2 envs x 3 agents
+  std::vector<float> a(static_cast<size_t>(rows) * c.obs_dim), b(a.size());
+  const auto va = values(a.size(), 1), vb = values(b.size(), 2);
+  for (size_t i = 0; i < a.size(); ++i) {
+    a[i] = static_cast<float>(va[i]);
+    b[i] = static_cast<float>(vb[i]);
+  }
+  std::vector<float> ia(static_cast<size_t>(rows) * c.input_dim()), ib(ia.size());
+  q.build_inputs(a.data(), rows, ia.data());
+  q.build_inputs(b.data(), rows, ib.data());
+  ActWorkspace ws;
+  const int n = rows * c.actions;
+  auto copy = [n](nn::CMatMap<float> m) { return std::vector<float>(m.data(), m.data() + n); };
+  std::vector<float> zero(static_cast<size_t>(rows) * c.hidden, 0.0f), h_a(zero), h_b(zero);
+  // No state is the zero state (an episode's first step).
+  EXPECT_EQ(copy(q.q_values(ia.data(), rows, ws)),
+            copy(q.q_values(ia.data(), rows, ws, zero.data(), nullptr)));
+  // Memory: input b after a gives other values than b after b.
+  (void)q.q_values(ia.data(), rows, ws, h_a.data(), h_a.data());  // h_a: the state after a
+  (void)q.q_values(ib.data(), rows, ws, h_b.data(), h_b.data());  // h_b: the state after b
+  EXPECT_NE(h_a, zero);
+  const auto q_ba = copy(q.q_values(ib.data(), rows, ws, h_a.data(), nullptr));
+  const auto q_bb = copy(q.q_values(ib.data(), rows, ws, h_b.data(), nullptr));
+  int differ = 0;
+  for (int k = 0; k < n; ++k)
+    differ += q_ba[static_cast<size_t>(k)] != q_bb[static_cast<size_t>(k)];
+  EXPECT_GT(differ, n / 2);
+}
+
+TEST(QmixRecurrent, BlockOrderDoesNotMatterAndTheLossFalls) {
+  QmixConfig c = gru_config();
+  c.gamma = 0.0;
+  Qmix a(c, 12), b(c, 12);
+  EpisodeData data(c, 5, 5, 21);  // 3 blocks of 2, 2 and 1 episodes
+  double first = 0, last = 0;
+  for (int s = 0; s < 40; ++s) {
+    const TrainStats sa = train_step(a, data.view);
+    const TrainStats sb = train_step(b, data.view, /*reverse=*/true);
+    ASSERT_EQ(sa.loss, sb.loss);
+    ASSERT_EQ(sa.transitions, 25);
+    if (s == 0) first = sa.loss;
+    last = sa.loss;
+  }
+  EXPECT_TRUE(same_values(a.params(), b.params()));
+  EXPECT_LT(last, 0.5 * first);
+}
+
+// With gamma 0 the TD targets are the team rewards of every (step, episode).
+TEST(QmixRecurrent, TdTargetIsTheTeamRewardOfEveryStep) {
+  QmixConfig c = gru_config();
+  c.gamma = 0.0;
+  Qmix q(c, 13);
+  EpisodeData data(c, 4, 3, 22);
+  const TrainStats s = train_step(q, data.view);
+  double expect = 0;
+  for (float r : data.rewards) expect += r;
+  EXPECT_NEAR(s.target, expect / 12, 1e-6);  // sum over agents, mean over 4 x 3 transitions
+}
+
+TEST(QmixRecurrent, SaveLoadRoundTripsTheCell) {
+  const QmixConfig c = gru_config();
+  Qmix a(c, 14);
+  EpisodeData data(c, 3, 4, 23);
+  train_step(a, data.view);
+  StateDict d;
+  a.save_state(d);
+  EXPECT_TRUE(d.tensors.count("params/agent.gru.wh"));
+  Qmix b(c, 15);
+  ASSERT_TRUE(b.load_state(d).ok());
+  train_step(a, data.view);
+  train_step(b, data.view);
+  EXPECT_TRUE(same_values(a.params(), b.params()));
 }
 
 TEST(Qmix, EpsilonFollowsItsSchedule) {

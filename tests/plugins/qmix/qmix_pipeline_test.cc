@@ -77,6 +77,35 @@ TEST(QmixSmoke, OneAndTwoThreadsGiveTheSameBits) {
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
 }
 
+// The recurrent agent (hidden state carried by qmix.act, episodes unrolled by the update).
+TEST(QmixSmoke, GruAgentGivesTheSameBitsWithOneAndTwoThreads) {
+  const std::vector<std::string> gru = {"schedule.episodes=4",
+                                        "resources.learner.params.agent=gru"};
+  auto one = session_of("qmix_smoke.json", 1, gru), two = session_of("qmix_smoke.json", 2, gru);
+  ASSERT_NE(one, nullptr);
+  ASSERT_NE(two, nullptr);
+  while (!one->done()) ASSERT_TRUE(one->run_episode().ok());
+  while (!two->done()) ASSERT_TRUE(two->run_episode().ok());
+  EXPECT_GT(one->counters().gradient_steps, 0);
+  const StateDict a = state_of(one->runtime(), "learner");
+  EXPECT_TRUE(a.tensors.count("params/agent.gru.wx"));
+  expect_same(a, state_of(two->runtime(), "learner"), "gru learner");
+  const std::vector<double> la = log_rows(one->runtime()), lb = log_rows(two->runtime());
+  ASSERT_EQ(la.size(), lb.size());
+  EXPECT_EQ(std::memcmp(la.data(), lb.data(), la.size() * sizeof(double)), 0);
+}
+
+TEST(QmixSmoke, GruAgentRefusesTransitionSampling) {
+  LoadResult r = load_shipped(
+      "qmix_smoke.json",
+      {"resources.learner.params.agent=gru", "graphs.update.update.params.sample=transitions"});
+  ASSERT_TRUE(r.ok()) << diagnostics_text(r);
+  auto rt = Runtime::create(r.pipeline);
+  ASSERT_FALSE(rt.ok());
+  EXPECT_NE(rt.status().message().find("set sample to 'episodes'"), std::string::npos)
+      << rt.status().message();
+}
+
 TEST(QmixSmoke, TrainingMovesTheNetworksAndFillsTheReplay) {
   auto s = session_of("qmix_smoke.json", 2);
   ASSERT_NE(s, nullptr);
