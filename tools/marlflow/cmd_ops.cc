@@ -1,8 +1,11 @@
-// marlflow ops [NAME] [--markdown|--json]: every registered operator and resource.
+// marlflow ops [NAME] [--markdown|--json]: every registered operator and resource. NAME may be an
+// entry of a plugin ("qmix.update") or a plugin ("qmix"), which is then loaded from the search
+// path first.
 #include <iostream>
 #include <sstream>
 
 #include "graph/json_util.h"
+#include "graph/plugin_loader.h"
 #include "tools/marlflow/commands.h"
 
 namespace mf::cli {
@@ -105,12 +108,31 @@ void add_ops_command(CLI::App& app) {
   auto name = std::make_shared<std::string>();
   auto markdown = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("ops", "list registered operators and resources");
-  cmd->add_option("name", *name, "show only this operator or resource");
+  cmd->add_option("name", *name,
+                  "show only this operator or resource, or every entry of this plugin (loaded from "
+                  "the search path)");
   cmd->add_flag("--markdown", *markdown, "print docs/operators.md");
   cmd->callback([name, markdown] {
     Registry& reg = registry();
     std::ostringstream os;
     if (!name->empty()) {
+      const std::string plugin = name->substr(0, name->find('.'));
+      if (!reg.find_operator(*name) && !reg.find_resource(*name) &&
+          PluginLoader::global().find(plugin).ok()) {
+        auto loaded = PluginLoader::global().load(plugin);
+        if (!loaded.ok()) {
+          std::cerr << loaded.status().message() << "\n";
+          throw Exit{1};
+        }
+        if (plugin == *name) {  // the whole plugin
+          for (const auto& n : reg.resource_names())
+            if (n.rfind(plugin + ".", 0) == 0) res_text(os, reg.find_resource(n)->contract);
+          for (const auto& n : reg.operator_names())
+            if (n.rfind(plugin + ".", 0) == 0) op_text(os, reg.find_operator(n)->contract);
+          std::cout << os.str();
+          return;
+        }
+      }
       if (const auto* op = reg.find_operator(*name)) {
         *markdown ? op_md(os, op->contract) : op_text(os, op->contract);
       } else if (const auto* rs = reg.find_resource(*name)) {
