@@ -19,6 +19,7 @@
 #include "graph/testing/matchers.h"
 #include "operators/env/env_ops.h"
 #include "tests/pipelines/pipeline_env.h"
+#include "tools/train/checkpoint.h"
 #include "tools/train/evaluator.h"
 #include "tools/train/run_dir.h"
 #include "tools/train/train_session.h"
@@ -308,9 +309,11 @@ TEST(EvalCommand, EvaluatesTheNewestCheckpointOfARunDirectory) {
   fs::remove_all(dir);
   fs::create_directories(dir / "checkpoints");
   std::ofstream(dir / "pipeline.json") << r.pipeline->canonical.dump(2);
-  const std::string ckpt = train::checkpoint_path(dir.string(), 2);
+  auto run = train::RunDirectory::open(dir.string());
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  const std::string ckpt = run->checkpoint_path(2);
   ASSERT_TRUE(session.value()->save_checkpoint(ckpt).ok());
-  std::ofstream(dir / "checkpoints" / "LATEST") << fs::path(ckpt).filename().string() << "\n";
+  ASSERT_TRUE(run->commit_checkpoint(ckpt).ok());
 
   int status = 0;
   const std::string out = run_marlflow("eval " + dir.string() + " --episodes 20 --json", &status);

@@ -16,7 +16,6 @@
 
 #include "tests/pipelines/pipeline_env.h"
 #include "tools/train/checkpoint.h"
-#include "tools/train/run_dir.h"
 
 namespace mf::test {
 namespace {
@@ -260,21 +259,6 @@ TEST(Checkpoint, RefusesTruncationCorruptionAndAnotherVersionNamingTheFile) {
   auto s2 = session_of("mappo_smoke.json");
   ASSERT_NE(s2, nullptr);
   EXPECT_FALSE(s2->load_checkpoint((tmp.path / "flipped.ckpt").string()).ok());
-}
-
-TEST(Checkpoint, LatestNamesTheNewestFile) {
-  TempDir tmp;
-  EXPECT_FALSE(train::latest_checkpoint(tmp.path.string()).ok());
-  fs::create_directories(tmp.path / "checkpoints");
-  const std::string p = train::checkpoint_path(tmp.path.string(), 42);
-  EXPECT_EQ(fs::path(p).filename().string(), "episode-000042.ckpt");
-  ASSERT_TRUE(train::write_checkpoint(p, StateDict{}).ok());
-  ASSERT_TRUE(train::write_file_atomic((tmp.path / "checkpoints" / "LATEST").string(),
-                                       "episode-000042.ckpt\n")
-                  .ok());
-  auto l = train::latest_checkpoint(tmp.path.string());
-  ASSERT_TRUE(l.ok()) << l.status().message();
-  EXPECT_EQ(l.value(), p);
 }
 
 // The graph-level swap: IPPO trains two episodes, swaps to MAPPO at the boundary (the actor's

@@ -1,7 +1,6 @@
 // marlflow eval RUN_DIR [--episodes N] [--threads T] [--json]: the evaluation protocol
 // (tools/train/evaluator.h) on a run directory's newest checkpoint; prints the metric table and
-// writes RUN_DIR/eval.csv and RUN_DIR/eval.json atomically.
-#include <filesystem>
+// writes the run directory's eval.csv and eval.json atomically (train::RunDirectory).
 #include <iostream>
 
 #include "tools/marlflow/commands.h"
@@ -9,6 +8,15 @@
 #include "tools/train/run_dir.h"
 
 namespace mf::cli {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& message) {
+  std::cerr << "error: " << message << "\n";
+  throw Exit{1};
+}
+
+}  // namespace
 
 void add_eval_command(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
@@ -24,62 +32,39 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--threads", *threads, "executor threads")->check(CLI::Range(1, 256));
   cmd->add_flag("--json", *json, "print the results as one JSON line instead of the table");
   cmd->callback([dir, episodes, threads, json] {
-    namespace fs = std::filesystem;
-    const fs::path run(*dir);
-    fs::path file = run / "pipeline_final.json";
-    if (!fs::exists(file)) file = run / "pipeline.json";
-    if (!fs::exists(file)) {
-      std::cerr << "error: " << *dir << " holds neither pipeline_final.json nor pipeline.json\n";
-      throw Exit{1};
-    }
+    using train::RunFile;
+    auto opened = train::RunDirectory::open(*dir);
+    if (!opened.ok()) fail(opened.status().message());
+    const train::RunDirectory& run = opened.value();
     PipelineArgs pa;
-    pa.file = file.string();
+    pa.file = run.trained_pipeline_file();
     LoadResult r = load_pipeline(pa);
     if (!r.ok()) throw Exit{1};
-    auto ckpt = train::latest_checkpoint(*dir);
-    if (!ckpt.ok()) {
-      std::cerr << "error: " << ckpt.status().message() << "\n";
-      throw Exit{1};
-    }
-    auto state = train::read_checkpoint(ckpt.value());
-    if (!state.ok()) {
-      std::cerr << "error: " << ckpt.value() << ": " << state.status().message() << "\n";
-      throw Exit{1};
-    }
+    std::string ckpt;
+    auto state = run.read_latest_checkpoint(&ckpt);
+    if (!state.ok()) fail(state.status().message());
     train::EvalOptions eo;
     eo.episodes = *episodes;
     eo.threads = *threads;
     eo.load_plugin = plugin_loader();
     auto ev = train::Evaluator::create(*r.pipeline, registry(), eo);
-    if (!ev.ok()) {
-      std::cerr << "error: " << ev.status().message() << "\n";
-      throw Exit{1};
-    }
+    if (!ev.ok()) fail(ev.status().message());
     auto res = ev.value()->evaluate(state.value());
-    if (!res.ok()) {
-      std::cerr << "error: " << res.status().message() << "\n";
-      throw Exit{1};
-    }
+    if (!res.ok()) fail(res.status().message());
     nlohmann::ordered_json j = train::eval_json(res.value());
     j["pipeline"] = r.pipeline->name;
-    j["checkpoint"] = ckpt.value();
+    j["checkpoint"] = ckpt;
     j["seed"] = ev.value()->pipeline().seed;
-    for (const auto& [name, text] :
-         {std::pair<std::string, std::string>{"eval.csv", train::eval_csv(res.value())},
-          std::pair<std::string, std::string>{"eval.json", j.dump(2) + "\n"}}) {
-      Status s = train::write_text_atomic((run / name).string(), text);
-      if (!s.ok()) {
-        std::cerr << "error: " << s.message() << "\n";
-        throw Exit{1};
-      }
-    }
+    Status written = run.write(RunFile::kEvalCsv, train::eval_csv(res.value()));
+    if (written.ok()) written = run.write_json(RunFile::kEvalJson, j);
+    if (!written.ok()) fail(written.message());
     if (*json) {
       std::cout << j.dump() << "\n";
     } else {
-      std::cout << "evaluation of " << ckpt.value() << " (" << r.pipeline->name << ", "
+      std::cout << "evaluation of " << ckpt << " (" << r.pipeline->name << ", "
                 << res.value().episodes.size() << " episodes, " << res.value().seconds << " s):\n"
                 << train::format_eval_table(res.value(), r.pipeline->name) << "wrote "
-                << (run / "eval.csv").string() << " and " << (run / "eval.json").string() << "\n";
+                << run.file(RunFile::kEvalCsv) << " and " << run.file(RunFile::kEvalJson) << "\n";
     }
   });
 }

@@ -3,7 +3,6 @@
 // algorithm / setting); each run of a group is one seed. Per group and metric: mean ± sample std
 // over all evaluation episodes of all seeds, the episode and seed counts and the Student-t 95%
 // confidence interval of the per-seed means (operators/metrics/results_table.h).
-#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -14,11 +13,12 @@
 #include "operators/metrics/results_table.h"
 #include "tools/marlflow/commands.h"
 #include "tools/train/checkpoint.h"
+#include "tools/train/run_dir.h"
 
 namespace mf::cli {
 namespace {
 
-namespace fs = std::filesystem;
+using train::RunFile;
 
 struct RunEval {
   std::string pipeline;
@@ -40,22 +40,25 @@ std::vector<std::string> split_csv_line(const std::string& line) {
 }
 
 // summary.json (pipeline name, seed) and eval.csv (one row per evaluation episode) of a run.
-RunEval read_run(const fs::path& dir) {
+RunEval read_run(const std::string& path) {
   RunEval run;
-  const fs::path summary = dir / "summary.json";
+  auto opened = train::RunDirectory::open(path);
+  if (!opened.ok()) fail(opened.status().message());
+  const train::RunDirectory& dir = opened.value();
+  const std::string summary = dir.file(RunFile::kSummary);
   std::ifstream sf(summary);
-  if (!sf) fail(summary.string() + ": cannot read (is " + dir.string() + " a finished run?)");
+  if (!sf) fail(summary + ": cannot read (is " + path + " a finished run?)");
   nlohmann::json s;
   try {
     s = nlohmann::json::parse(sf);
     run.pipeline = s.at("pipeline").get<std::string>();
     run.seed = s.at("seed").get<uint64_t>();
   } catch (const std::exception& e) {
-    fail(summary.string() + ": expected a JSON object with \"pipeline\" and \"seed\": " + e.what());
+    fail(summary + ": expected a JSON object with \"pipeline\" and \"seed\": " + e.what());
   }
-  const fs::path csv = dir / "eval.csv";
+  const std::string csv = dir.file(RunFile::kEvalCsv);
   std::ifstream cf(csv);
-  if (!cf) fail(csv.string() + ": cannot read (run marlflow eval " + dir.string() + " first)");
+  if (!cf) fail(csv + ": cannot read (run marlflow eval " + path + " first)");
   std::string line;
   std::getline(cf, line);
   const std::vector<std::string> header = split_csv_line(line);
@@ -64,13 +67,13 @@ RunEval read_run(const fs::path& dir) {
     for (size_t c = 0; c < header.size(); ++c)
       if (header[c] == metrics::metric_name(m)) column[static_cast<int>(m)] = static_cast<int>(c);
     if (column[static_cast<int>(m)] < 0)
-      fail(csv.string() + ": header lacks column '" + std::string(metrics::metric_name(m)) + "'");
+      fail(csv + ": header lacks column '" + std::string(metrics::metric_name(m)) + "'");
   }
   for (int row = 2; std::getline(cf, line); ++row) {
     if (line.empty()) continue;
     const std::vector<std::string> cells = split_csv_line(line);
     if (cells.size() != header.size())
-      fail(csv.string() + ":" + std::to_string(row) + ": " + std::to_string(cells.size()) +
+      fail(csv + ":" + std::to_string(row) + ": " + std::to_string(cells.size()) +
            " cells, expected " + std::to_string(header.size()));
     metrics::EpisodeMetrics e;
     for (metrics::Metric m : metrics::all_metrics()) {
@@ -78,12 +81,12 @@ RunEval read_run(const fs::path& dir) {
       try {
         e.*metrics::metric_member(m) = std::stod(cell);
       } catch (const std::exception&) {
-        fail(csv.string() + ":" + std::to_string(row) + ": '" + cell + "' is not a number");
+        fail(csv + ":" + std::to_string(row) + ": '" + cell + "' is not a number");
       }
     }
     run.episodes.push_back(e);
   }
-  if (run.episodes.empty()) fail(csv.string() + ": no evaluation episodes");
+  if (run.episodes.empty()) fail(csv + ": no evaluation episodes");
   return run;
 }
 

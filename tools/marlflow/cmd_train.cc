@@ -2,8 +2,7 @@
 //                [--swap-at EPISODE=PLUGIN]... [--quiet] [--no-eval] [--force]
 // marlflow train --resume RUN_DIR [--threads T]
 // Runs the schedule one schedule episode at a time through mf::train::TrainSession, writes the run
-// directory (docs/cli.md: pipeline.json, run.json, manifest.json, metrics.csv, checkpoints/,
-// summary.json, eval.csv, pipeline_final.json after a swap) and evaluates at the end.
+// directory (mf::train::RunDirectory; layout in docs/cli.md) and evaluates at the end.
 #include <sys/resource.h>
 #include <unistd.h>
 #include <xxhash.h>
@@ -13,7 +12,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -55,9 +53,10 @@ namespace {
 
 namespace fs = std::filesystem;
 using ojson = nlohmann::ordered_json;
+using train::RunDirectory;
+using train::RunFile;
 using train::TrainSession;
 
-constexpr int kRunFormatVersion = 1;
 constexpr int kHaltExitCode = 75;  // --halt-after-episode (tests): a simulated kill
 
 struct TrainArgs {
@@ -95,26 +94,6 @@ std::string hex64(uint64_t v) {
 std::string pipeline_hash(const nlohmann::json& canonical) {
   const std::string text = canonical.dump();
   return hex64(XXH64(text.data(), text.size(), 0));
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-void write_json(const std::string& path, const ojson& j) {
-  check(train::write_file_atomic(path, j.dump(2) + "\n"));
-}
-
-std::string utc_stamp() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y%m%dT%H%M%SZ", &tm);
-  return b;
 }
 
 // "%.17g": doubles round-trip exactly, so the text of two runs compares their numbers.
@@ -318,15 +297,6 @@ class Progress {
   std::chrono::steady_clock::time_point last_print_{};
 };
 
-// Known run-directory entries (what --force removes; nothing else is touched).
-const char* const kRunEntries[] = {"pipeline.json", "pipeline_final.json", "run.json",
-                                   "manifest.json", "metrics.csv",         "summary.json",
-                                   "eval.csv",      "checkpoints"};
-
-bool dir_is_empty(const fs::path& d) {
-  return !fs::exists(d) || (fs::is_directory(d) && fs::is_empty(d));
-}
-
 LoadResult load_with(const std::string& file, std::optional<uint64_t> seed,
                      const std::vector<std::string>& sets) {
   PipelineArgs a;
@@ -359,7 +329,7 @@ Result<std::string> current_plugin(const std::vector<std::string>& plugins) {
 
 // What a run starts from: its pipeline, the run.json record, the swaps and the thread count.
 struct RunStart {
-  std::string run_dir;  // set when resuming; a new run's directory is made by make_run_directory
+  std::optional<RunDirectory> dir;  // set when resuming; a new run's by make_run_directory
   ojson run;
   std::vector<Swap> swaps;
   std::optional<int> threads;
@@ -370,32 +340,26 @@ struct RunStart {
 RunStart reopen_run(const TrainArgs& args) {
   RunStart rs;
   rs.threads = args.pipeline->threads;
-  rs.run_dir = args.resume;
-  const std::string& run_dir = rs.run_dir;
+  auto opened = RunDirectory::open(args.resume);
+  if (!opened.ok()) fail(opened.status().message());
+  const RunDirectory& dir = rs.dir.emplace(std::move(opened).value());
+  const std::string pipeline_file = dir.file(RunFile::kPipeline);
   if (!args.pipeline->file.empty())
-    fail("--resume takes the pipeline from " + run_dir + "/pipeline.json; drop PIPELINE");
+    fail("--resume takes the pipeline from " + pipeline_file + "; drop PIPELINE");
   if (!args.swap_at.empty() || !args.pipeline->sets.empty() || args.pipeline->seed)
-    fail("--resume re-applies the recorded seed, --set and --swap-at of " + run_dir +
-         "/run.json; do not pass them again");
-  const std::string run_path = (fs::path(run_dir) / "run.json").string();
-  if (!fs::exists(run_path))
-    fail("'" + run_dir + "' is not a marlflow train run directory (no run.json)");
-  try {
-    rs.run = ojson::parse(read_text(run_path));
-  } catch (const std::exception& e) {
-    fail("'" + run_path + "' is not valid JSON: " + e.what());
-  }
+    fail("--resume re-applies the recorded seed, --set and --swap-at of " +
+         dir.file(RunFile::kRun) + "; do not pass them again");
+  auto recorded = dir.read_run();
+  if (!recorded.ok()) fail(recorded.status().message());
+  rs.run = std::move(recorded).value();
   const ojson& run = rs.run;
-  if (run.value("version", 0) != kRunFormatVersion)
-    fail("'" + run_path + "' has run format version " + std::to_string(run.value("version", 0)) +
-         ", this marlflow writes version " + std::to_string(kRunFormatVersion));
   std::vector<std::string> sets = run.value("sets", std::vector<std::string>{});
-  LoadResult r = load_with((fs::path(run_dir) / "pipeline.json").string(),
-                           run.at("seed").get<uint64_t>(), sets);
-  if (!r.ok()) fail("cannot reload " + run_dir + "/pipeline.json");
+  LoadResult r = load_with(pipeline_file, run.at("seed").get<uint64_t>(), sets);
+  if (!r.ok()) fail("cannot reload " + pipeline_file);
   rs.pipeline = r.pipeline;
   if (pipeline_hash(rs.pipeline->canonical) != run.value("pipeline_hash", ""))
-    fail(run_dir + "/pipeline.json does not match the hash recorded in run.json (edited?)");
+    fail(pipeline_file + " does not match the hash recorded in " + dir.file(RunFile::kRun) +
+         " (edited?)");
   if (!rs.threads && run.contains("threads") && run["threads"].is_number_integer())
     rs.threads = run["threads"].get<int>();
   for (const auto& s : run.value("swap_at", ojson::array()))
@@ -448,45 +412,23 @@ std::shared_ptr<const Pipeline> plan_swaps(const std::shared_ptr<const Pipeline>
     final_json = train::rename_plugin(final_json, from, s.plugin, &registry());
     from = s.plugin;
   }
-  auto fp = load_json_pipeline(final_json, "pipeline_final.json");
+  auto fp = load_json_pipeline(final_json, RunDirectory::name(RunFile::kFinalPipeline));
   if (!fp.ok()) fail("the pipeline after --swap-at does not validate: " + fp.status().message());
   return fp.value();
 }
 
 // A new run's directory (--out, else runs/<name>-s<seed>-<UTC>): refuses a non-empty one unless
-// --force (which removes only the known entries); writes pipeline.json and run.json.
+// --force (which removes only the run directory's own entries); writes pipeline.json and run.json.
 void make_run_directory(const TrainArgs& args, const std::string& hash, RunStart& rs) {
   const Pipeline& pipeline = *rs.pipeline;
-  std::string& run_dir = rs.run_dir;
-  run_dir = args.out;
-  if (run_dir.empty())
-    run_dir = (fs::path("runs") /
-               (pipeline.name + "-s" + std::to_string(pipeline.seed) + "-" + utc_stamp()))
-                  .string();
-  if (!dir_is_empty(run_dir)) {
-    if (!fs::is_directory(run_dir)) fail("--out '" + run_dir + "' exists and is not a directory");
-    if (!args.force) {
-      const std::string rp = (fs::path(run_dir) / "run.json").string();
-      std::string why = "it is not a marlflow train run";
-      if (fs::exists(rp)) {
-        try {
-          ojson other = ojson::parse(read_text(rp));
-          why = other.value("pipeline_hash", "") == hash
-                    ? "it holds a run of this pipeline: continue it with --resume " + run_dir
-                    : "it holds a run of another pipeline ('" + other.value("pipeline", "") + "')";
-        } catch (const std::exception&) {
-        }
-      }
-      fail("--out '" + run_dir + "' is not empty (" + why + "); use --force to start over");
-    }
-    for (const char* e : kRunEntries) fs::remove_all(fs::path(run_dir) / e);
-  }
-  std::error_code ec;
-  fs::create_directories(fs::path(run_dir) / "checkpoints", ec);
-  if (ec) fail("cannot create '" + run_dir + "': " + ec.message());
+  auto made = RunDirectory::create(
+      args.out.empty() ? RunDirectory::default_path(pipeline.name, pipeline.seed) : args.out,
+      args.force, hash);
+  if (!made.ok()) fail("--out " + made.status().message());
+  const RunDirectory& dir = rs.dir.emplace(std::move(made).value());
   ojson& run = rs.run;
   run = ojson::object();
-  run["version"] = kRunFormatVersion;
+  run["version"] = RunDirectory::kRunFormatVersion;
   run["file"] = args.pipeline->file;
   run["pipeline"] = pipeline.name;
   run["pipeline_hash"] = hash;
@@ -495,8 +437,8 @@ void make_run_directory(const TrainArgs& args, const std::string& hash, RunStart
   run["sets"] = args.pipeline->sets;
   run["swap_at"] = swaps_json(rs.swaps);
   run["checkpoint_every"] = args.checkpoint_every;
-  write_json((fs::path(run_dir) / "pipeline.json").string(), ojson(pipeline.canonical));
-  write_json((fs::path(run_dir) / "run.json").string(), run);
+  check(dir.write_json(RunFile::kPipeline, ojson(pipeline.canonical)));
+  check(dir.write_json(RunFile::kRun, run));
 }
 
 // metrics.csv, appended to and flushed after every episode; its byte count goes into each
@@ -542,30 +484,19 @@ class MetricsCsv {
   std::string text_;  // reused across episodes
 };
 
-// Checkpoint retention: the two newest checkpoints/episode-*.ckpt stay.
-void keep_last_checkpoints(const fs::path& dir) {
-  std::vector<fs::path> ckpts;
-  for (const auto& e : fs::directory_iterator(dir / "checkpoints")) {
-    const std::string n = e.path().filename().string();
-    if (n.rfind("episode-", 0) == 0 && e.path().extension() == ".ckpt") ckpts.push_back(e.path());
-  }
-  std::sort(ckpts.begin(), ckpts.end());
-  for (size_t i = 0; i + 2 < ckpts.size(); ++i) fs::remove(ckpts[i]);
-}
-
 // One training process of a run: the session, the swaps still to come, the episode log.
 class TrainRun {
  public:
   TrainRun(const TrainArgs& args, RunStart& rs, std::shared_ptr<const Pipeline> final_pipeline,
            std::chrono::steady_clock::time_point wall0)
-      : args_(args), rs_(rs), dir_(rs.run_dir), final_(std::move(final_pipeline)), wall0_(wall0) {
+      : args_(args), rs_(rs), dir_(*rs.dir), final_(std::move(final_pipeline)), wall0_(wall0) {
     const Pipeline& pipeline = *rs.pipeline;
     train::SessionOptions so;
     so.threads = rs.threads;
     auto made = TrainSession::create(rs.pipeline, so);
     if (!made.ok()) fail(made.status().message());
     session_ = std::move(made.value());
-    write_json((dir_ / "manifest.json").string(), manifest_json(session_->runtime().threads()));
+    check(dir_.write_json(RunFile::kManifest, manifest_json(session_->runtime().threads())));
     log_ = find_reporter(session_->runtime());
     if (log_ == nullptr) fail("pipeline '" + pipeline.name + "' has no episode log resource");
     current_ = pipeline.plugins.size() == 1 ? pipeline.plugins.front() : "";
@@ -577,10 +508,10 @@ class TrainRun {
   // Resume: the swaps before the newest checkpoint, its state, metrics.csv cut to its length.
   // Returns metrics.csv's byte count to continue from (0: write from the start).
   int64_t resume_from_checkpoint() {
-    auto latest = train::latest_checkpoint(rs_.run_dir);
+    auto latest = dir_.latest_checkpoint();
     if (!latest.ok()) {
       if (!args_.quiet)
-        std::cerr << "resuming " << rs_.run_dir << ": no checkpoint yet, starting from episode 0\n";
+        std::cerr << "resuming " << dir_.path() << ": no checkpoint yet, starting from episode 0\n";
       return 0;
     }
     auto state = train::read_checkpoint(latest.value());
@@ -595,20 +526,20 @@ class TrainRun {
     const int64_t csv_bytes =
         extra.ints.count("metrics_csv_bytes") ? extra.ints.at("metrics_csv_bytes") : 0;
     wall_before_ = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
-    const std::string csv_path = (dir_ / "metrics.csv").string();
+    const std::string csv_path = dir_.file(RunFile::kMetrics);
     if (!fs::exists(csv_path) || static_cast<int64_t>(fs::file_size(csv_path)) < csv_bytes)
       fail(csv_path + " is shorter than checkpoint '" + latest.value() + "' records (" +
            std::to_string(csv_bytes) + " bytes)");
     fs::resize_file(csv_path, static_cast<uintmax_t>(csv_bytes));
     if (!args_.quiet)
-      std::cerr << "resuming " << rs_.run_dir << " from " << latest.value() << " (episode " << at
+      std::cerr << "resuming " << dir_.path() << " from " << latest.value() << " (episode " << at
                 << "/" << rs_.pipeline->schedule.episodes << ")\n";
     return csv_bytes;
   }
 
   // The episodes left: swaps at their episodes, metrics.csv rows, progress, checkpoints.
   void train(int64_t csv_bytes) {
-    MetricsCsv csv((dir_ / "metrics.csv").string(), csv_bytes);
+    MetricsCsv csv(dir_.file(RunFile::kMetrics), csv_bytes);
     if (csv.bytes() == 0) csv.write(csv_header(*log_));
     log_->clear();
     TrainSession& session = *session_;
@@ -654,12 +585,12 @@ class TrainRun {
                                      ? static_cast<double>(c.env_steps) / session.train_seconds()
                                      : 0.0;
     int64_t tail_rows = 0;
-    ojson tail = tail_means((dir_ / "metrics.csv").string(), &tail_rows);
+    ojson tail = tail_means(dir_.file(RunFile::kMetrics), &tail_rows);
     summary["train_tail"] = {{"rows", tail_rows}, {"means", tail}};
     summary["eval"] = final_evaluation();
     summary["peak_rss_mb"] = peak_rss_mb();
     summary["wall_s"] = wall_seconds();
-    write_json((dir_ / "summary.json").string(), summary);
+    check(dir_.write_json(RunFile::kSummary, summary));
   }
 
  private:
@@ -676,18 +607,16 @@ class TrainRun {
     if (log_ == nullptr) fail("the episode log is gone after the swap to " + s.plugin);
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
     // finds what ran.
-    write_json((dir_ / "pipeline_final.json").string(), ojson(final_->canonical));
+    check(dir_.write_json(RunFile::kFinalPipeline, ojson(final_->canonical)));
   }
 
   void checkpoint(int64_t csv_bytes) {
     StateDict extra;
     extra.ints["metrics_csv_bytes"] = csv_bytes;
     extra.scalars["wall_seconds"] = wall_seconds();
-    const std::string path = train::checkpoint_path(rs_.run_dir, session_->next_episode());
+    const std::string path = dir_.checkpoint_path(session_->next_episode());
     check(session_->save_checkpoint(path, &extra));
-    check(train::write_file_atomic((dir_ / "checkpoints" / "LATEST").string(),
-                                   fs::path(path).filename().string() + "\n"));
-    keep_last_checkpoints(dir_);
+    check(dir_.commit_checkpoint(path));
   }
 
   // The final evaluation (eval.csv, the summary's "eval"); null when skipped.
@@ -706,7 +635,7 @@ class TrainRun {
     check(session_->runtime().save_state(trained));
     auto res = ev.value()->evaluate(trained);
     if (!res.ok()) fail(res.status().message());
-    check(train::write_text_atomic((dir_ / "eval.csv").string(), train::eval_csv(res.value())));
+    check(dir_.write(RunFile::kEvalCsv, train::eval_csv(res.value())));
     if (!args_.quiet)
       std::cout << train::format_eval_table(res.value(), rs_.pipeline->name + " evaluation");
     return train::eval_json(res.value());
@@ -720,7 +649,7 @@ class TrainRun {
 
   const TrainArgs& args_;
   RunStart& rs_;
-  const fs::path dir_;
+  const RunDirectory& dir_;
   std::shared_ptr<const Pipeline> final_;
   std::chrono::steady_clock::time_point wall0_;
   std::unique_ptr<TrainSession> session_;
@@ -744,7 +673,7 @@ void run_train(const TrainArgs& args) {
   const int64_t csv_bytes = resuming ? run.resume_from_checkpoint() : 0;
   run.train(csv_bytes);
   run.write_summary(hash);
-  if (!args.quiet) std::cerr << "run directory: " << rs.run_dir << "\n";
+  if (!args.quiet) std::cerr << "run directory: " << rs.dir->path() << "\n";
 }
 
 }  // namespace

@@ -12,8 +12,6 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "tools/train/run_dir.h"
-
 namespace mf::train {
 
 namespace {
@@ -203,29 +201,6 @@ Result<StateDict> read_checkpoint(const std::string& path) {
   } catch (const std::exception& e) {
     return bad(std::string("malformed header: ") + e.what());
   }
-}
-
-std::string checkpoint_path(const std::string& run_dir, int64_t episodes_done) {
-  char b[32];
-  std::snprintf(b, sizeof b, "episode-%06lld.ckpt", static_cast<long long>(episodes_done));
-  return (std::filesystem::path(run_dir) / "checkpoints" / b).string();
-}
-
-Result<std::string> latest_checkpoint(const std::string& run_dir) {
-  namespace fs = std::filesystem;
-  const fs::path latest = fs::path(run_dir) / "checkpoints" / "LATEST";
-  std::ifstream f(latest);
-  if (!f) return Status::error("'" + run_dir + "' has no checkpoint (no " + latest.string() + ")");
-  std::string name;
-  std::getline(f, name);
-  while (!name.empty() && (name.back() == '\n' || name.back() == '\r' || name.back() == ' '))
-    name.pop_back();
-  if (name.empty() || name.find('/') != std::string::npos)
-    return Status::error("'" + latest.string() + "' does not name a checkpoint file");
-  const fs::path p = fs::path(run_dir) / "checkpoints" / name;
-  if (!fs::exists(p))
-    return Status::error("'" + latest.string() + "' names " + p.string() + ", which is missing");
-  return p.string();
 }
 
 }  // namespace mf::train

@@ -24,6 +24,8 @@ namespace mf::train {
 inline constexpr int kCheckpointVersion = 1;
 
 Status write_checkpoint(const std::string& path, const StateDict& state);
+// Reads a checkpoint file and verifies its checksums; errors name the file.
+Result<StateDict> read_checkpoint(const std::string& path);
 // Writes `bytes` to `path` atomically (temp + fsync + rename + directory fsync).
 Status write_file_atomic(const std::string& path, const std::string& bytes);
 

@@ -1,9 +1,19 @@
-// The run directory of `marlflow train` (layout in docs/cli.md):
-//   pipeline.json, pipeline_final.json (after --swap-at), run.json, manifest.json, metrics.csv,
-//   checkpoints/episode-<6 digits>.ckpt + checkpoints/LATEST, summary.json, eval.csv.
+// RunDirectory: the run directory of `marlflow train`, shared by `train`, `eval` and `report`
+// (layout: docs/cli.md, "Run directory"):
+//   pipeline.json         the canonical pipeline as the run started
+//   pipeline_final.json   after --swap-at: the pipeline that runs after the swaps
+//   run.json              how the run was started (format version kRunFormatVersion)
+//   manifest.json         build and machine facts
+//   metrics.csv           one row per single-env training episode
+//   checkpoints/episode-NNNNNN.ckpt, checkpoints/LATEST (names the newest)
+//   summary.json          written at the end of training
+//   eval.csv, eval.json   the final evaluation (train) / the latest `marlflow eval`
+// Only this class knows those names; commands ask it for paths and write through it (every
+// write is atomic: write_file_atomic of checkpoint.h).
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "base/state_dict.h"
@@ -11,11 +21,67 @@
 
 namespace mf::train {
 
-// Reads a checkpoint file (checkpoint.h) and verifies its checksums.
-Result<StateDict> read_checkpoint(const std::string& path);
-// Path of the newest checkpoint of a run directory (named by checkpoints/LATEST).
-Result<std::string> latest_checkpoint(const std::string& run_dir);
-// "RUN_DIR/checkpoints/episode-000042.ckpt".
-std::string checkpoint_path(const std::string& run_dir, int64_t episodes_done);
+// The files of a run directory (checkpoints aside).
+enum class RunFile {
+  kPipeline,       // pipeline.json
+  kFinalPipeline,  // pipeline_final.json
+  kRun,            // run.json
+  kManifest,       // manifest.json
+  kMetrics,        // metrics.csv
+  kSummary,        // summary.json
+  kEvalCsv,        // eval.csv
+  kEvalJson,       // eval.json
+};
+
+class RunDirectory {
+ public:
+  static constexpr int kRunFormatVersion = 1;  // run.json "version"
+  static constexpr int kKeepCheckpoints = 2;   // checkpoints kept by commit_checkpoint
+
+  // The file name of `f` ("pipeline.json").
+  static const char* name(RunFile f);
+  // runs/<pipeline>-s<seed>-<UTC time>: where `marlflow train` puts a run without --out.
+  static std::string default_path(const std::string& pipeline, uint64_t seed);
+
+  // An existing run directory. Errors name the path and what is missing: the directory, or its
+  // pipeline.json (the first file every run writes).
+  static Result<RunDirectory> open(const std::string& path);
+  // A new run directory at `path` (made if missing, with checkpoints/). A non-empty `path` is
+  // refused, saying whether it holds a run of the pipeline with `pipeline_hash` (to resume),
+  // of another pipeline or is no run at all, unless `force`: then only the layout's entries
+  // are removed and nothing else in the directory is touched.
+  static Result<RunDirectory> create(const std::string& path, bool force,
+                                     const std::string& pipeline_hash);
+
+  const std::string& path() const { return path_; }
+  // The path of `f` in this directory.
+  std::string file(RunFile f) const;
+  bool has(RunFile f) const;
+  // The pipeline the run ended with: pipeline_final.json when present (a run with --swap-at),
+  // else pipeline.json.
+  std::string trained_pipeline_file() const;
+  // run.json, parsed. Errors: missing (not a `marlflow train` run directory), not JSON, another
+  // format version.
+  Result<nlohmann::ordered_json> read_run() const;
+
+  // checkpoints/episode-<6 digits>.ckpt for `episodes_done` schedule episodes.
+  std::string checkpoint_path(int64_t episodes_done) const;
+  // The newest checkpoint (named by checkpoints/LATEST); an error when there is none yet.
+  Result<std::string> latest_checkpoint() const;
+  // Reads the newest checkpoint (checksums verified); `path` receives its file.
+  Result<StateDict> read_latest_checkpoint(std::string* path = nullptr) const;
+  // After the checkpoint file `path` (checkpoint_path) was written: LATEST names it and only
+  // the kKeepCheckpoints newest checkpoints stay.
+  Status commit_checkpoint(const std::string& path) const;
+
+  // Atomic writes of the layout's files.
+  Status write(RunFile f, const std::string& bytes) const;
+  Status write_json(RunFile f, const nlohmann::ordered_json& j) const;  // dump(2) + "\n"
+
+ private:
+  explicit RunDirectory(std::string path) : path_(std::move(path)) {}
+  std::string checkpoints_dir() const;
+  std::string path_;
+};
 
 }  // namespace mf::train

@@ -5,7 +5,6 @@
 
 #include "graph/report.h"
 #include "tools/train/checkpoint.h"
-#include "tools/train/run_dir.h"
 
 namespace mf::train {
 
