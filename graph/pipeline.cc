@@ -158,10 +158,12 @@ bool is_index(const std::string& s) {
   return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
 }
 
-// Sets `value` at a dotted path; `resolved` receives the JSON pointer it landed on (ids resolved to
-// indices). "" on success, else the problem.
-std::string apply_value(json& j, const std::string& path, const json& value,
-                        std::string* resolved) {
+}  // namespace validate
+
+using validate::is_index;
+using validate::split_dots;
+
+std::string apply_path(json& j, const std::string& path, const json& value, std::string* resolved) {
   json* cur = &j;
   std::string ptr;
   auto parts = split_dots(path);
@@ -242,12 +244,7 @@ const json* find_path(const json& j, const std::string& path) {
   return cur;
 }
 
-}  // namespace validate
-
 namespace {
-
-using validate::apply_value;
-using validate::split_dots;
 
 std::string dotted_to_pointer(const std::string& path) {
   std::string p;
@@ -266,7 +263,7 @@ json override_value(const std::string& text) {
 }  // namespace
 
 std::string apply_override(json& j, const Override& o) {
-  return apply_value(j, o.path, override_value(o.value), nullptr);
+  return apply_path(j, o.path, override_value(o.value), nullptr);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -297,8 +294,15 @@ std::shared_ptr<Pipeline> validate_pipeline(Registry& registry, const LoadOption
   if (j.contains("description")) cx.canon["description"] = j["description"];
   if (j.contains("meta")) cx.canon["meta"] = j["meta"];
   p->canonical = cx.canon;
-  // The derived evaluation pipeline is validated only once the rest of the pipeline is clean.
-  if (p->evaluation.present && cx.out->empty()) validate::check_evaluation(cx, *p);
+  // The hook for checks beyond the format: the caller's passes (LoadOptions::passes) run on the
+  // complete pipeline once the built-in passes found nothing. It is how a layer above the graph
+  // adds a check without the graph depending on it: the evaluation protocol lives in the
+  // training tools (tools/train/evaluation_pipeline.h), and every marlflow command loads with
+  // their train::check_evaluation, which validates the derived evaluation pipeline and reports
+  // its problems under /evaluation. Per load rather than process-wide, like load_plugin: the
+  // caller states which checks it wants, and nothing global changes what a load reports.
+  if (cx.out->empty())
+    for (const PipelinePass& pass : options.passes) pass(*p, registry, options, *cx.out);
   return p;
 }
 

@@ -78,8 +78,10 @@ struct PipelineSchedule {
   std::vector<EveryEntry> every;
 };
 
-// The "evaluation" section (docs/schema.md): how the evaluation pipeline of the protocol in
-// ../shared/spec/metrics.md is derived from this pipeline (see load_evaluation_pipeline).
+// The "evaluation" section (docs/schema.md), parsed as part of the pipeline format: how the
+// evaluation pipeline of the protocol in ../shared/spec/metrics.md is derived from this pipeline.
+// The derivation is a training concern (train::load_evaluation_pipeline,
+// tools/train/evaluation_pipeline.h).
 struct EvaluationSpec {
   bool present = false;            // the pipeline has an "evaluation" section
   int64_t episodes = 100;          // single-env evaluation episodes
@@ -117,6 +119,13 @@ struct Override {
   std::string value;
 };
 
+struct LoadOptions;
+
+// A validation pass the caller of a load adds (LoadOptions::passes): it sees the whole validated
+// pipeline and appends its problems to `out` (with the pipeline's file and JSON pointers).
+using PipelinePass = std::function<void(const Pipeline& pipeline, Registry& registry,
+                                        const LoadOptions& options, Diagnostics& out)>;
+
 struct LoadOptions {
   std::optional<uint64_t> seed;
   std::optional<int> threads;
@@ -124,6 +133,10 @@ struct LoadOptions {
   // Called for each name in "plugins" before operators are looked up (the plugin loader's call
   // point). Unset: any listed plugin is reported as not loadable.
   std::function<Status(const std::string& name, Registry& registry)> load_plugin;
+  // Checks beyond the pipeline format, run in order once the built-in passes found no problem
+  // (e.g. train::check_evaluation, which validates the derived evaluation pipeline; every
+  // marlflow command that loads a pipeline adds it). A pass's problems fail the load.
+  std::vector<PipelinePass> passes;
 };
 
 struct LoadResult {
@@ -141,28 +154,16 @@ LoadResult load_pipeline_json(const nlohmann::json& j, Registry& registry,
                               const LoadOptions& options = {}, const std::string& file = "",
                               const std::string& dir = ".");
 
-// How an evaluation pipeline splits its episodes.
-struct EvaluationLayout {
-  int64_t episodes = 0;           // single-env episodes reported (the first rows of the log)
-  int64_t envs = 0;               // env count set through the section's "envs" (0: not set)
-  int64_t schedule_episodes = 0;  // ceil(episodes / envs); `episodes` when envs is not set
-  uint64_t seed = 0;              // seed of the evaluation pipeline
-};
-
-// The evaluation pipeline of `trained` (which must have an "evaluation" section): its canonical
-// JSON without "evaluation", then the section's "set" overrides (as --set, node ids allowed),
-// the env count min(episodes, max_envs) at "envs", the schedule (the section's "episode" list or
-// the pipeline's, no "every", ceil(episodes / envs) episodes), name "<name>-evaluation" and
-// `seed`; then `options.threads` and `options.sets`; validated as a full pipeline (plugins through
-// options.load_plugin). episodes <= 0: the section's. options.seed is ignored (use `seed`).
-LoadResult load_evaluation_pipeline(const Pipeline& trained, Registry& registry, int64_t episodes,
-                                    uint64_t seed, const LoadOptions& options = {},
-                                    EvaluationLayout* layout = nullptr);
-
 // Parses "a.b=value" (for --set); false on a missing '='.
 bool parse_override(const std::string& text, Override* out);
 // Applies one override to `j`; "" on success, else the problem.
 std::string apply_override(nlohmann::json& j, const Override& o);
+// Sets `value` at a dotted path (as an override: node ids select array elements); `resolved`
+// receives the JSON pointer it landed on. "" on success, else the problem.
+std::string apply_path(nlohmann::json& j, const std::string& path, const nlohmann::json& value,
+                       std::string* resolved = nullptr);
+// The value at a dotted path (node ids allowed in arrays of objects), or nullptr.
+const nlohmann::json* find_path(const nlohmann::json& j, const std::string& path);
 // Deep merge: objects merge recursively, everything else (arrays included) is replaced.
 void deep_merge(nlohmann::json& base, const nlohmann::json& patch);
 

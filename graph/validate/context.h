@@ -45,14 +45,10 @@ const json* get(const json& obj, const char* key);
 // Looks up a dotted reference ("resources.env.params.max_cycles" or "env.max_cycles").
 std::optional<int64_t> resolve_ref(const json& root, const std::string& ref);
 
-// Dotted paths (defined with the overrides in graph/pipeline.cc).
+// Dotted paths (defined with the overrides in graph/pipeline.cc; setting and finding a value at
+// one: apply_path, find_path in graph/pipeline.h).
 std::vector<std::string> split_dots(const std::string& path);
 bool is_index(const std::string& s);
-// Sets `value` at a dotted path (ids select array elements); `resolved` receives the JSON pointer
-// it landed on. "" on success, else the problem.
-std::string apply_value(json& j, const std::string& path, const json& value, std::string* resolved);
-// The value at a dotted path (node ids allowed in arrays of objects), or nullptr.
-const json* find_path(const json& j, const std::string& path);
 
 // ---- the passes, in the order validate_pipeline runs them ----------------------------------
 // top_level.cc: the top-level keys and settings (name, schema, seed, threads, block_rows).
@@ -90,10 +86,9 @@ void shapes(Context& cx, Pipeline& p, GraphSpec& g);
 void races(Context& cx, Pipeline& p, GraphSpec& g, const std::vector<std::vector<int>>& succ);
 // top_level.cc: the schedule (episode list, every-K entries, dotted repeat references).
 void schedule(Context& cx, const json& j, Pipeline& p);
-// evaluation.cc: the "evaluation" section's own keys.
+// evaluation.cc: the "evaluation" section's own keys (the derived evaluation pipeline is the
+// training tools' pass, train::check_evaluation, which callers add through LoadOptions::passes).
 void evaluation(Context& cx, const json& j, Pipeline& p);
-// evaluation.cc: derives the evaluation pipeline of a clean `p` and validates it; its problems
-// are reported under /evaluation.
-void check_evaluation(Context& cx, const Pipeline& p);
+// Then the caller's LoadOptions::passes, once the pipeline is clean (validate_pipeline).
 
 }  // namespace mf::validate

@@ -1,6 +1,9 @@
-// Overrides that address nodes by id, and the "evaluation" section: its validation (every
-// problem with a pointer under /evaluation) and the derived evaluation pipeline.
+// Overrides that address nodes by id, and the "evaluation" section as the graph parses it: its
+// keys (every problem with a pointer under /evaluation) and canonical form. The derived
+// evaluation pipeline is the training tools' (tests/tools/evaluation_pipeline_test.cc).
 #include <gtest/gtest.h>
+
+#include <fstream>
 
 #include "graph/pipeline.h"
 #include "graph/testing/harness.h"
@@ -43,21 +46,10 @@ TEST(Override, NonIndexOnAnArrayWithoutIdsIsRejected) {
   EXPECT_EQ(j["a"][1], 5);
 }
 
-// A two-resource pipeline of core ops whose evaluation section carries the accumulator.
+// A two-resource pipeline of core ops (data/evaluation_base.json) with this evaluation section.
 json with_evaluation(const json& section) {
-  json j = {{"pipeline", "evalbase"},
-            {"seed", 3},
-            {"meta", {{"envs", 2}}},
-            {"resources", {{"acc", {{"type", "core.accumulator"}, {"params", {{"rows", 4}}}}}}},
-            {"graphs",
-             {{"main",
-               {{{"id", "src"}, {"op", "core.constant"}, {"params", {{"rows", 4}, {"value", 1.0}}}},
-                {{"id", "store"}, {"op", "core.accumulate"}, {"in", {{"x", "src.out"}}}}}},
-              {"other", {{{"id", "c"}, {"op", "core.constant"}}}}}},
-            {"schedule",
-             {{"episodes", 7},
-              {"episode", {"main", "other"}},
-              {"every", {{{"episodes", 2}, {"run", {"other"}}}}}}}};
+  std::ifstream f(kData + "evaluation_base.json");
+  json j = json::parse(f);
   j["evaluation"] = section;
   return j;
 }
@@ -82,40 +74,6 @@ TEST(EvaluationSection, ValidSectionIsCanonicalWithDefaults) {
   EXPECT_EQ(again.pipeline->canonical, r.pipeline->canonical);
 }
 
-TEST(EvaluationSection, DerivedPipelineIsTheCanonicalFormWithTheOverrides) {
-  auto r = load_pipeline_json(with_evaluation({{"episodes", 5},
-                                               {"max_envs", 2},
-                                               {"envs", "meta.envs"},
-                                               {"set", {{"graphs.main.src.params.value", 2.0}}},
-                                               {"schedule", {{"episode", {"main"}}}}}),
-                              testing::test_registry());
-  ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
-  EvaluationLayout lay;
-  auto e = load_evaluation_pipeline(*r.pipeline, testing::test_registry(), 0, 12345, {}, &lay);
-  ASSERT_TRUE(e.ok()) << format_diagnostics(e.diagnostics);
-  const Pipeline& q = *e.pipeline;
-  EXPECT_EQ(q.name, "evalbase-evaluation");
-  EXPECT_EQ(q.seed, 12345u);
-  EXPECT_EQ(q.graphs[static_cast<size_t>(q.graph_index("main"))].nodes[0].params["value"], 2.0);
-  EXPECT_EQ(q.canonical["meta"]["envs"], 2);
-  EXPECT_FALSE(q.evaluation.present);
-  EXPECT_EQ(lay.episodes, 5);
-  EXPECT_EQ(lay.envs, 2);
-  EXPECT_EQ(lay.schedule_episodes, 3);  // ceil(5 / 2)
-  EXPECT_EQ(q.schedule.episodes, 3);
-  ASSERT_EQ(q.schedule.episode.size(), 1u);  // the section's episode list
-  EXPECT_TRUE(q.schedule.every.empty());
-  // An explicit episode count; without a schedule the pipeline's episode list is kept.
-  auto r2 = load_pipeline_json(with_evaluation({{"envs", "meta.envs"}}), testing::test_registry());
-  ASSERT_TRUE(r2.ok()) << format_diagnostics(r2.diagnostics);
-  auto e2 = load_evaluation_pipeline(*r2.pipeline, testing::test_registry(), 1, 1, {}, &lay);
-  ASSERT_TRUE(e2.ok()) << format_diagnostics(e2.diagnostics);
-  EXPECT_EQ(lay.envs, 1);
-  EXPECT_EQ(lay.schedule_episodes, 1);
-  EXPECT_EQ(e2.pipeline->schedule.episode.size(), 2u);
-  EXPECT_TRUE(e2.pipeline->schedule.every.empty());
-}
-
 TEST(EvaluationSection, NullOverrideIsDropped) {
   auto r = load_pipeline_json(with_evaluation({{"set", {{"graphs.gone.x.params.value", nullptr}}}}),
                               testing::test_registry());
@@ -123,13 +81,12 @@ TEST(EvaluationSection, NullOverrideIsDropped) {
   EXPECT_TRUE(r.pipeline->evaluation.sets.empty());
 }
 
-TEST(EvaluationSection, PipelineWithoutSectionHasNoEvaluationPipeline) {
-  auto r = load_pipeline_file(kData + "base.json", testing::test_registry());
-  ASSERT_TRUE(r.ok());
-  auto e = load_evaluation_pipeline(*r.pipeline, testing::test_registry(), 0, 1);
-  EXPECT_FALSE(e.ok());
-  ASSERT_EQ(e.diagnostics.size(), 1u);
-  EXPECT_NE(e.diagnostics[0].message.find("no \"evaluation\" section"), std::string::npos);
+// Without the training tools' pass the graph does not derive the evaluation pipeline: an
+// override of an unknown node passes the format (train::check_evaluation reports it).
+TEST(EvaluationSection, TheGraphAloneDoesNotDeriveTheEvaluationPipeline) {
+  auto r = load_pipeline_json(with_evaluation({{"set", {{"graphs.main.act.params.greedy", true}}}}),
+                              testing::test_registry());
+  EXPECT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
 }
 
 struct BadSection {
@@ -160,27 +117,6 @@ INSTANTIATE_TEST_SUITE_P(
                    "unknown resource 'actor'"},
         BadSection{"CarryTwice", {{"carry", {"acc", "acc"}}}, "/evaluation/carry/1", "twice"},
         BadSection{"CarryNotArray", {{"carry", "acc"}}, "/evaluation/carry", "array"},
-        BadSection{"SetUnknownNode",
-                   {{"set", {{"graphs.main.act.params.greedy", true}}}},
-                   "/evaluation/set/graphs.main.act.params.greedy",
-                   "no element with id 'act' (ids: src, store)"},
-        BadSection{"SetUnknownParameter",
-                   {{"set", {{"graphs.main.src.params.greedy", true}}}},
-                   "/evaluation/set/graphs.main.src.params.greedy",
-                   "unknown parameter 'greedy'"},
-        BadSection{"SetOutOfRange",
-                   {{"set", {{"resources.acc.params.rows", 0}}}},
-                   "/evaluation/set/resources.acc.params.rows",
-                   "value out of range"},
-        BadSection{"EnvsNotAnInteger",
-                   {{"envs", "resources.acc.type"}},
-                   "/evaluation/envs",
-                   "does not name the env count"},
-        BadSection{"EnvsMissing", {{"envs", "meta.nothing"}}, "/evaluation/envs", "env count"},
-        BadSection{"ScheduleUnknownGraph",
-                   {{"schedule", {{"episode", {"main", "update"}}}}},
-                   "/evaluation/schedule/episode/1",
-                   "unknown graph 'update'"},
         BadSection{"ScheduleWithEpisodes",
                    {{"schedule", {{"episodes", 3}, {"episode", {"main"}}}}},
                    "/evaluation/schedule/episodes",

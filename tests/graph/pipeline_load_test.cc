@@ -107,6 +107,37 @@ TEST(PipelineLoad, RepeatReferenceResolvesAgainstResolvedResourceParams) {
   EXPECT_EQ(r.pipeline->schedule.episode[0].repeat, 1);  // the default rows
 }
 
+// LoadOptions::passes: the caller's checks run in order on the complete pipeline once the
+// built-in passes are clean, and their problems fail the load.
+TEST(PipelineLoad, CallerPassesRunOnACleanPipelineAndTheirProblemsFailTheLoad) {
+  std::vector<std::string> seen;
+  LoadOptions opt;
+  opt.passes = {[&](const Pipeline& p, Registry&, const LoadOptions& o, Diagnostics& out) {
+                  seen.push_back("first " + p.name + " " + std::to_string(o.passes.size()));
+                  EXPECT_EQ(p.canonical["pipeline"], "base");
+                },
+                [&](const Pipeline& p, Registry&, const LoadOptions&, Diagnostics& out) {
+                  seen.push_back("second");
+                  Diagnostic d;
+                  d.file = p.file;
+                  d.pointer = "/graphs/main";
+                  d.message = "the caller's check";
+                  out.push_back(d);
+                }};
+  auto r = load_pipeline_file(kData + "base.json", testing::test_registry(), opt);
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.pipeline, nullptr);
+  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/graphs/main", "the caller's check"));
+  EXPECT_EQ(seen, (std::vector<std::string>{"first base 2", "second"}));
+  // Not on a pipeline the built-in passes refused.
+  seen.clear();
+  opt.sets = {{"graphs.main.src.params.rows", "0"}};
+  r = load_pipeline_file(kData + "base.json", testing::test_registry(), opt);
+  EXPECT_FALSE(r.ok());
+  EXPECT_TRUE(seen.empty());
+  EXPECT_FALSE(HasDiagnostic(r.diagnostics, "/graphs/main", "the caller's check"));
+}
+
 TEST(PipelineLoad, DemoPipelineValidates) {
   auto r = load_pipeline_file(MF_SOURCE_DIR "/pipelines/demo.json", testing::test_registry());
   EXPECT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);

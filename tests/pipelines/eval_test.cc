@@ -174,7 +174,7 @@ TEST(Evaluation, EpisodesStartFromStatesNoTrainingEpisodeOfTheSeedStartsFrom) {
   // The check can fail: the same derivation with the training seed repeats training episode 0.
   LoadOptions lo;
   lo.load_plugin = PipelineEnv::get().loader.pipeline_hook();
-  auto same = load_evaluation_pipeline(p, PipelineEnv::get().registry, 0, p.seed, lo);
+  auto same = train::load_evaluation_pipeline(p, PipelineEnv::get().registry, 0, p.seed, lo);
   ASSERT_TRUE(same.ok()) << diagnostics_text(same);
   const auto repeated = initial_states(same.pipeline, 1);
   ASSERT_EQ(repeated.size(), 100u);
@@ -187,9 +187,7 @@ LoadResult load_with_section_edit(const std::string& file,
   EXPECT_TRUE(base.ok()) << diagnostics_text(base);
   nlohmann::json j = base.merged;
   edit(j["evaluation"]);
-  LoadOptions o;
-  o.load_plugin = PipelineEnv::get().loader.pipeline_hook();
-  return load_pipeline_json(j, PipelineEnv::get().registry, o, "edited.json");
+  return load_pipeline_json(j, PipelineEnv::get().registry, shipped_options(), "edited.json");
 }
 
 TEST(Evaluation, BadSectionsOfShippedPipelinesAreDiagnosedWithPointers) {

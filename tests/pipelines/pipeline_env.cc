@@ -9,6 +9,7 @@
 #include "operators/env/env_ops.h"
 #include "operators/metrics/metrics_ops.h"
 #include "operators/policy/policy_ops.h"
+#include "tools/train/evaluation_pipeline.h"
 
 namespace mf::test {
 
@@ -25,10 +26,16 @@ PipelineEnv& PipelineEnv::get() {
   return env;
 }
 
+LoadOptions shipped_options() {
+  LoadOptions options;
+  options.load_plugin = PipelineEnv::get().loader.pipeline_hook();
+  options.passes = {train::check_evaluation};
+  return options;
+}
+
 LoadResult load_shipped(const std::string& file, const std::vector<std::string>& sets) {
   PipelineEnv& env = PipelineEnv::get();
-  LoadOptions options;
-  options.load_plugin = env.loader.pipeline_hook();
+  LoadOptions options = shipped_options();
   for (const std::string& s : sets) {
     Override o;
     if (parse_override(s, &o)) options.sets.push_back(o);

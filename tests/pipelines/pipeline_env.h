@@ -21,6 +21,9 @@ struct PipelineEnv {
   static PipelineEnv& get();
 };
 
+// The options marlflow loads with: plugins through the env's loader, and the training tools'
+// check of the derived evaluation pipeline (train::check_evaluation).
+LoadOptions shipped_options();
 // Loads pipelines/<file> with `sets` ("path=value") applied; the error text lists diagnostics.
 LoadResult load_shipped(const std::string& file, const std::vector<std::string>& sets = {});
 std::string diagnostics_text(const LoadResult& r);

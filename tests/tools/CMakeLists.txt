@@ -1,11 +1,16 @@
-# tools/train (TrainSession, checkpoints, plugin swap, the run directory) and the `marlflow train` command line,
+# tools/train (TrainSession, checkpoints, plugin swap, the run directory, the evaluation
+# pipeline) and the `marlflow train` command line,
 # run as the real binary on the smoke pipelines in temporary directories.
 set(mf_tools_test_libs mf_train mf_graph mf_core_ops mf_env_ops mf_curriculum_ops mf_metrics_ops
   mf_policy_ops)
 mf_add_test(train_session_test SOURCES train_session_test.cc ../pipelines/pipeline_env.cc
   LIBS ${mf_tools_test_libs})
 mf_add_test(run_dir_test SOURCES run_dir_test.cc LIBS mf_train)
-target_compile_options(run_dir_test PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+mf_add_test(evaluation_pipeline_test SOURCES evaluation_pipeline_test.cc
+  LIBS mf_train mf_graph_testing)
+foreach(t run_dir_test evaluation_pipeline_test)
+  target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+endforeach()
 mf_add_test(train_cli_test SOURCES train_cli_test.cc LIBS ${mf_tools_test_libs})
 target_compile_definitions(train_cli_test PRIVATE MF_MARLFLOW_BIN="$<TARGET_FILE:marlflow>")
 add_dependencies(train_cli_test marlflow)

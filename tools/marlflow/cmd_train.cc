@@ -308,9 +308,7 @@ LoadResult load_with(const std::string& file, std::optional<uint64_t> seed,
 
 Result<std::shared_ptr<const Pipeline>> load_json_pipeline(const nlohmann::json& j,
                                                            const std::string& label) {
-  LoadOptions opt;
-  opt.load_plugin = plugin_loader();
-  LoadResult r = load_pipeline_json(j, registry(), opt, label, ".");
+  LoadResult r = load_pipeline_json(j, registry(), load_options(), label, ".");
   if (!r.ok()) return Status::error(label + ":\n" + format_diagnostics(r.diagnostics));
   return r.pipeline;
 }

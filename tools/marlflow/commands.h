@@ -22,6 +22,10 @@ Registry& registry();
 // here. Unset: pipelines naming plugins fail validation with a clear message.
 std::function<Status(const std::string&, Registry&)>& plugin_loader();
 
+// How every command loads a pipeline: plugins through plugin_loader(), and the training tools'
+// check of the derived evaluation pipeline (train::check_evaluation) as an extra pass.
+LoadOptions load_options();
+
 // FILE, --seed, --threads, --set: the options of every command that loads a pipeline.
 struct PipelineArgs {
   std::string file;
@@ -30,7 +34,7 @@ struct PipelineArgs {
   std::vector<std::string> sets;
 };
 void add_pipeline_args(CLI::App* cmd, const std::shared_ptr<PipelineArgs>& args);
-// Loads and validates; prints diagnostics to stderr on failure.
+// Loads and validates with load_options(); prints diagnostics to stderr on failure.
 LoadResult load_pipeline(const PipelineArgs& args);
 
 // The `marlflow bench` command (created on first use), so cmd_bench_<x>.cc files can add

@@ -2,6 +2,7 @@
 
 #include "tools/marlflow/builtins.h"
 #include "tools/marlflow/commands.h"
+#include "tools/train/evaluation_pipeline.h"
 
 namespace mf::cli {
 
@@ -28,11 +29,17 @@ void add_pipeline_args(CLI::App* cmd, const std::shared_ptr<PipelineArgs>& args)
                   "override a value: dotted.path=value (JSON, else string); repeatable");
 }
 
-LoadResult load_pipeline(const PipelineArgs& args) {
+LoadOptions load_options() {
   LoadOptions opt;
+  opt.load_plugin = plugin_loader();
+  opt.passes = {train::check_evaluation};
+  return opt;
+}
+
+LoadResult load_pipeline(const PipelineArgs& args) {
+  LoadOptions opt = load_options();
   opt.seed = args.seed;
   opt.threads = args.threads;
-  opt.load_plugin = plugin_loader();
   LoadResult bad;
   for (const auto& s : args.sets) {
     Override o;

@@ -1,10 +1,11 @@
 // The evaluation protocol of ../shared/spec/metrics.md as a reusable object: the pipeline's
-// "evaluation" section (docs/schema.md) derives a separate evaluation pipeline and Runtime,
-// built once; each evaluate() restores that runtime's initial state, copies the state of the
-// section's "carry" resources (the actor) in, and runs `episodes` single-env episodes with greedy
-// acting, final curriculum values and random streams disjoint from training (the evaluation
-// pipeline's seed is evaluation_seed(run seed)). Repeated evaluations of the same weights give
-// bitwise-identical numbers, and evaluating never touches the trained runtime.
+// "evaluation" section (docs/schema.md) derives a separate evaluation pipeline
+// (load_evaluation_pipeline, evaluation_pipeline.h) and Runtime, built once; each evaluate()
+// restores that runtime's initial state, copies the state of the section's "carry" resources
+// (the actor) in, and runs `episodes` single-env episodes with greedy acting, final curriculum
+// values and random streams disjoint from training (the evaluation pipeline's seed is
+// evaluation_seed(run seed)). Repeated evaluations of the same weights give bitwise-identical
+// numbers, and evaluating never touches the trained runtime.
 #pragma once
 
 #include <cstdint>
@@ -23,6 +24,7 @@
 #include "graph/report.h"
 #include "graph/runtime.h"
 #include "operators/metrics/episode_metrics.h"
+#include "tools/train/evaluation_pipeline.h"
 
 namespace mf::train {
 
