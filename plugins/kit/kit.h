@@ -4,8 +4,10 @@
 //                                           provides mf.env_shape, and its one-call accessor
 //   NetworkResource   Resource + CounterSource with the common network parameters, the
 //                     gradient-step counter (state key "gradient_steps"), the lr schedule and
-//                     save/load of the counter around the derived network's state
+//                     save/load of the counter around the derived network's state;
+//                     NetworkOf<Net> for a resource that owns one network object
 //   BlockWorkspaces   one workspace per fixed row block, warmed in open()
+//   AgentRows         a shardable network operator's E, N, input rows and warmed workspaces
 //   ShardedGradients  one gradient buffer per fixed row block, summed in block order
 //   ValueNormSource   how a critic exposes its value normaliser (see on_policy.h)
 #pragma once
@@ -121,6 +123,27 @@ class NetworkResource : public Resource, public CounterSource {
   bool open_ = false;
 };
 
+// A NetworkResource owning one network object `Net` with the save_state(out, prefix) /
+// load_state(in, prefix) of operators/ppo (PpoActor, PpoCritic): open_network builds it with
+// make_net(...); its state is the network's (prefix "") beside the base's counter.
+template <class Net>
+class NetworkOf : public NetworkResource {
+ public:
+  Net& net() { return *net_; }
+  const Net& net() const { return *net_; }
+
+ protected:
+  template <class... A>
+  void make_net(A&&... args) {
+    net_ = std::make_unique<Net>(std::forward<A>(args)...);
+  }
+  void save_network(StateDict& out) const override { net_->save_state(out, ""); }
+  Status load_network(const StateDict& in) override { return net_->load_state(in, ""); }
+
+ private:
+  std::unique_ptr<Net> net_;
+};
+
 // ---- per-block workspaces -------------------------------------------------------------------
 
 // One workspace per fixed row block of a shardable operator (rows [k*B, (k+1)*B) of the graph
@@ -152,6 +175,48 @@ class BlockWorkspaces {
  private:
   int64_t block_ = 1;
   std::vector<W> ws_;
+};
+
+// ---- agent-row network operators ------------------------------------------------------------
+
+// What a shardable operator that runs a network over the [E, N] agent rows of its batch keeps
+// (PPO's act and value): E and N bound on the node and checked against the env (bind_agents),
+// the network's input rows (E*N x input_dim floats, zero until process builds a block's) and
+// one workspace per row block. open() warms each workspace with `warm(ws, rows)`: one run of the
+// network over the first `rows` (a full block's E x N) input rows, so process never allocates.
+template <class W>
+class AgentRows {
+ public:
+  // The rows of the block being processed: envs [env_begin, env_end), agent rows [begin, end).
+  struct Block {
+    int env_begin = 0, env_end = 0, begin = 0, end = 0;
+    W* ws = nullptr;
+  };
+  template <class Warm>
+  Status open(const OpenContext& ctx, const EnvShape& env, const In& obs, int input_dim,
+              Warm&& warm) {
+    MF_RETURN_IF_ERROR(bind_agents(ctx, env, obs, &E_, &N_));
+    input_.assign(static_cast<size_t>(E_) * N_ * input_dim, 0.0f);
+    ws_.open(E_, ctx.block_rows(),
+             [&](W& ws, int64_t envs) { warm(ws, static_cast<int>(envs) * N_); });
+    return Status();
+  }
+  // The block of `ctx` (an error naming the node for a block open() did not make).
+  Result<Block> block(const ProcessContext& ctx) {
+    Result<W*> ws = ws_.of(ctx);
+    if (!ws.ok()) return ws.status();
+    const int eb = static_cast<int>(ctx.rows().begin), ee = static_cast<int>(ctx.rows().end);
+    return Block{eb, ee, eb * N_, ee * N_, ws.value()};
+  }
+  float* input() { return input_.data(); }
+  int envs() const { return E_; }
+  int agents() const { return N_; }
+  size_t blocks() const { return ws_.count(); }
+
+ private:
+  int E_ = 0, N_ = 0;
+  std::vector<float> input_;
+  BlockWorkspaces<W> ws_;
 };
 
 // ---- sharded gradients ----------------------------------------------------------------------

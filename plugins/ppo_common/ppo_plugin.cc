@@ -1,7 +1,6 @@
 #include "plugins/ppo_common/ppo_plugin.h"
 
 #include <array>
-#include <memory>
 #include <string>
 #include <vector>
 
@@ -59,15 +58,13 @@ ppo::TaskShape task_of(const EnvShape& s) {
   return ppo::TaskShape{s.agents, s.obs_width, s.state_width, s.action.actions};
 }
 
-class ActorResource : public kit::NetworkResource {
+class ActorResource : public kit::NetworkOf<ppo::PpoActor> {
  public:
   explicit ActorResource(ppo::CriticKind kind) : kind_(kind) {}
-  ppo::PpoActor& actor() { return *actor_; }
-  // For UpdateOp: slot, network, its rollout inputs and its metrics.
+  // For UpdateOp: slot, the network's rollout inputs and its metrics (the network is net()).
   static constexpr const char* kSlot = "actor";
   static constexpr std::array kMetrics = {"policy_loss", "entropy", "approx_kl", "clip_fraction",
                                           "grad_norm"};
-  ppo::PpoActor& net() { return *actor_; }
   static const float* inputs(rl::RolloutBuffer& b, int t) { return b.obs(t); }
   static std::array<double, 5> metrics(const ppo::ActorStats& s) {
     return {s.policy_loss, s.entropy, s.approx_kl, s.clip_fraction, s.grad_norm};
@@ -82,29 +79,24 @@ class ActorResource : public kit::NetworkResource {
     c.clip = ctx.param_double("clip");
     c.entropy_coef = ctx.param_double("entropy_coef");
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
-    actor_ = std::make_unique<ppo::PpoActor>(c, task_of(env()), init_seed());
+    make_net(c, task_of(env()), init_seed());
     return Status();
   }
-  void save_network(StateDict& out) const override { actor_->save_state(out, ""); }
-  Status load_network(const StateDict& in) override { return actor_->load_state(in, ""); }
 
  private:
   ppo::CriticKind kind_;
-  std::unique_ptr<ppo::PpoActor> actor_;
 };
 
-class CriticResource : public kit::NetworkResource, public kit::ValueNormSource {
+class CriticResource : public kit::NetworkOf<ppo::PpoCritic>, public kit::ValueNormSource {
  public:
   explicit CriticResource(ppo::CriticKind kind) : kind_(kind) {}
-  ppo::PpoCritic& critic() { return *critic_; }
   static constexpr const char* kSlot = "critic";
   static constexpr std::array kMetrics = {"value_loss", "grad_norm", "clip_fraction"};
-  ppo::PpoCritic& net() { return *critic_; }
   static const float* inputs(rl::RolloutBuffer& b, int t) { return b.critic_input(t); }
   static std::array<double, 3> metrics(const ppo::CriticStats& s) {
     return {s.value_loss, s.grad_norm, s.clip_fraction};
   }
-  const rl::RunningNorm* value_norm() const override { return critic_->value_norm(); }
+  const rl::RunningNorm* value_norm() const override { return net().value_norm(); }
   const void* find_interface(std::string_view id) const override {
     if (id == kit::ValueNormSource::kInterfaceId) return static_cast<const ValueNormSource*>(this);
     return NetworkResource::find_interface(id);
@@ -125,15 +117,12 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
     // An IPPO -> MAPPO swap loads the other kind's critic, whose input differs: rebuilt.
     set_variant("critic_kind", kind_name(kind_), "critic");
-    critic_ = std::make_unique<ppo::PpoCritic>(c, task_of(env()), init_seed());
+    make_net(c, task_of(env()), init_seed());
     return Status();
   }
-  void save_network(StateDict& out) const override { critic_->save_state(out, ""); }
-  Status load_network(const StateDict& in) override { return critic_->load_state(in, ""); }
 
  private:
   ppo::CriticKind kind_;
-  std::unique_ptr<ppo::PpoCritic> critic_;
 };
 
 // ---- operators ------------------------------------------------------------------------------
@@ -149,39 +138,33 @@ class ActOp : public Operator {
 
   Status open(OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "actor", res_));
-    MF_RETURN_IF_ERROR(kit::bind_agents(ctx, res_->env(), kObs, &E_, &N_));
     greedy_ = ctx.param(kGreedy);
-    const ppo::PpoActor& a = res_->actor();
-    in_.assign(static_cast<size_t>(E_) * N_ * a.input_dim(), 0.0f);
-    ws_.open(E_, ctx.block_rows(), [&](nn::Workspace<float>& ws, int64_t rows) {
-      std::vector<int32_t> act(static_cast<size_t>(rows) * N_);
+    const ppo::PpoActor& a = res_->net();
+    return rows_.open(ctx, res_->env(), kObs, a.input_dim(), [&](nn::Workspace<float>& ws, int n) {
+      std::vector<int32_t> act(static_cast<size_t>(n));
       std::vector<float> logp(act.size());
-      a.act_rows(0, static_cast<int>(rows) * N_, in_.data(), rng::StreamKey{}, false, act.data(),
-                 logp.data(), ws);
+      a.act_rows(0, n, rows_.input(), rng::StreamKey{}, false, act.data(), logp.data(), ws);
     });
-    return Status();
   }
   Status process(ProcessContext& ctx) override {
-    auto ws = ws_.of(ctx);
-    if (!ws.ok()) return ws.status();
-    const int eb = static_cast<int>(ctx.rows().begin), ee = static_cast<int>(ctx.rows().end);
-    const ppo::PpoActor& a = res_->actor();
-    ppo::build_actor_input_rows(a.config(), a.shape(), eb, ee, ctx.in(kObs).f32(), in_.data());
+    auto b = rows_.block(ctx);
+    if (!b.ok()) return b.status();
+    const ppo::PpoActor& a = res_->net();
+    ppo::build_actor_input_rows(a.config(), a.shape(), b->env_begin, b->env_end, ctx.in(kObs).f32(),
+                                rows_.input());
     const TickInfo& t = ctx.tick();
     const rng::StreamKey key =
         rng::StreamKey::make(t.seed, rng::stream_id("ppo.act"), static_cast<uint64_t>(t.episode),
                              static_cast<uint64_t>(t.step));
-    a.act_rows(eb * N_, ee * N_, in_.data(), key, greedy_, ctx.out(kActions).i32(),
-               ctx.out(kLogProbs).f32(), *ws.value());
+    a.act_rows(b->begin, b->end, rows_.input(), key, greedy_, ctx.out(kActions).i32(),
+               ctx.out(kLogProbs).f32(), *b->ws);
     return Status();
   }
 
  private:
   ActorResource* res_ = nullptr;
-  int E_ = 0, N_ = 0;
   bool greedy_ = false;
-  std::vector<float> in_;
-  kit::BlockWorkspaces<nn::Workspace<float>> ws_;
+  kit::AgentRows<nn::Workspace<float>> rows_;
 };
 
 class ValueOp : public Operator {
@@ -190,32 +173,27 @@ class ValueOp : public Operator {
 
   Status open(OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "critic", res_));
-    MF_RETURN_IF_ERROR(kit::bind_agents(ctx, res_->env(), kObs, &E_, &N_));
-    const ppo::PpoCritic& c = res_->critic();
     task_ = task_of(res_->env());
-    in_.assign(static_cast<size_t>(E_) * N_ * c.input_dim(), 0.0f);
-    ws_.open(E_, ctx.block_rows(), [&](nn::Workspace<float>& ws, int64_t rows) {
-      std::vector<float> v(static_cast<size_t>(rows) * N_);
-      c.values_rows(0, static_cast<int>(rows) * N_, in_.data(), v.data(), ws);
+    const ppo::PpoCritic& c = res_->net();
+    return rows_.open(ctx, res_->env(), kObs, c.input_dim(), [&](nn::Workspace<float>& ws, int n) {
+      std::vector<float> v(static_cast<size_t>(n));
+      c.values_rows(0, n, rows_.input(), v.data(), ws);
     });
-    return Status();
   }
   Status process(ProcessContext& ctx) override {
-    auto ws = ws_.of(ctx);
-    if (!ws.ok()) return ws.status();
-    const int eb = static_cast<int>(ctx.rows().begin), ee = static_cast<int>(ctx.rows().end);
-    const ppo::PpoCritic& c = res_->critic();
-    ppo::build_critic_input_rows(c.config(), task_, eb, ee, ctx.in(kObs).f32(), in_.data());
-    c.values_rows(eb * N_, ee * N_, in_.data(), ctx.out(kValues).f32(), *ws.value());
+    auto b = rows_.block(ctx);
+    if (!b.ok()) return b.status();
+    const ppo::PpoCritic& c = res_->net();
+    ppo::build_critic_input_rows(c.config(), task_, b->env_begin, b->env_end, ctx.in(kObs).f32(),
+                                 rows_.input());
+    c.values_rows(b->begin, b->end, rows_.input(), ctx.out(kValues).f32(), *b->ws);
     return Status();
   }
 
  private:
   CriticResource* res_ = nullptr;
   ppo::TaskShape task_;
-  int E_ = 0, N_ = 0;
-  std::vector<float> in_;
-  kit::BlockWorkspaces<nn::Workspace<float>> ws_;
+  kit::AgentRows<nn::Workspace<float>> rows_;
 };
 
 class StoreOp : public Operator {
@@ -238,16 +216,16 @@ class StoreOp : public Operator {
     MF_RETURN_IF_ERROR(kit::bind_agents(ctx, critic_->env(), kObsTaken, &E_, &N_));
     MF_RETURN_IF_ERROR(ro_->check_dims(ctx.node_id(), E_, N_));
     task_ = task_of(critic_->env());
-    return ro_->configure(actor_->actor().input_dim(), critic_->critic().input_dim());
+    return ro_->configure(actor_->net().input_dim(), critic_->net().input_dim());
   }
   Status process(ProcessContext& ctx) override {
     auto t = ro_->begin_step(ctx.node_id(), ctx.tick().step);
     if (!t.ok()) return t.status();
     rl::RolloutBuffer& b = ro_->buffer();
     const float* obs = ctx.in(kObsTaken).f32();
-    const ppo::PpoActor& a = actor_->actor();
+    const ppo::PpoActor& a = actor_->net();
     ppo::build_actor_input_rows(a.config(), a.shape(), 0, E_, obs, b.obs(t.value()));
-    ppo::build_critic_input_rows(critic_->critic().config(), task_, 0, E_, obs,
+    ppo::build_critic_input_rows(critic_->net().config(), task_, 0, E_, obs,
                                  b.critic_input(t.value()));
     ro_->store_step(t.value(), ctx.in(kActionsTaken).i32(), ctx.in(kLogProbsTaken).f32(),
                     ctx.in(kValuesTaken).f32(), ctx.in(kReward).f32(), ctx.in(kTruncated).i32());

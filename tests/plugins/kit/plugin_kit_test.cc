@@ -6,6 +6,9 @@
 #include <thread>
 #include <vector>
 
+#include "graph/core/core_ops.h"
+#include "graph/testing/harness.h"
+#include "graph/testing/testing_ops.h"
 #include "operators/rl/running_norm.h"
 #include "plugins/kit/kit.h"
 #include "plugins/kit/on_policy.h"
@@ -181,6 +184,111 @@ TEST(PluginKit, BlockWorkspacesOnePerFixedBlockWarmedAtFullSize) {
   });
   EXPECT_EQ(ws.count(), 1u);
   EXPECT_EQ(warmed, (std::vector<int64_t>{3}));
+}
+
+// A network object with operators/ppo's state convention, owned through NetworkOf.
+struct OneWeight {
+  explicit OneWeight(float w) : weight(w) {}
+  void save_state(StateDict& out, std::string_view prefix) const {
+    out.scalars[std::string(prefix) + "w"] = weight;
+  }
+  Status load_state(const StateDict& in, std::string_view prefix) {
+    weight = static_cast<float>(in.scalars.at(std::string(prefix) + "w"));
+    return Status();
+  }
+  float weight;
+};
+
+class OwnsOne : public NetworkOf<OneWeight> {
+ protected:
+  Status open_network(const ResourceContext&) override {
+    make_net(static_cast<float>(init_seed()));
+    return Status();
+  }
+};
+
+TEST(PluginKit, NetworkOfSavesAndLoadsItsNetworkBesideTheCounter) {
+  FakeEnv env;
+  const nlohmann::json p = net_params(1e-3, 0, 0);
+  OwnsOne a;
+  ASSERT_TRUE(a.open(context_on(env, p)).ok());
+  EXPECT_EQ(a.net().weight, 10.0f);  // built in open_network from the init seed
+  a.net().weight = 2.5f;
+  a.count_gradient_steps(3);
+  StateDict d;
+  ASSERT_TRUE(a.save_state(d).ok());
+  EXPECT_EQ(d.scalars.at("w"), 2.5);
+  EXPECT_EQ(d.ints.at("gradient_steps"), 3);
+  OwnsOne b;
+  ASSERT_TRUE(b.open(context_on(env, p)).ok());
+  ASSERT_TRUE(b.load_state(d).ok());
+  EXPECT_EQ(b.net().weight, 2.5f);
+  EXPECT_EQ(b.gradient_steps(), 3);
+}
+
+// An operator on AgentRows over [E, 2, 12] observations: each agent row's output is its block's
+// env range (100 * (10 * begin + end)) plus the size its block's workspace was warmed to.
+std::vector<int> rows_warmed;
+class RowsProbe : public Operator {
+ public:
+  static constexpr In kObs = In::f32(0, "obs", "E, N, 6*N", "observations");
+  static constexpr Out kOut = Out::f32(0, "out", "E, N", "per agent row");
+  Status open(OpenContext& ctx) override {
+    EnvShape env;
+    env.agents = 2;
+    env.obs_width = 12;
+    return rows_.open(ctx, env, kObs, 3, [&](std::vector<float>& ws, int n) {
+      ws.assign(static_cast<size_t>(n) * 3, 0.0f);  // n rows of the input width
+      rows_warmed.push_back(n);
+    });
+  }
+  Status process(ProcessContext& ctx) override {
+    auto b = rows_.block(ctx);
+    if (!b.ok()) return b.status();
+    for (int r = b->begin; r < b->end; ++r)
+      ctx.out(kOut).f32()[r] =
+          static_cast<float>(100 * (10 * b->env_begin + b->env_end) + b->ws->size());
+    return Status();
+  }
+
+ private:
+  AgentRows<std::vector<float>> rows_;
+};
+
+Registry& rows_registry() {
+  static Registry* reg = [] {
+    auto* r = new Registry();
+    (void)register_core_operators(*r);
+    (void)testing::register_testing_operators(*r);
+    (void)r->add_operator(ContractBuilder("kit_test.rows", "AgentRows probe")
+                              .inputs({RowsProbe::kObs})
+                              .outputs({RowsProbe::kOut})
+                              .shardable(),
+                          operator_factory_of<RowsProbe>());
+    return r;
+  }();
+  return *reg;
+}
+
+TEST(PluginKit, AgentRowsBindsTheEnvAndHandsEachBlockItsRowsAndWarmedWorkspace) {
+  for (int threads : {1, 2}) {
+    rows_warmed.clear();
+    testing::OperatorHarness h("kit_test.rows", nlohmann::json::object(), &rows_registry());
+    h.input("obs", Tensor(DType::kF32, Shape{5, 2, 12})).block_rows(2).threads(threads);
+    Status st = h.run();
+    ASSERT_TRUE(st.ok()) << st.message();
+    EXPECT_EQ(rows_warmed, (std::vector<int>{4, 4, 4}));  // 3 blocks of 2 envs x 2 agents
+    const float* out = h.output("out").f32();
+    const std::vector<float> expected = {212, 212, 212, 212, 2412, 2412, 2412, 2412, 4512, 4512};
+    for (int r = 0; r < 10; ++r) EXPECT_EQ(out[r], expected[static_cast<size_t>(r)]) << r;
+  }
+  // N must be the env's agent count.
+  testing::OperatorHarness bad("kit_test.rows", nlohmann::json::object(), &rows_registry());
+  bad.input("obs", Tensor(DType::kF32, Shape{5, 3, 18}));
+  Status st = bad.run();
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.message().find("inputs have N = 3 agents, the env has 2"), std::string::npos)
+      << st.message();
 }
 
 // A loss over 64 rows whose per-row gradients differ in magnitude by many orders, so float
