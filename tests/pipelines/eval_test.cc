@@ -19,6 +19,7 @@
 #include "graph/testing/matchers.h"
 #include "operators/env/env_ops.h"
 #include "tests/pipelines/pipeline_env.h"
+#include "tools/train/checkpoint.h"
 #include "tools/train/evaluator.h"
 #include "tools/train/run_dir.h"
 #include "tools/train/train_session.h"
@@ -173,7 +174,7 @@ TEST(Evaluation, EpisodesStartFromStatesNoTrainingEpisodeOfTheSeedStartsFrom) {
   // The check can fail: the same derivation with the training seed repeats training episode 0.
   LoadOptions lo;
   lo.load_plugin = PipelineEnv::get().loader.pipeline_hook();
-  auto same = load_evaluation_pipeline(p, PipelineEnv::get().registry, 0, p.seed, lo);
+  auto same = train::load_evaluation_pipeline(p, PipelineEnv::get().registry, 0, p.seed, lo);
   ASSERT_TRUE(same.ok()) << diagnostics_text(same);
   const auto repeated = initial_states(same.pipeline, 1);
   ASSERT_EQ(repeated.size(), 100u);
@@ -186,9 +187,7 @@ LoadResult load_with_section_edit(const std::string& file,
   EXPECT_TRUE(base.ok()) << diagnostics_text(base);
   nlohmann::json j = base.merged;
   edit(j["evaluation"]);
-  LoadOptions o;
-  o.load_plugin = PipelineEnv::get().loader.pipeline_hook();
-  return load_pipeline_json(j, PipelineEnv::get().registry, o, "edited.json");
+  return load_pipeline_json(j, PipelineEnv::get().registry, shipped_options(), "edited.json");
 }
 
 TEST(Evaluation, BadSectionsOfShippedPipelinesAreDiagnosedWithPointers) {
@@ -308,9 +307,11 @@ TEST(EvalCommand, EvaluatesTheNewestCheckpointOfARunDirectory) {
   fs::remove_all(dir);
   fs::create_directories(dir / "checkpoints");
   std::ofstream(dir / "pipeline.json") << r.pipeline->canonical.dump(2);
-  const std::string ckpt = train::checkpoint_path(dir.string(), 2);
+  auto run = train::RunDirectory::open(dir.string());
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  const std::string ckpt = run->checkpoint_path(2);
   ASSERT_TRUE(session.value()->save_checkpoint(ckpt).ok());
-  std::ofstream(dir / "checkpoints" / "LATEST") << fs::path(ckpt).filename().string() << "\n";
+  ASSERT_TRUE(run->commit_checkpoint(ckpt).ok());
 
   int status = 0;
   const std::string out = run_marlflow("eval " + dir.string() + " --episodes 20 --json", &status);
