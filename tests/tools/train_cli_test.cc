@@ -94,6 +94,7 @@ class TrainCli : public ::testing::Test {
     return r;
   }
   std::string dir(const std::string& name) const { return (tmp_ / name).string(); }
+  void expect_kill_then_resume_exact(const std::string& file, const std::string& episodes);
 
   fs::path tmp_;
   int runs_ = 0;
@@ -140,15 +141,13 @@ TEST_F(TrainCli, HaltAndResumeEndWithTheNumbersOfAnUninterruptedRun) {
   EXPECT_EQ(read_all(fs::path(full) / "eval.csv"), read_all(fs::path(cut) / "eval.csv"));
 }
 
-TEST_F(TrainCli, SigkillThenResumeEndsWithTheNumbersOfAnUninterruptedRun) {
-  const std::vector<std::string> common = {pipeline("mappo_smoke.json"),
-                                           "--set",
-                                           "schedule.episodes=120",
-                                           "--checkpoint-every",
-                                           "5",
-                                           "--quiet",
-                                           "--no-eval"};
-  const std::string full = dir("full"), killed = dir("killed");
+// SIGKILL once the first checkpoint exists, then --resume: the run ends with the numbers of an
+// uninterrupted one (metrics.csv byte for byte, the summary's counters), keeping two checkpoints.
+void TrainCli::expect_kill_then_resume_exact(const std::string& file, const std::string& episodes) {
+  const std::vector<std::string> common = {
+      pipeline(file), "--set",    "schedule.episodes=" + episodes, "--checkpoint-every", "5",
+      "--quiet",      "--no-eval"};
+  const std::string full = dir(file + "-full"), killed = dir(file + "-killed");
   std::vector<std::string> a = common;
   a.insert(a.end(), {"--out", full});
   Outcome r = train(a);
@@ -179,6 +178,16 @@ TEST_F(TrainCli, SigkillThenResumeEndsWithTheNumbersOfAnUninterruptedRun) {
   for (const auto& e : fs::directory_iterator(fs::path(killed) / "checkpoints"))
     ckpts += e.path().extension() == ".ckpt";
   EXPECT_EQ(ckpts, 2);
+}
+
+TEST_F(TrainCli, SigkillThenResumeEndsWithTheNumbersOfAnUninterruptedRun) {
+  expect_kill_then_resume_exact("mappo_smoke.json", "120");
+}
+
+// QMIX: the replay (committed episodes, head, size) and the learner come back from the
+// checkpoint, and the batches are keyed by the schedule position, so nothing differs.
+TEST_F(TrainCli, QmixSigkillThenResumeEndsWithTheNumbersOfAnUninterruptedRun) {
+  expect_kill_then_resume_exact("qmix_smoke.json", "40");
 }
 
 std::vector<std::string> split(const std::string& line, char sep) {
