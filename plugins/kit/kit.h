@@ -4,8 +4,8 @@
 //                                           provides mf.env_shape, and its one-call accessor
 //   NetworkResource   Resource + CounterSource with the common network parameters, the
 //                     gradient-step counter (state key "gradient_steps"), the lr schedule and
-//                     save/load of the counter around the derived network's state;
-//                     NetworkOf<Net> for a resource that owns one network object
+//                     save/load of the counter around the derived network's state
+//   NetworkOf<Net>    a NetworkResource owning one network object (its save/load done)
 //   BlockWorkspaces   one workspace per fixed row block, warmed in open()
 //   AgentRows         a shardable network operator's E, N, input rows and warmed workspaces
 //   ShardedGradients  one gradient buffer per fixed row block, summed in block order
