@@ -2,6 +2,7 @@
 
 #include <cctype>
 #include <set>
+#include <stdexcept>
 
 namespace mf {
 
@@ -109,10 +110,22 @@ Status check_resource_contract(const ResourceContract& c) {
 }
 
 namespace {
+// The resolved parameter `k`. Every declared parameter is present (defaults filled in), so a
+// missing one is a name the contract lacks: refused, as OpenContext's by-name lookups are, by
+// failing the resource's open (the runtime and the plugin swap turn the exception into an error
+// naming the resource).
 const nlohmann::json* at(const nlohmann::json* p, const std::string& k) {
-  if (p == nullptr || !p->is_object()) return nullptr;
-  auto it = p->find(k);
-  return it == p->end() ? nullptr : &*it;
+  const bool object = p != nullptr && p->is_object();
+  if (object) {
+    auto it = p->find(k);
+    if (it != p->end()) return &*it;
+  }
+  std::string names;
+  if (object)
+    for (auto it = p->begin(); it != p->end(); ++it)
+      names += (names.empty() ? "'" : ", '") + it.key() + "'";
+  throw std::invalid_argument("parameter '" + k + "' is not in the contract; parameters: " +
+                              (names.empty() ? "none" : names));
 }
 }  // namespace
 

@@ -52,10 +52,13 @@ struct ResourceContext {
   // open(); copy what you need (a later hot swap may replace a dependency).
   std::vector<BoundDependency> dependencies;
 
-  int64_t param_int(const std::string& key) const;         // 0 if absent
-  double param_double(const std::string& key) const;       // 0 if absent
-  bool param_bool(const std::string& key) const;           // false if absent
-  std::string param_string(const std::string& key) const;  // "" if absent
+  // Parameters by name (0 / false / "" for a value of another JSON type). A name the contract
+  // does not declare throws std::invalid_argument naming it and the declared ones, which fails
+  // the resource's open with that message (as OpenContext's by-name lookups fail open).
+  int64_t param_int(const std::string& key) const;
+  double param_double(const std::string& key) const;
+  bool param_bool(const std::string& key) const;
+  std::string param_string(const std::string& key) const;
 
   // The dependency declared through parameter `param`, or nullptr.
   const BoundDependency* find_dependency(std::string_view param) const;

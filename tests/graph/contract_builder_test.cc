@@ -1,11 +1,13 @@
 // Contracts built from declarations: port handles at their declared positions, parameters read
-// by declaration, and every name the contract lacks refused at open (never read as port 0).
+// by declaration, and every name the contract lacks refused at open (never read as port 0; a
+// resource's parameters by name too).
 #include "graph/contract_builder.h"
 
 #include <gtest/gtest.h>
 
 #include "graph/core/core_ops.h"
 #include "graph/registry.h"
+#include "graph/runtime.h"
 #include "graph/testing/harness.h"
 #include "graph/testing/testing_ops.h"
 
@@ -99,6 +101,36 @@ TEST(ContractBuilder, UnknownParameterNameFailsOpenNamingNodeOperatorAndParamete
   EXPECT_TRUE(Contains(st.message(), "node 'op' (contract_test.lookup)"));
   EXPECT_TRUE(Contains(st.message(), "parameter 'gian' is not in the contract"));
   EXPECT_TRUE(Contains(st.message(), "parameters: 'port', 'param', 'gain', 'stray'"));
+}
+
+// A resource reading parameter "size" by name, which its contract spells "sise".
+class SizeReader : public Resource {
+ public:
+  Status open(const ResourceContext& ctx) override {
+    size = ctx.param_int("size");
+    return Status();
+  }
+  int64_t size = 0;
+};
+
+TEST(ContractBuilder, UnknownResourceParameterNameFailsOpenNamingResourceAndParameter) {
+  Registry reg;
+  ASSERT_TRUE(register_core_operators(reg).ok());
+  ResourceContract rc;
+  rc.type_key = "contract_test.reader";
+  rc.params = params_of(int_param("sise", 1, "the typo"));
+  ASSERT_TRUE(reg.add_resource(rc, resource_factory_of<SizeReader>()).ok());
+  const nlohmann::json j = {{"pipeline", "reader"},
+                            {"resources", {{"r", {{"type", "contract_test.reader"}}}}},
+                            {"graphs", {{"main", {{{"id", "c"}, {"op", "core.constant"}}}}}},
+                            {"schedule", {{"episodes", 1}, {"episode", {"main"}}}}};
+  auto p = load_pipeline_json(j, reg);
+  ASSERT_TRUE(p.ok()) << format_diagnostics(p.diagnostics);
+  auto rt = Runtime::create(p.pipeline);
+  ASSERT_FALSE(rt.ok());
+  EXPECT_TRUE(Contains(rt.status().message(), "resource 'r' (contract_test.reader)"));
+  EXPECT_TRUE(Contains(rt.status().message(),
+                       "parameter 'size' is not in the contract; parameters: 'sise'"));
 }
 
 TEST(ContractBuilder, ParameterReadAsAnotherKindFailsOpen) {

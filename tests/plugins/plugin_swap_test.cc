@@ -159,8 +159,10 @@ TEST_F(HotSwapTest, IncompatibleContractKeepsOldOperatorsAndSaysWhy) {
 TEST_F(HotSwapTest, FailedRebuildSwapRepublishesTheOldLibrary) {
   const LoadedPlugin* v1 = loader_.find_loaded("test_alpha");
   test::MiniGraph g(2);
-  // The resource was opened without its "gain" parameter: the replacement's contract needs it.
-  ASSERT_TRUE(g.add_resource(registry_, "gain", "test_alpha.gain", nlohmann::json::object()).ok());
+  // The slot's recorded parameters lack "gain" (dropped after the open, which reads it): the
+  // replacement's contract needs it.
+  ASSERT_TRUE(g.add_resource(registry_, "gain", "test_alpha.gain", {{"gain", 1.0}}).ok());
+  g.resource(0).params.erase("gain");
   ASSERT_TRUE(g.add_node(registry_, "apply", "test_alpha.apply_gain", 0).ok());
   TempDir dir;
   std::string rebuilt = dir.path + "/alpha_v2.so";
