@@ -1,6 +1,7 @@
 #include "graph/diagnostic.h"
 
 #include <sstream>
+#include <utility>
 
 namespace mf {
 
@@ -28,6 +29,17 @@ std::string format_diagnostics(const Diagnostics& ds) {
     s += '\n';
   }
   return s;
+}
+
+Diagnostic Diagnostic::at(std::string file, std::string pointer, std::string message,
+                          std::string expected, std::string found) {
+  Diagnostic d;
+  d.file = std::move(file);
+  d.pointer = std::move(pointer);
+  d.message = std::move(message);
+  d.expected = std::move(expected);
+  d.found = std::move(found);
+  return d;
 }
 
 }  // namespace mf

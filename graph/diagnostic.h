@@ -20,6 +20,9 @@ struct Diagnostic {
 
   // "file:pointer: message (expected X, found Y)"
   std::string to_string() const;
+  // A diagnostic about the value at `pointer` of `file`.
+  static Diagnostic at(std::string file, std::string pointer, std::string message,
+                       std::string expected = "", std::string found = "");
 };
 
 using Diagnostics = std::vector<Diagnostic>;

@@ -51,12 +51,8 @@ void merge_patch(json& target, const json& patch) {
 
 Diagnostic node_diagnostic(const std::string& file, const std::string& pointer, std::string message,
                            std::string expected, std::string found, std::string node = "") {
-  Diagnostic d;
-  d.file = file;
-  d.pointer = pointer;
-  d.message = std::move(message);
-  d.expected = std::move(expected);
-  d.found = std::move(found);
+  Diagnostic d =
+      Diagnostic::at(file, pointer, std::move(message), std::move(expected), std::move(found));
   d.node = std::move(node);
   return d;
 }

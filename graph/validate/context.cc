@@ -8,12 +8,8 @@ namespace mf::validate {
 
 void Context::add(std::string pointer, std::string message, std::string expected, std::string found,
                   std::string node, std::string port, std::string param) {
-  Diagnostic d;
-  d.file = file;
-  d.pointer = std::move(pointer);
-  d.message = std::move(message);
-  d.expected = std::move(expected);
-  d.found = std::move(found);
+  Diagnostic d = Diagnostic::at(file, std::move(pointer), std::move(message), std::move(expected),
+                                std::move(found));
   d.node = std::move(node);
   d.port = std::move(port);
   d.param = std::move(param);

@@ -22,13 +22,8 @@ struct DerivedEvaluation {
 
 Diagnostic evaluation_diagnostic(const std::string& file, std::string pointer, std::string message,
                                  std::string expected = "", std::string found = "") {
-  Diagnostic d;
-  d.file = file;
-  d.pointer = std::move(pointer);
-  d.message = std::move(message);
-  d.expected = std::move(expected);
-  d.found = std::move(found);
-  return d;
+  return Diagnostic::at(file, std::move(pointer), std::move(message), std::move(expected),
+                        std::move(found));
 }
 
 // The evaluation JSON of a canonical pipeline (see load_evaluation_pipeline); problems with the
