@@ -430,11 +430,10 @@ TrainStats Qmix::apply() {
   TrainStats s;
   s.transitions = batch_.rows;
   if (batch_.rows == 0) return s;
-  std::vector<const nn::GradBuffer<float>*> order;  // once per gradient step, not per agent
-  order.reserve(static_cast<size_t>(blocks_));
+  order_.clear();  // capacity kept: no allocation once the largest batch has been seen
   for (int k = 0; k < blocks_; ++k) {
     const Block& b = *block_[static_cast<size_t>(k)];
-    order.push_back(&b.grads);
+    order_.push_back(&b.grads);
     s.loss += b.loss;
     s.q_taken += b.q_taken;
     s.target += b.target;
@@ -442,7 +441,7 @@ TrainStats Qmix::apply() {
   s.loss /= batch_.rows;
   s.q_taken /= batch_.rows;
   s.target /= batch_.rows;
-  store_.reduce_grads(order);
+  store_.reduce_grads(order_);
   s.grad_norm = nn::grad_norm(store_);
   const double coef =
       config_.max_grad_norm > 0 ? nn::clip_coefficient(s.grad_norm, config_.max_grad_norm) : 1.0;

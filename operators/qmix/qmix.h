@@ -194,6 +194,7 @@ class Qmix {
   BatchView batch_;
   int blocks_ = 0;
   std::vector<std::unique_ptr<Block>> block_;
+  std::vector<const nn::GradBuffer<float>*> order_;  // block gradients in block order
   int64_t steps_ = 0;
 };
 

@@ -173,6 +173,11 @@ class ReplayResource : public Resource {
 // ---- operators ------------------------------------------------------------------------------
 
 constexpr In kObs = In::f32(0, "obs", "E, N, 6*N", "observations (env.observe obs)");
+
+// A library error (replay, learner) as the node's error.
+Status node_status(const ProcessContext& ctx, Status s) {
+  return s.ok() ? s : Status::error(ctx.node_id() + ": " + s.message());
+}
 constexpr Uses kReadLearner{"learner", kLearnerType, Access::kRead, "the agent Q network"};
 
 class ActOp : public Operator {
@@ -283,7 +288,7 @@ class StoreOp : public Operator {
     if (record_) {
       if (t == 0) {
         if (r.writing()) r.abandon_open();
-        MF_RETURN_IF_ERROR(with_node(ctx, r.begin_episodes()));
+        MF_RETURN_IF_ERROR(node_status(ctx, r.begin_episodes()));
       }
       const int32_t* done = ctx.in(kDone).i32();
       const int32_t* trunc = ctx.in(kTruncated).i32();
@@ -291,17 +296,14 @@ class StoreOp : public Operator {
         terminated_[static_cast<size_t>(e)] =
             done[e] != 0 && (trunc[e] == 0 || !bootstrap_truncated_);
       MF_RETURN_IF_ERROR(
-          with_node(ctx, r.write_step(t, ctx.in(kObsTaken).f32(), ctx.in(kActionsTaken).i32(),
-                                      ctx.in(kReward).f32(), terminated_.data())));
+          node_status(ctx, r.write_step(t, ctx.in(kObsTaken).f32(), ctx.in(kActionsTaken).i32(),
+                                        ctx.in(kReward).f32(), terminated_.data())));
     }
     ctx.out(kStored).i32()[0] = static_cast<int32_t>(std::min<int64_t>(r.size(), INT32_MAX));
     return Status();
   }
 
  private:
-  static Status with_node(const ProcessContext& ctx, Status s) {
-    return s.ok() ? s : Status::error(ctx.node_id() + ": " + s.message());
-  }
   ReplayResource* res_ = nullptr;
   int E_ = 0, N_ = 0;
   bool record_ = true, bootstrap_truncated_ = true;
@@ -357,8 +359,8 @@ class UpdateOp : public Operator {
   Status process(ProcessContext& ctx) override {
     rl::ReplayBuffer& r = replay_->replay();
     if (r.writing()) {
-      MF_RETURN_IF_ERROR(node_error(ctx, r.write_final(ctx.in(kFinalObs).f32())));
-      MF_RETURN_IF_ERROR(node_error(ctx, r.commit()));
+      MF_RETURN_IF_ERROR(node_status(ctx, r.write_final(ctx.in(kFinalObs).f32())));
+      MF_RETURN_IF_ERROR(node_status(ctx, r.commit()));
     }
     Qmix& q = learner_->qmix();
     std::array<double, kMetrics.size()> sum{};
@@ -388,9 +390,6 @@ class UpdateOp : public Operator {
  private:
   static constexpr std::array kMetrics = {"td_loss", "q_taken", "td_target", "grad_norm",
                                           "replay_transitions"};
-  static Status node_error(const ProcessContext& ctx, Status s) {
-    return s.ok() ? s : Status::error(ctx.node_id() + ": " + s.message());
-  }
   BatchView sample(const rl::ReplayBuffer& r, rng::StreamKey key) {
     BatchView v;
     const int N = r.config().agents, d = r.config().obs_dim;
