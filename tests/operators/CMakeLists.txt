@@ -1,4 +1,4 @@
-foreach(domain random env nn rl curriculum metrics policy ppo qmix)
+foreach(domain random env nn rl curriculum metrics policy ppo qmix gacrl)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${domain}/CMakeLists.txt")
     add_subdirectory(${domain})
   endif()

@@ -1,0 +1,7 @@
+# GACRL numerics (radius communication graph and neighbour aggregation so far; issue "GACRL as a
+# plugin"). Depends on nn and base only, never on graph/.
+add_library(mf_gacrl STATIC radius_graph.cc)
+target_include_directories(mf_gacrl PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_link_libraries(mf_gacrl PUBLIC mf_nn mf_base)
+set_target_properties(mf_gacrl PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(marlflow::gacrl ALIAS mf_gacrl)

@@ -1,0 +1,1 @@
+mf_add_test(gacrl_radius_graph_test SOURCES radius_graph_test.cc LIBS mf_gacrl)
