@@ -833,6 +833,23 @@ Var Tape<T>::categorical_entropy(Var logits, Var mask) {
 template <class T>
 Var Tape<T>::gumbel_softmax(Var logits, T tau, bool hard, rng::StreamKey key, uint64_t draw,
                             uint64_t row_offset) {
+  return gumbel_rows(logits, tau, hard, key, draw,
+                     [row_offset](int r) { return row_offset + static_cast<uint64_t>(r); });
+}
+
+template <class T>
+Var Tape<T>::gumbel_softmax(Var logits, T tau, bool hard, rng::StreamKey key,
+                            std::span<const uint64_t> row_ids, uint64_t draw) {
+  MF_NN_CHECK(static_cast<int>(row_ids.size()) == rows(logits),
+              "gumbel_softmax: one row id per row of the logits");
+  return gumbel_rows(logits, tau, hard, key, draw,
+                     [row_ids](int r) { return row_ids[static_cast<size_t>(r)]; });
+}
+
+template <class T>
+template <class RowId>
+Var Tape<T>::gumbel_rows(Var logits, T tau, bool hard, rng::StreamKey key, uint64_t draw,
+                         RowId row_id) {
   MF_NN_CHECK(tau > T(0), "gumbel_softmax: temperature must be positive");
   const Node& X = node(logits);
   Node& n = push(Op::kGumbel, X.rows, X.cols, {logits});
@@ -843,9 +860,7 @@ Var Tape<T>::gumbel_softmax(Var logits, T tau, bool hard, rng::StreamKey key, ui
   for (int r = 0; r < n.rows; ++r) {
     size_t o = static_cast<size_t>(r) * C;
     for (int c = 0; c < C; ++c) {
-      double u = std::max(
-          key.uniform(row_offset + static_cast<uint64_t>(r), static_cast<uint64_t>(c), draw),
-          1e-300);
+      double u = std::max(key.uniform(row_id(r), static_cast<uint64_t>(c), draw), 1e-300);
       T g = static_cast<T>(-std::log(-std::log(u)));
       n.val[o + c] = (xv[o + c] + g) / tau;  // perturbed logits, replaced below
     }

@@ -174,6 +174,11 @@ class Tape {
   // Row i of this tape draws as row row_offset + i, so row shards can reproduce a full batch.
   Var gumbel_softmax(Var logits, T tau, bool hard, rng::StreamKey key, uint64_t draw = 0,
                      uint64_t row_offset = 0);
+  // The same with an explicit id per row (row i draws key.uniform(row_ids[i], j, draw)): an
+  // update over a shuffled minibatch reproduces exactly the noise each row had when it was
+  // sampled (e.g. ids step * E * N + env * N + agent). row_ids.size() must equal the rows.
+  Var gumbel_softmax(Var logits, T tau, bool hard, rng::StreamKey key,
+                     std::span<const uint64_t> row_ids, uint64_t draw = 0);
   // mu + exp(logvar / 2) * eps with eps ~ N(0, 1) (Box-Muller from draws 2*draw, 2*draw + 1).
   Var gaussian_sample(Var mu, Var logvar, rng::StreamKey key, uint64_t draw = 0,
                       uint64_t row_offset = 0);
@@ -194,6 +199,8 @@ class Tape {
   T scalar(Var v) const;  // value of a 1 x 1 node
 
  private:
+  template <class RowId>
+  Var gumbel_rows(Var logits, T tau, bool hard, rng::StreamKey key, uint64_t draw, RowId row_id);
   using Op = detail::TapeOp;
   struct Node;
 

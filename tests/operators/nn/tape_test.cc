@@ -275,6 +275,55 @@ TEST(TapeGrad, GumbelSoftmaxSoftAndStraightThrough) {
   }
 }
 
+// Rows drawn with explicit ids reproduce, in any order, the noise each row had when drawn in
+// place (acting at step t over all rows of a batch vs. an update over a shuffled minibatch).
+TEST(Tape, GumbelSoftmaxWithRowIdsReproducesTheActingNoiseInAnyOrder) {
+  auto key = rng::StreamKey::make(9, rng::stream_id("test.gumbel.ids"), 3, 0);
+  const int steps = 3, rows = 6, C = 5;  // 6 rows (E * N) per step
+  Md logits = random_mat<double>(steps * rows, C, 41, -2, 2);
+  // Acting: step t draws its rows with ids t * rows + r, i.e. the offset variant.
+  Md acted(steps * rows, C);
+  for (int t = 0; t < steps; ++t) {
+    Tape<double> tape;
+    Var g = tape.gumbel_softmax(tape.input(logits.middleRows(t * rows, rows)), 0.8, true, key, 0,
+                                static_cast<uint64_t>(t * rows));
+    acted.middleRows(t * rows, rows) = tape.value(g);
+  }
+  // The update: a minibatch of rows from every step, shuffled, with their ids.
+  const std::vector<int> pick = {13, 2, 7, 17, 0, 11, 5};
+  std::vector<uint64_t> ids;
+  Md mb(static_cast<int>(pick.size()), C);
+  for (size_t k = 0; k < pick.size(); ++k) {
+    ids.push_back(static_cast<uint64_t>(pick[k]));
+    mb.row(static_cast<int>(k)) = logits.row(pick[k]);
+  }
+  Tape<double> tape;
+  Var hard = tape.gumbel_softmax(tape.input(mb), 0.8, true, key, std::span<const uint64_t>(ids));
+  Var soft = tape.gumbel_softmax(tape.input(mb), 0.8, false, key, std::span<const uint64_t>(ids));
+  for (size_t k = 0; k < pick.size(); ++k) {
+    EXPECT_EQ(tape.value(hard).row(static_cast<int>(k)), acted.row(pick[k])) << pick[k];
+    int best = 0;
+    tape.value(soft).row(static_cast<int>(k)).maxCoeff(&best);
+    EXPECT_EQ(acted(pick[k], best), 1.0);  // the soft sample peaks where the hard one is 1
+  }
+  // Other ids, other noise.
+  std::vector<uint64_t> shifted(ids);
+  for (auto& id : shifted) id += 1000;
+  Tape<double> other;
+  Var h2 =
+      other.gumbel_softmax(other.input(mb), 0.8, false, key, std::span<const uint64_t>(shifted));
+  EXPECT_FALSE(other.value(h2).isApprox(tape.value(soft)));
+}
+
+TEST(TapeGrad, GumbelSoftmaxWithRowIds) {
+  auto key = rng::StreamKey::make(1, rng::stream_id("test.gumbel"), 0, 0);
+  Md x = random_mat<double>(5, 4, 43, -1, 1);
+  const std::vector<uint64_t> ids = {40, 3, 17, 8, 99};
+  grad_check("gumbel soft ids", {x}, [&](auto& t, auto& v) {
+    return t.gumbel_softmax(v[0], 0.7, false, key, std::span<const uint64_t>(ids));
+  });
+}
+
 TEST(TapeGrad, GaussianReparameterisationAndKl) {
   auto key = rng::StreamKey::make(2, rng::stream_id("test.gauss"), 0, 0);
   for (int n : kRows) {
