@@ -1,1 +1,2 @@
 mf_add_test(gacrl_radius_graph_test SOURCES radius_graph_test.cc LIBS mf_gacrl)
+mf_add_test(gacrl_entity_encoder_test SOURCES entity_encoder_test.cc LIBS mf_gacrl)

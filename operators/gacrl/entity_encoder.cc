@@ -1,0 +1,99 @@
+#include "operators/gacrl/entity_encoder.h"
+
+#include <algorithm>
+
+namespace mf::gacrl {
+
+int EntityLayout::entities() const {
+  int m = 0;
+  for (const EntitySegment& s : segments) m += s.count;
+  return m;
+}
+
+std::string EntityLayout::check() const {
+  if (types <= 0) return "types must be positive";
+  if (segments.empty()) return "no entity segments";
+  for (const EntitySegment& s : segments) {
+    if (s.count <= 0 || s.offset < 0 || s.offset + 2 * s.count > obs_width)
+      return "an entity segment (offset " + std::to_string(s.offset) + ", " +
+             std::to_string(s.count) + " entities of 2) does not fit an observation of " +
+             std::to_string(obs_width);
+    if (s.type < 0 || s.type >= types)
+      return "entity type " + std::to_string(s.type) +
+             " is not below types = " + std::to_string(types);
+  }
+  return "";
+}
+
+template <class T>
+void build_entities(const float* obs, int rows, const EntityLayout& layout, T* out) {
+  const int C = layout.channels();
+  for (int r = 0; r < rows; ++r) {
+    const float* o = obs + static_cast<int64_t>(r) * layout.obs_width;
+    for (const EntitySegment& s : layout.segments) {
+      for (int k = 0; k < s.count; ++k, out += C) {
+        out[0] = static_cast<T>(o[s.offset + 2 * k]);
+        out[1] = static_cast<T>(o[s.offset + 2 * k + 1]);
+        std::fill(out + 2, out + C, T(0));
+        out[2 + s.type] = T(1);
+      }
+    }
+  }
+}
+
+template void build_entities<float>(const float*, int, const EntityLayout&, float*);
+template void build_entities<double>(const float*, int, const EntityLayout&, double*);
+
+void entity_rows(int rows, int entities, std::vector<int32_t>& out) {
+  out.resize(static_cast<size_t>(rows) * entities);
+  for (int r = 0; r < rows; ++r)
+    std::fill(out.begin() + static_cast<int64_t>(r) * entities,
+              out.begin() + static_cast<int64_t>(r + 1) * entities, r);
+}
+
+template <class T>
+EntityEncoder<T>::EntityEncoder(nn::ParamStore<T>& store, const std::string& name,
+                                const EncoderConfig& c, rng::StreamKey key)
+    : c_(c) {
+  const nn::Init relu{nn::InitKind::kOrthogonal, nn::gain_for(nn::Act::kRelu)};
+  int in = 2 + c.types;
+  for (int l = 0; l < c.layers; ++l) {
+    per_entity_.emplace_back(store, name + ".conv" + std::to_string(l), in, c.hidden, relu, key);
+    in = c.hidden;
+  }
+  mu_ = nn::Linear<T>(store, name + ".mu", c.hidden, c.latent, nn::Init{}, key);
+  logvar_ = nn::Linear<T>(store, name + ".logvar", c.hidden, c.latent,
+                          nn::Init{nn::InitKind::kOrthogonal, 0.01}, key);
+  nn::MlpConfig d;
+  d.in = c.latent + c.types;
+  d.hidden = {c.decoder_hidden};
+  d.out = 2;
+  decoder_ = nn::Mlp<T>(store, name + ".decoder", d, key);
+}
+
+template <class T>
+typename EntityEncoder<T>::Encoded EntityEncoder<T>::encode(nn::Tape<T>& tape, nn::Var entities,
+                                                            std::span<const int32_t> entity_row,
+                                                            int rows) const {
+  nn::Var h = entities;
+  for (const nn::Linear<T>& l : per_entity_) h = l.forward(tape, h, nn::Act::kRelu);
+  const nn::Var pooled = tape.segment_mean(h, entity_row, rows);  // mean over each agent's M
+  return Encoded{mu_.forward(tape, pooled), logvar_.forward(tape, pooled)};
+}
+
+template <class T>
+nn::Var EntityEncoder<T>::vae_loss(nn::Tape<T>& tape, const Encoded& e, nn::Var entities,
+                                   std::span<const int32_t> entity_row, T beta, rng::StreamKey key,
+                                   uint64_t row_offset) const {
+  const nn::Var z = tape.gaussian_sample(e.mu, e.logvar, key, 0, row_offset);
+  const nn::Var dec_in =
+      tape.concat_cols({tape.gather_rows(z, entity_row), tape.slice_cols(entities, 2, c_.types)});
+  const nn::Var recon =
+      tape.mse_loss(decoder_.forward(tape, dec_in), tape.slice_cols(entities, 0, 2));
+  return tape.add(recon, tape.scale(tape.mean(tape.gaussian_kl_std(e.mu, e.logvar)), beta));
+}
+
+template class EntityEncoder<float>;
+template class EntityEncoder<double>;
+
+}  // namespace mf::gacrl

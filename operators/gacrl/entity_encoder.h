@@ -1,0 +1,76 @@
+// GACRL's encoder: an agent's observation read as a set of 2-D entities (own velocity, own
+// position, each landmark's offset, each other agent's offset; the communication slots dropped),
+// each tagged with a one-hot of its type. A 1-D convolution with kernel 1 over the entity axis
+// (one shared per-entity layer stack; entities are laid out as rows, [rows * M, 2 + types]),
+// mean pooling over the entities of each agent, then mu and log sigma^2 of the latent. Nothing
+// depends on the number of entities M, hence on N: the same weights encode any team size.
+// The decoder (training loss only) reconstructs each entity's two values from the latent and the
+// entity's type; the VAE loss is reconstruction MSE + beta * KL(q(z) || N(0, 1)).
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "operators/nn/modules.h"
+
+namespace mf::gacrl {
+
+// `count` consecutive 2-D entities of type `type` at `offset` of the observation row.
+struct EntitySegment {
+  int offset = 0;
+  int count = 1;
+  int type = 0;
+};
+
+struct EntityLayout {
+  int obs_width = 0;
+  int types = 4;
+  std::vector<EntitySegment> segments;  // the ones to read (communication slots left out)
+  int entities() const;                 // M
+  int channels() const { return 2 + types; }
+  std::string check() const;  // "" when every segment fits the row and every type is < types
+};
+
+// out[(r * M + m) * channels + c]: the entity's two values, then the one-hot of its type.
+template <class T>
+void build_entities(const float* obs, int rows, const EntityLayout& layout, T* out);
+// entity_row[r * M + m] = r (the pooling segments), for rows agent rows.
+void entity_rows(int rows, int entities, std::vector<int32_t>& out);
+
+struct EncoderConfig {
+  int types = 4;
+  int hidden = 64;  // per-entity width
+  int layers = 2;   // per-entity layers (kernel-1 convolutions), ReLU
+  int latent = 16;
+  int decoder_hidden = 64;
+};
+
+template <class T>
+class EntityEncoder {
+ public:
+  struct Encoded {
+    nn::Var mu, logvar;  // rows x latent
+  };
+  EntityEncoder() = default;
+  EntityEncoder(nn::ParamStore<T>& store, const std::string& name, const EncoderConfig& c,
+                rng::StreamKey key);
+  // entities: rows * M x (2 + types); entity_row: the segment of each entity row.
+  Encoded encode(nn::Tape<T>& tape, nn::Var entities, std::span<const int32_t> entity_row,
+                 int rows) const;
+  // Reconstruction MSE of every entity's values + beta * mean KL; z = mu + sigma * eps with eps
+  // from key (row r draws as row_offset + r).
+  nn::Var vae_loss(nn::Tape<T>& tape, const Encoded& e, nn::Var entities,
+                   std::span<const int32_t> entity_row, T beta, rng::StreamKey key,
+                   uint64_t row_offset = 0) const;
+  const EncoderConfig& config() const { return c_; }
+
+ private:
+  EncoderConfig c_;
+  std::vector<nn::Linear<T>> per_entity_;
+  nn::Linear<T> mu_, logvar_;
+  nn::Mlp<T> decoder_;
+};
+
+}  // namespace mf::gacrl

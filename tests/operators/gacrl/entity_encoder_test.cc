@@ -1,0 +1,148 @@
+#include "operators/gacrl/entity_encoder.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+namespace mf::gacrl {
+namespace {
+
+// simple_spread's observation for N agents and N landmarks: velocity, position, N landmark
+// offsets, N - 1 other agents' offsets, then N - 1 communication slots (left out).
+EntityLayout spread_layout(int N) {
+  EntityLayout l;
+  l.obs_width = 4 + 2 * N + 2 * (N - 1) + 2 * (N - 1);
+  l.types = 4;
+  l.segments = {{0, 1, 0}, {2, 1, 1}, {4, N, 2}, {4 + 2 * N, N - 1, 3}};
+  return l;
+}
+
+std::vector<float> observations(int rows, int width, uint64_t seed) {
+  std::vector<float> o(static_cast<size_t>(rows) * width);
+  const auto key = rng::StreamKey::make(seed, 7, 0, 0);
+  for (size_t i = 0; i < o.size(); ++i) o[i] = static_cast<float>(2.0 * key.uniform(i, 0, 0) - 1.0);
+  return o;
+}
+
+struct Encoder {
+  Encoder() : enc(store, "enc", config(), rng::StreamKey::make(3, 4, 0, 0)) {}
+  static EncoderConfig config() {
+    EncoderConfig c;
+    c.hidden = 8;
+    c.latent = 4;
+    c.decoder_hidden = 6;
+    return c;
+  }
+  nn::ParamStore<double> store;
+  EntityEncoder<double> enc;
+};
+
+// mu of `rows` observations laid out as `layout`.
+nn::Mat<double> encode(const Encoder& e, const std::vector<float>& obs, int rows,
+                       const EntityLayout& layout) {
+  const int M = layout.entities();
+  nn::Mat<double> ent(rows * M, layout.channels());
+  build_entities(obs.data(), rows, layout, ent.data());
+  std::vector<int32_t> seg;
+  entity_rows(rows, M, seg);
+  nn::Tape<double> tape;
+  const auto out = e.enc.encode(tape, tape.input(ent), seg, rows);
+  return tape.value(out.mu);
+}
+
+TEST(EntityEncoder, LayoutTagsEachEntityWithItsType) {
+  const EntityLayout l = spread_layout(3);
+  EXPECT_EQ(l.check(), "");
+  EXPECT_EQ(l.entities(), 2 + 3 + 2);
+  const auto obs = observations(1, l.obs_width, 1);
+  std::vector<float> ent(static_cast<size_t>(l.entities()) * l.channels());
+  build_entities(obs.data(), 1, l, ent.data());
+  // The third entity is the first landmark: obs[4], obs[5], type 2.
+  EXPECT_EQ(ent[2 * 6 + 0], obs[4]);
+  EXPECT_EQ(ent[2 * 6 + 1], obs[5]);
+  EXPECT_EQ(ent[2 * 6 + 2 + 2], 1.0f);
+  EXPECT_EQ(ent[2 * 6 + 2 + 0], 0.0f);
+  EntityLayout bad = l;
+  bad.segments.push_back({l.obs_width - 1, 1, 0});
+  EXPECT_NE(bad.check().find("does not fit"), std::string::npos);
+}
+
+// The same weights encode teams of 3 and 6 agents; the latent width does not change.
+TEST(EntityEncoder, TheSameWeightsEncodeAnyTeamSize) {
+  Encoder e;
+  for (int N : {3, 6, 12}) {
+    const EntityLayout l = spread_layout(N);
+    const auto mu = encode(e, observations(5, l.obs_width, 2), 5, l);
+    EXPECT_EQ(mu.rows(), 5);
+    EXPECT_EQ(mu.cols(), 4);
+    EXPECT_TRUE(mu.allFinite());
+  }
+}
+
+// Entities of one type form a set: reordering the landmarks leaves the latent unchanged.
+TEST(EntityEncoder, IsInvariantToTheOrderOfEntitiesOfAType) {
+  Encoder e;
+  const EntityLayout l = spread_layout(3);
+  auto obs = observations(4, l.obs_width, 3);
+  const auto mu = encode(e, obs, 4, l);
+  for (int r = 0; r < 4; ++r) {  // landmarks 0 and 2 swap places
+    float* o = obs.data() + static_cast<size_t>(r) * l.obs_width;
+    std::swap(o[4], o[8]);
+    std::swap(o[5], o[9]);
+  }
+  const auto swapped = encode(e, obs, 4, l);
+  for (int k = 0; k < mu.size(); ++k) EXPECT_NEAR(swapped.data()[k], mu.data()[k], 1e-12);
+  obs[4] += 0.5f;  // but a changed landmark changes it
+  EXPECT_FALSE(encode(e, obs, 4, l).isApprox(mu));
+}
+
+// Analytic gradients of the encoder and decoder parameters against central differences.
+TEST(EntityEncoder, GradientsMatchFiniteDifferences) {
+  Encoder e;
+  const EntityLayout l = spread_layout(3);
+  const int rows = 3, M = l.entities();
+  const auto obs = observations(rows, l.obs_width, 4);
+  nn::Mat<double> ent(rows * M, l.channels());
+  build_entities(obs.data(), rows, l, ent.data());
+  std::vector<int32_t> seg;
+  entity_rows(rows, M, seg);
+  nn::Mat<double> w(rows, 4);
+  for (int k = 0; k < w.size(); ++k) w.data()[k] = 0.3 * k - 1.0;
+  const auto key = rng::StreamKey::make(5, 6, 7, 8);
+  nn::Tape<double> tape;
+  auto loss = [&](bool backward) {
+    tape.reset();
+    const nn::Var x = tape.input(ent);
+    const auto out = e.enc.encode(tape, x, seg, rows);
+    const nn::Var l1 = tape.sum(tape.mul(out.mu, tape.input(w)));
+    const nn::Var l2 = tape.sum(tape.mul(out.logvar, tape.input(w)));
+    const nn::Var total = tape.add(tape.add(l1, l2), e.enc.vae_loss(tape, out, x, seg, 0.5, key));
+    if (backward) tape.backward(total);
+    return tape.scalar(total);
+  };
+  e.store.zero_grad();
+  loss(true);
+  const std::vector<double> analytic(e.store.grads(), e.store.grads() + e.store.size());
+  double* p = e.store.values();
+  int checked = 0;
+  for (const auto& entry : e.store.entries()) {
+    for (int k = 0; k < entry.rows * entry.cols; k += 5) {
+      const size_t i = entry.offset + static_cast<size_t>(k);
+      const double keep = p[i], h = 1e-6;
+      p[i] = keep + h;
+      const double up = loss(false);
+      p[i] = keep - h;
+      const double down = loss(false);
+      p[i] = keep;
+      const double numeric = (up - down) / (2 * h);
+      EXPECT_NEAR(analytic[i], numeric, 1e-5 * (1.0 + std::abs(numeric)))
+          << entry.name << "[" << k << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 40);
+}
+
+}  // namespace
+}  // namespace mf::gacrl
