@@ -1,0 +1,166 @@
+#include "operators/gacrl/policy.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+namespace mf::gacrl {
+namespace {
+
+EntityLayout spread_layout(int N) {
+  EntityLayout l;
+  l.obs_width = 4 + 2 * N + 4 * (N - 1);
+  l.segments = {{0, 1, 0}, {2, 1, 1}, {4, N, 2}, {4 + 2 * N, N - 1, 3}};
+  return l;
+}
+
+PolicyConfig small() {
+  PolicyConfig c;
+  c.encoder.hidden = 6;
+  c.encoder.latent = 4;
+  c.encoder.decoder_hidden = 5;
+  c.symbols = 3;
+  c.message_dim = 4;
+  c.rounds = 2;
+  c.hidden = 7;
+  return c;
+}
+
+struct Fixture {
+  explicit Fixture(int N)
+      : layout(spread_layout(N)), policy(store, "pi", small(), rng::StreamKey::make(1, 2, 0, 0)) {}
+  // Logits (and messages) of one env of N agents at `positions`.
+  std::pair<nn::Mat<double>, nn::Mat<double>> run(const std::vector<float>& obs,
+                                                  const std::vector<float>& positions,
+                                                  const std::vector<uint64_t>& ids,
+                                                  bool hard = true) {
+    const int N = static_cast<int>(ids.size()), M = layout.entities();
+    graph.build(positions.data(), 1, N, 1.5f);
+    nn::Mat<double> ent(N * M, layout.channels());
+    build_entities(obs.data(), N, layout, ent.data());
+    entity_rows(N, M, seg);
+    nn::Tape<double> tape;
+    const auto f = policy.forward(tape, tape.input(ent), seg, graph, 0.8, hard,
+                                  rng::StreamKey::make(3, 4, 5, 6), ids);
+    return {tape.value(f.logits), tape.value(f.messages)};
+  }
+  EntityLayout layout;
+  nn::ParamStore<double> store;
+  Policy<double> policy;
+  RadiusGraph graph;
+  std::vector<int32_t> seg;
+};
+
+std::vector<float> values(size_t n, uint64_t seed, double scale) {
+  std::vector<float> v(n);
+  const auto key = rng::StreamKey::make(seed, 9, 0, 0);
+  for (size_t i = 0; i < n; ++i)
+    v[i] = static_cast<float>(scale * (2.0 * key.uniform(i, 0, 0) - 1.0));
+  return v;
+}
+
+// Relabelling the agents (observation rows, positions and noise ids together) relabels the
+// logits and messages: the policy is permutation-equivariant.
+TEST(GacrlPolicy, IsEquivariantToRelabellingTheAgents) {
+  const int N = 4;
+  Fixture f(N);
+  const auto obs = values(static_cast<size_t>(N) * f.layout.obs_width, 1, 1.0);
+  const auto pos = values(2 * N, 2, 0.8);
+  const std::vector<uint64_t> ids = {10, 11, 12, 13};
+  const auto [logits, messages] = f.run(obs, pos, ids);
+  EXPECT_GT(f.graph.edges(), 2);
+  const int perm[N] = {2, 0, 3, 1};
+  std::vector<float> obs_p(obs.size()), pos_p(pos.size());
+  std::vector<uint64_t> ids_p(N);
+  for (int k = 0; k < N; ++k) {
+    std::copy_n(obs.begin() + perm[k] * f.layout.obs_width, f.layout.obs_width,
+                obs_p.begin() + k * f.layout.obs_width);
+    pos_p[2 * k] = pos[2 * perm[k]];
+    pos_p[2 * k + 1] = pos[2 * perm[k] + 1];
+    ids_p[k] = ids[perm[k]];
+  }
+  const auto [logits_p, messages_p] = f.run(obs_p, pos_p, ids_p);
+  for (int k = 0; k < N; ++k) {
+    for (int a = 0; a < logits.cols(); ++a) EXPECT_NEAR(logits_p(k, a), logits(perm[k], a), 1e-12);
+    EXPECT_EQ(messages_p.row(k), messages.row(perm[k]));
+  }
+}
+
+// An agent hears a neighbour only within the radius: what the other agent observes changes the
+// first one's policy when they are close and not when they are apart.
+TEST(GacrlPolicy, AnAgentHearsOnlyNeighboursWithinTheRadius) {
+  Fixture f(2);
+  const size_t w = static_cast<size_t>(f.layout.obs_width);
+  auto obs = values(2 * w, 3, 1.0);
+  const std::vector<uint64_t> ids = {0, 1};
+  auto other = obs;
+  for (size_t k = w; k < 2 * w; ++k) other[k] = -other[k] + 0.3f;  // agent 1 sees something else
+  for (bool close : {true, false}) {
+    const std::vector<float> pos = {0.0f, 0.0f, close ? 1.0f : 3.0f, 0.0f};
+    const auto a = f.run(obs, pos, ids, /*hard=*/false).first;
+    const auto b = f.run(other, pos, ids, /*hard=*/false).first;
+    EXPECT_EQ(f.graph.edges(), close ? 2 : 0);
+    const double change = (a.row(0) - b.row(0)).cwiseAbs().maxCoeff();
+    if (close)
+      EXPECT_GT(change, 1e-9);
+    else
+      EXPECT_EQ(change, 0.0);
+    EXPECT_GT((a.row(1) - b.row(1)).cwiseAbs().maxCoeff(), 1e-9);  // its own input changed
+  }
+}
+
+// Gradients of every parameter through the soft Gumbel path and the encoder, against central
+// differences (the message noise is fixed by its key and row ids).
+TEST(GacrlPolicy, SoftPathGradientsMatchFiniteDifferences) {
+  const int N = 3;
+  Fixture f(N);
+  const auto obs = values(static_cast<size_t>(N) * f.layout.obs_width, 4, 1.0);
+  const std::vector<float> pos = {0.0f, 0.0f, 0.7f, 0.2f, 0.1f, 0.9f};
+  const std::vector<uint64_t> ids = {5, 6, 7};
+  const int M = f.layout.entities();
+  f.graph.build(pos.data(), 1, N, 1.5f);
+  nn::Mat<double> ent(N * M, f.layout.channels());
+  build_entities(obs.data(), N, f.layout, ent.data());
+  entity_rows(N, M, f.seg);
+  nn::Mat<double> w(N, 5), wm(N, 3);
+  for (int k = 0; k < w.size(); ++k) w.data()[k] = 0.2 * k - 1.0;
+  for (int k = 0; k < wm.size(); ++k) wm.data()[k] = 1.0 - 0.3 * k;
+  nn::Tape<double> tape;
+  auto loss = [&](bool backward) {
+    tape.reset();
+    const auto out = f.policy.forward(tape, tape.input(ent), f.seg, f.graph, 0.8, false,
+                                      rng::StreamKey::make(3, 4, 5, 6), ids);
+    const nn::Var l = tape.add(tape.sum(tape.mul(out.logits, tape.input(w))),
+                               tape.sum(tape.mul(out.messages, tape.input(wm))));
+    if (backward) tape.backward(l);
+    return tape.scalar(l);
+  };
+  f.store.zero_grad();
+  loss(true);
+  const std::vector<double> analytic(f.store.grads(), f.store.grads() + f.store.size());
+  double* p = f.store.values();
+  int checked = 0;
+  for (const auto& entry : f.store.entries()) {
+    if (entry.name.find("decoder") != std::string::npos ||
+        entry.name.find("logvar") != std::string::npos)
+      continue;  // the VAE head is not on the acting path
+    for (int k = 0; k < entry.rows * entry.cols; k += 3) {
+      const size_t i = entry.offset + static_cast<size_t>(k);
+      const double keep = p[i], h = 1e-6;
+      p[i] = keep + h;
+      const double up = loss(false);
+      p[i] = keep - h;
+      const double down = loss(false);
+      p[i] = keep;
+      const double numeric = (up - down) / (2 * h);
+      EXPECT_NEAR(analytic[i], numeric, 1e-5 * (1.0 + std::abs(numeric)))
+          << entry.name << "[" << k << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 60);
+}
+
+}  // namespace
+}  // namespace mf::gacrl
