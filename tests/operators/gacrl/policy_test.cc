@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <vector>
+
+#include "operators/nn/optim.h"
 
 namespace mf::gacrl {
 namespace {
@@ -160,6 +163,76 @@ TEST(GacrlPolicy, SoftPathGradientsMatchFiniteDifferences) {
     }
   }
   EXPECT_GT(checked, 60);
+}
+
+// A task solvable only through a neighbour's message: agent 1 privately observes a bit (the sign
+// of its velocity), agent 0 observes nothing and is rewarded (cross-entropy) for choosing action
+// = the bit. Trained with messages (agents within the radius) agent 0 learns it and still reads
+// it through hard one-hot messages; with the radius 0 (no edges) it stays at chance.
+double message_task_accuracy(float radius) {
+  const int E = 64, N = 2;
+  const EntityLayout layout = spread_layout(N);
+  const int M = layout.entities(), w = layout.obs_width;
+  PolicyConfig c = small();
+  c.rounds = 1;
+  nn::ParamStore<float> store;
+  Policy<float> policy(store, "pi", c, rng::StreamKey::make(7, 7, 0, 0));
+  nn::AdamConfig ac;
+  ac.lr = 0.01;
+  nn::Adam<float> adam(store, ac);
+  std::vector<float> obs(static_cast<size_t>(E) * N * w), pos(static_cast<size_t>(E) * N * 2);
+  for (int e = 0; e < E; ++e) pos[static_cast<size_t>(e) * 4 + 2] = 0.5f;  // agent 1 at (0.5, 0)
+  std::vector<float> ent(static_cast<size_t>(E) * N * M * layout.channels());
+  std::vector<int32_t> seg, labels(E), agent0(E);
+  std::vector<uint64_t> ids(static_cast<size_t>(E) * N);
+  entity_rows(E * N, M, seg);
+  for (int e = 0; e < E; ++e) agent0[static_cast<size_t>(e)] = e * N;
+  RadiusGraph graph;
+  graph.build(pos.data(), E, N, radius);
+  nn::Tape<float> tape;
+  auto batch = [&](uint64_t b) {
+    const auto key = rng::StreamKey::make(11, 12, b, 0);
+    std::fill(obs.begin(), obs.end(), 0.0f);
+    for (int e = 0; e < E; ++e) {
+      const int bit = key.uniform(static_cast<uint64_t>(e), 0, 0) < 0.5 ? 1 : 0;
+      labels[static_cast<size_t>(e)] = bit;
+      obs[(static_cast<size_t>(e) * N + 1) * w] = bit ? 1.0f : -1.0f;
+    }
+    for (size_t r = 0; r < ids.size(); ++r) ids[r] = b * ids.size() + r;
+    build_entities(obs.data(), E * N, layout, ent.data());
+  };
+  auto logits_of_agent0 = [&](uint64_t b, bool hard) {
+    tape.reset();
+    const auto f = policy.forward(tape, tape.view(ent.data(), E * N * M, layout.channels()), seg,
+                                  graph, 1.0f, hard, rng::StreamKey::make(13, 14, b, 0), ids);
+    return tape.gather_rows(f.logits, agent0);
+  };
+  for (uint64_t step = 0; step < 300; ++step) {
+    batch(step);
+    tape.backward(tape.cross_entropy(logits_of_agent0(step, false), labels));
+    adam.step();
+  }
+  int right = 0, total = 0;
+  for (uint64_t b = 1000; b < 1010; ++b) {
+    batch(b);
+    const auto logits = tape.value(logits_of_agent0(b, true));
+    for (int e = 0; e < E; ++e, ++total) {
+      int best = 0;
+      logits.row(e).maxCoeff(&best);
+      right += best == labels[static_cast<size_t>(e)];
+    }
+  }
+  return static_cast<double>(right) / total;
+}
+
+TEST(GacrlPolicy, MessagesCarryWhatOnlyANeighbourSees) {
+  const double with_messages = message_task_accuracy(1.5f);
+  const double without = message_task_accuracy(0.0f);
+  std::printf("message task: agent 0's accuracy %.3f with messages, %.3f without\n", with_messages,
+              without);
+  EXPECT_GT(with_messages, 0.95);
+  EXPECT_LT(without, 0.65);  // chance is 0.5 (640 episodes: 3 sigma = 0.06)
+  EXPECT_GT(without, 0.35);
 }
 
 }  // namespace
