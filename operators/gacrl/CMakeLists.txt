@@ -1,6 +1,7 @@
-# GACRL numerics (radius communication graph, neighbour aggregation, entity encoder so far; issue "GACRL as a
+# GACRL numerics (radius graph, entity encoder, actor, critic, adaptive exploration so far; issue "GACRL as a
 # plugin"). Depends on nn and base only, never on graph/.
-add_library(mf_gacrl STATIC radius_graph.cc entity_encoder.cc policy.cc)
+add_library(mf_gacrl STATIC radius_graph.cc entity_encoder.cc policy.cc critic.cc
+  adaptive_exploration.cc)
 target_include_directories(mf_gacrl PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(mf_gacrl PUBLIC mf_nn mf_base)
 set_target_properties(mf_gacrl PROPERTIES POSITION_INDEPENDENT_CODE ON)
