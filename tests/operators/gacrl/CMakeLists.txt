@@ -3,3 +3,4 @@ mf_add_test(gacrl_entity_encoder_test SOURCES entity_encoder_test.cc LIBS mf_gac
 mf_add_test(gacrl_policy_test SOURCES policy_test.cc LIBS mf_gacrl)
 mf_add_test(gacrl_critic_test SOURCES critic_test.cc LIBS mf_gacrl)
 mf_add_test(gacrl_adaptive_exploration_test SOURCES adaptive_exploration_test.cc LIBS mf_gacrl)
+mf_add_test(gacrl_actor_learner_test SOURCES actor_learner_test.cc LIBS mf_gacrl)
