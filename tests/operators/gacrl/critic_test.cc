@@ -6,6 +6,7 @@
 #include <cmath>
 #include <vector>
 
+#include "tests/operators/nn/param_gradcheck.h"
 namespace mf::gacrl {
 namespace {
 
@@ -94,30 +95,7 @@ TEST(GacrlCritic, GradientsMatchFiniteDifferences) {
     if (backward) tape.backward(l2);
     return tape.scalar(l2);
   };
-  f.store.zero_grad();
-  loss(true);
-  const std::vector<double> analytic(f.store.grads(), f.store.grads() + f.store.size());
-  double* p = f.store.values();
-  int checked = 0;
-  for (const auto& entry : f.store.entries()) {
-    if (entry.name.find("decoder") != std::string::npos ||
-        entry.name.find("logvar") != std::string::npos)
-      continue;  // not on the value path
-    for (int k = 0; k < entry.rows * entry.cols; k += 3) {
-      const size_t i = entry.offset + static_cast<size_t>(k);
-      const double keep = p[i], h = 1e-6;
-      p[i] = keep + h;
-      const double up = loss(false);
-      p[i] = keep - h;
-      const double down = loss(false);
-      p[i] = keep;
-      const double numeric = (up - down) / (2 * h);
-      EXPECT_NEAR(analytic[i], numeric, 1e-5 * (1.0 + std::abs(numeric)))
-          << entry.name << "[" << k << "]";
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 30);
+  EXPECT_GT(test::expect_param_gradients_match(f.store, loss, 3, {"decoder", "logvar"}), 30);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <vector>
 
+#include "tests/operators/nn/param_gradcheck.h"
 namespace mf::gacrl {
 namespace {
 
@@ -121,27 +122,7 @@ TEST(EntityEncoder, GradientsMatchFiniteDifferences) {
     if (backward) tape.backward(total);
     return tape.scalar(total);
   };
-  e.store.zero_grad();
-  loss(true);
-  const std::vector<double> analytic(e.store.grads(), e.store.grads() + e.store.size());
-  double* p = e.store.values();
-  int checked = 0;
-  for (const auto& entry : e.store.entries()) {
-    for (int k = 0; k < entry.rows * entry.cols; k += 5) {
-      const size_t i = entry.offset + static_cast<size_t>(k);
-      const double keep = p[i], h = 1e-6;
-      p[i] = keep + h;
-      const double up = loss(false);
-      p[i] = keep - h;
-      const double down = loss(false);
-      p[i] = keep;
-      const double numeric = (up - down) / (2 * h);
-      EXPECT_NEAR(analytic[i], numeric, 1e-5 * (1.0 + std::abs(numeric)))
-          << entry.name << "[" << k << "]";
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 40);
+  EXPECT_GT(test::expect_param_gradients_match(e.store, loss, 5), 40);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "operators/nn/optim.h"
+#include "tests/operators/nn/param_gradcheck.h"
 
 namespace mf::gacrl {
 namespace {
@@ -139,30 +140,7 @@ TEST(GacrlPolicy, SoftPathGradientsMatchFiniteDifferences) {
     if (backward) tape.backward(l);
     return tape.scalar(l);
   };
-  f.store.zero_grad();
-  loss(true);
-  const std::vector<double> analytic(f.store.grads(), f.store.grads() + f.store.size());
-  double* p = f.store.values();
-  int checked = 0;
-  for (const auto& entry : f.store.entries()) {
-    if (entry.name.find("decoder") != std::string::npos ||
-        entry.name.find("logvar") != std::string::npos)
-      continue;  // the VAE head is not on the acting path
-    for (int k = 0; k < entry.rows * entry.cols; k += 3) {
-      const size_t i = entry.offset + static_cast<size_t>(k);
-      const double keep = p[i], h = 1e-6;
-      p[i] = keep + h;
-      const double up = loss(false);
-      p[i] = keep - h;
-      const double down = loss(false);
-      p[i] = keep;
-      const double numeric = (up - down) / (2 * h);
-      EXPECT_NEAR(analytic[i], numeric, 1e-5 * (1.0 + std::abs(numeric)))
-          << entry.name << "[" << k << "]";
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 60);
+  EXPECT_GT(test::expect_param_gradients_match(f.store, loss, 3, {"decoder", "logvar"}), 60);
 }
 
 // A task solvable only through a neighbour's message: agent 1 privately observes a bit (the sign

@@ -6,6 +6,8 @@
 #include <cstring>
 #include <vector>
 
+#include "tests/operators/nn/param_gradcheck.h"
+
 namespace mf::qmix {
 namespace {
 
@@ -93,27 +95,7 @@ TEST(QmixMixer, HypernetworkGradientsMatchFiniteDifferences) {
     if (backward) tape.backward(l);
     return tape.scalar(l);
   };
-  f.store.zero_grad();
-  loss(true);
-  std::vector<double> analytic(f.store.grads(), f.store.grads() + f.store.size());
-  double* p = f.store.values();
-  int checked = 0;
-  for (const auto& e : f.store.entries()) {
-    for (int k = 0; k < e.rows * e.cols; k += 3) {  // every third element of every tensor
-      const size_t i = e.offset + static_cast<size_t>(k);
-      const double keep = p[i], h = 1e-6;
-      p[i] = keep + h;
-      const double up = loss(false);
-      p[i] = keep - h;
-      const double down = loss(false);
-      p[i] = keep;
-      const double numeric = (up - down) / (2 * h);
-      EXPECT_NEAR(analytic[i], numeric, 1e-5 * (1.0 + std::abs(numeric)))
-          << e.name << "[" << k << "]";
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 100);
+  EXPECT_GT(test::expect_param_gradients_match(f.store, loss, 3), 100);
 }
 
 // A filled batch of M transitions for a Qmix of config c.
