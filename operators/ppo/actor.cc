@@ -4,8 +4,8 @@
 #include <cmath>
 #include <string>
 
-#include "operators/ppo/norm_state.h"
 #include "operators/rl/minibatch.h"
+#include "operators/rl/norm_state.h"
 
 namespace mf::ppo {
 

@@ -3,7 +3,7 @@
 #include <cstdio>
 #include <string>
 
-#include "operators/ppo/norm_state.h"
+#include "operators/rl/norm_state.h"
 
 namespace mf::ppo {
 

@@ -6,17 +6,17 @@
 #include "base/state_dict.h"
 #include "operators/rl/running_norm.h"
 
-namespace mf::ppo {
+namespace mf::rl {
 
-inline void save_norm(const rl::RunningNorm& norm, StateDict& dict, const std::string& prefix) {
+inline void save_norm(const RunningNorm& norm, StateDict& dict, const std::string& prefix) {
   for (const auto& [key, vec] : norm.save_state())
     for (size_t j = 0; j < vec.size(); ++j)
       dict.scalars[prefix + key + "/" + std::to_string(j)] = vec[j];
 }
 
 // Leaves norm unchanged and returns the error when an entry is missing.
-inline Status load_norm(rl::RunningNorm& norm, const StateDict& dict, const std::string& prefix) {
-  rl::NamedVectors nv = norm.save_state();  // keys and sizes
+inline Status load_norm(RunningNorm& norm, const StateDict& dict, const std::string& prefix) {
+  NamedVectors nv = norm.save_state();  // keys and sizes
   for (auto& [key, vec] : nv)
     for (size_t j = 0; j < vec.size(); ++j) {
       Status s = dict.get_scalar(prefix + key + "/" + std::to_string(j), vec[j]);
@@ -27,4 +27,4 @@ inline Status load_norm(rl::RunningNorm& norm, const StateDict& dict, const std:
   return Status();
 }
 
-}  // namespace mf::ppo
+}  // namespace mf::rl
