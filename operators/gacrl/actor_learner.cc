@@ -46,12 +46,8 @@ void ActorLearner::act(const float* obs, int envs, int agents, int step, double 
   const auto f =
       policy_.forward(tape_, tape_.view(entities_.data(), R * M, c_.layout.channels()), entity_row_,
                       graph_, static_cast<float>(temperature), true, message_key, ids_);
-  const auto logits = tape_.value(f.logits);
-  const std::span<int32_t> out(actions, static_cast<size_t>(R));
-  if (greedy)
-    nn::categorical_argmax<float>(logits, nullptr, out);
-  else
-    nn::categorical_sample<float>(logits, nullptr, action_key, 0, out);
+  pick_actions(tape_.value(f.logits), 0, agents, action_key, greedy, actions);
+  const std::span<const int32_t> out(actions, static_cast<size_t>(R));
   const auto logp = tape_.value(tape_.categorical_log_prob(f.logits, out));
   for (int r = 0; r < R; ++r) log_probs[r] = logp(r, 0);
 }

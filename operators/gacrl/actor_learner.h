@@ -62,6 +62,10 @@ class ActorLearner {
                    uint64_t seed, uint64_t update);
   nn::ParamStore<float>& params() { return store_; }
   const ActorConfig& config() const { return c_; }
+  const Policy<float>& policy() const { return policy_; }
+  // Per-update settings from schedules (lr) and adaptive exploration (entropy coefficient).
+  void set_lr(double lr) { adam_.set_lr(lr); }
+  void set_entropy_coef(double c) { c_.entropy_coef = c; }
   void save_state(StateDict& dict) const;
   Status load_state(const StateDict& dict);
 

@@ -41,6 +41,14 @@ class Policy {
   Forward forward(nn::Tape<T>& tape, nn::Var entities, std::span<const int32_t> entity_row,
                   const RadiusGraph& graph, T temperature, bool hard, rng::StreamKey key,
                   std::span<const uint64_t> row_ids) const;
+  // The pieces of forward, for the graph's encode -> message_pass -> act chain (forward is
+  // exactly their composition). message_logits: speak(mu); state: the aggregated message state.
+  nn::Var speak(nn::Tape<T>& tape, nn::Var mu) const { return speak_.forward(tape, mu); }
+  // Embeds the messages (rows x symbols, one-hot or soft) and aggregates them over the graph.
+  nn::Var message_state(nn::Tape<T>& tape, nn::Var messages, const RadiusGraph& graph) const;
+  nn::Var act_logits(nn::Tape<T>& tape, nn::Var mu, nn::Var state) const {
+    return head_.forward(tape, tape.concat_cols({mu, state}));
+  }
   const EntityEncoder<T>& encoder() const { return encoder_; }
   const PolicyConfig& config() const { return c_; }
 
@@ -51,5 +59,11 @@ class Policy {
   std::vector<nn::Linear<T>> rounds_;
   nn::Mlp<T> head_;
 };
+
+// One action per policy row (logits: rows x actions): the argmax when greedy, else an inverse-CDF
+// draw of softmax(logits) with u = key.uniform(e, i, 0) for global agent row first_row + k =
+// e * agents + i, so a block of rows draws exactly what the whole batch would.
+void pick_actions(nn::ConstRef<float> logits, int first_row, int agents, rng::StreamKey key,
+                  bool greedy, int32_t* out);
 
 }  // namespace mf::gacrl

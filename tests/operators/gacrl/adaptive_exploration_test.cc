@@ -17,13 +17,16 @@ TEST(AdaptiveExploration, DecaysWhileImprovingRisesWhenStalledStaysInBounds) {
     prev = a.value();
   }
   const double low_point = a.value();
-  for (int k = 0; k < 5; ++k) a.update(0.0);  // coverage collapses: it rises
+  // Coverage collapses: once the fast average falls below the slow baseline the coefficient
+  // rises (a few episodes after the fall, when the recent average has caught up with it).
+  for (int k = 0; k < 20; ++k) a.update(0.0);
   EXPECT_GT(a.value(), low_point);
+  EXPECT_LT(a.average(), a.baseline());
   for (int k = 0; k < 200; ++k) a.update(0.0);  // stalled for long: capped at high
   EXPECT_DOUBLE_EQ(a.value(), c.high);
   for (int k = 0; k < 200; ++k) a.update(1.0 + k);  // improving for long: floored at low
   EXPECT_DOUBLE_EQ(a.value(), c.low);
-  EXPECT_EQ(a.updates(), 411);  // 1 + 5 + 5 + 200 + 200
+  EXPECT_EQ(a.updates(), 426);  // 1 + 5 + 20 + 200 + 200
 }
 
 TEST(AdaptiveExploration, StateRoundTripsAndTheSequenceContinuesExactly) {
@@ -36,6 +39,7 @@ TEST(AdaptiveExploration, StateRoundTripsAndTheSequenceContinuesExactly) {
   ASSERT_TRUE(b.load(d, "explore").ok());
   for (double f : {0.5, 0.05, 0.6}) EXPECT_EQ(a.update(f), b.update(f));
   EXPECT_EQ(a.average(), b.average());
+  EXPECT_EQ(a.baseline(), b.baseline());
   StateDict empty;
   EXPECT_FALSE(b.load(empty, "explore").ok());
 }
@@ -47,6 +51,9 @@ TEST(AdaptiveExploration, ConfigCheckNamesTheProblem) {
   c = AdaptiveExplorationConfig{};
   c.smoothing = 0;
   EXPECT_NE(c.check().find("smoothing"), std::string::npos);
+  c = AdaptiveExplorationConfig{};
+  c.baseline_smoothing = 0.5;  // slower than the fast average is required
+  EXPECT_NE(c.check().find("baseline_smoothing"), std::string::npos);
 }
 
 }  // namespace
