@@ -1,7 +1,7 @@
 # Seeded learning tests through the graph: shipped pipelines trained by mf_train's TrainSession
 # and evaluated by its Evaluator (learn.h; needs the algorithm plugins of the build tree).
 if(TARGET mf_train)
-  foreach(algo ppo qmix)
+  foreach(algo ppo qmix gacrl)
     set(t ${algo}_learning_test)
     mf_add_test(${t} SOURCES ${t}.cc learn.cc
       ${PROJECT_SOURCE_DIR}/tests/pipelines/pipeline_env.cc
@@ -11,4 +11,5 @@ if(TARGET mf_train)
   endforeach()
   add_dependencies(ppo_learning_test mf_plugin_mappo mf_plugin_ippo)
   add_dependencies(qmix_learning_test mf_plugin_qmix)
+  add_dependencies(gacrl_learning_test mf_plugin_gacrl)
 endif()
