@@ -402,3 +402,45 @@ TEST_F(TrainCli, ReportPoolsTheSeedsOfEachPipelineAndRefusesARepeatedSeed) {
   EXPECT_NE(read_all(err).find((fs::path(m2) / "eval.csv").string()), std::string::npos)
       << read_all(err);
 }
+
+// `eval --set ... --tag` evaluates a trained GACRL policy at another team size (its weights do
+// not depend on N) into eval-<tag>.csv beside eval.csv, which stays as it was; `report --tag`
+// reads the tagged files. --set without --tag and a bad tag are refused.
+TEST_F(TrainCli, TaggedEvaluationInAnotherSettingSitsBesideEvalCsv) {
+  const std::string g = dir("g");
+  Outcome r =
+      train({pipeline("gacrl_smoke.json"), "--set", "schedule.episodes=3", "--out", g, "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string before = read_all(fs::path(g) / "eval.csv");
+  const fs::path err = tmp_ / "eval_err.txt";
+  ASSERT_EQ(wait_code(spawn({"eval", g, "--episodes", "10", "--set",
+                             "resources.env.params.agents=6", "--tag", "n6"},
+                            err)),
+            0)
+      << read_all(err);
+  EXPECT_EQ(read_all(fs::path(g) / "eval.csv"), before);
+  const json j = read_json(fs::path(g) / "eval-n6.json");
+  EXPECT_EQ(j.at("tag"), "n6");
+  EXPECT_EQ(j.at("set").at(0), "resources.env.params.agents=6");
+  std::stringstream csv(read_all(fs::path(g) / "eval-n6.csv"));
+  std::string line;
+  int rows = 0;
+  std::getline(csv, line);
+  while (std::getline(csv, line)) rows += line.empty() ? 0 : 1;
+  EXPECT_EQ(rows, 10);
+  // Six agents: more colliding pairs are possible, and a different episode than at N = 3.
+  EXPECT_NE(read_all(fs::path(g) / "eval-n6.csv").substr(0, 200), before.substr(0, 200));
+
+  const fs::path table = tmp_ / "n6.md";
+  ASSERT_EQ(wait_code(spawn({"report", g, "--tag", "n6", "--out", table.string()}, err)), 0)
+      << read_all(err);
+  EXPECT_NE(read_all(table).find("| gacrl-smoke@n6 | raw_return | "), std::string::npos)
+      << read_all(table);
+
+  EXPECT_EQ(wait_code(spawn({"eval", g, "--set", "resources.env.params.agents=6"}, err)), 1);
+  EXPECT_NE(read_all(err).find("--tag"), std::string::npos) << read_all(err);
+  EXPECT_EQ(wait_code(spawn({"eval", g, "--tag", "a/x"}, err)), 1);
+  EXPECT_NE(read_all(err).find("'/'"), std::string::npos) << read_all(err);
+  EXPECT_EQ(wait_code(spawn({"report", g, "--tag", "n12"}, err)), 1);
+  EXPECT_NE(read_all(err).find("eval-n12.csv"), std::string::npos) << read_all(err);
+}

@@ -1,9 +1,13 @@
-// marlflow eval RUN_DIR [--episodes N] [--threads T] [--json]: the evaluation protocol
-// (tools/train/evaluator.h) on a run directory's newest checkpoint; prints the metric table and
-// writes the run directory's eval.csv and eval.json atomically (train::RunDirectory).
+// marlflow eval RUN_DIR [--episodes N] [--threads T] [--set PATH=VALUE]... [--tag TAG] [--json]:
+// the evaluation protocol (tools/train/evaluator.h) on a run directory's newest checkpoint;
+// prints the metric table and writes the run directory's eval.csv and eval.json atomically
+// (train::RunDirectory). --set changes the trained pipeline before the evaluation pipeline is
+// derived from it (e.g. resources.env.params.agents=6: a policy trained at N = 3 evaluated at
+// N = 6 without retraining); such an evaluation needs --tag, and goes to eval-TAG.csv / .json.
 #include <iostream>
 
 #include "tools/marlflow/commands.h"
+#include "tools/train/checkpoint.h"
 #include "tools/train/evaluator.h"
 #include "tools/train/run_dir.h"
 
@@ -23,6 +27,8 @@ void add_eval_command(CLI::App& app) {
   auto episodes = std::make_shared<int>(0);
   auto threads = std::make_shared<std::optional<int>>();
   auto json = std::make_shared<bool>(false);
+  auto sets = std::make_shared<std::vector<std::string>>();
+  auto tag = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand(
       "eval", "evaluate a run directory's newest checkpoint (greedy, final curriculum values)");
   cmd->add_option("run_dir", *dir, "run directory written by marlflow train")->required();
@@ -31,13 +37,26 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::Range(1, 10000000));
   cmd->add_option("--threads", *threads, "executor threads")->check(CLI::Range(1, 256));
   cmd->add_flag("--json", *json, "print the results as one JSON line instead of the table");
-  cmd->callback([dir, episodes, threads, json] {
+  cmd->add_option("--set", *sets,
+                  "override a value of the trained pipeline before evaluating: dotted.path=value "
+                  "(JSON, else string); repeatable; needs --tag");
+  cmd->add_option("--tag", *tag,
+                  "write eval-TAG.csv and eval-TAG.json instead of eval.csv / eval.json");
+  cmd->callback([dir, episodes, threads, json, sets, tag] {
     using train::RunFile;
     auto opened = train::RunDirectory::open(*dir);
     if (!opened.ok()) fail(opened.status().message());
     const train::RunDirectory& run = opened.value();
+    if (!tag->empty())
+      if (std::string e = train::RunDirectory::check_tag(*tag); !e.empty())
+        fail("--tag '" + *tag + "': " + e);
+    if (!sets->empty() && tag->empty())
+      fail(
+          "--set changes the evaluated setting: give it a --tag, so the result goes to "
+          "eval-TAG.csv beside (never over) the run's eval.csv");
     PipelineArgs pa;
     pa.file = run.trained_pipeline_file();
+    pa.sets = *sets;
     LoadResult r = load_pipeline(pa);
     if (!r.ok()) throw Exit{1};
     std::string ckpt;
@@ -55,16 +74,22 @@ void add_eval_command(CLI::App& app) {
     j["pipeline"] = r.pipeline->name;
     j["checkpoint"] = ckpt;
     j["seed"] = ev.value()->pipeline().seed;
-    Status written = run.write(RunFile::kEvalCsv, train::eval_csv(res.value()));
-    if (written.ok()) written = run.write_json(RunFile::kEvalJson, j);
+    if (!tag->empty()) {
+      j["tag"] = *tag;
+      j["set"] = *sets;
+    }
+    const std::string csv = run.eval_file(RunFile::kEvalCsv, *tag),
+                      js = run.eval_file(RunFile::kEvalJson, *tag);
+    Status written = train::write_file_atomic(csv, train::eval_csv(res.value()));
+    if (written.ok()) written = train::write_file_atomic(js, j.dump(2) + "\n");
     if (!written.ok()) fail(written.message());
     if (*json) {
       std::cout << j.dump() << "\n";
     } else {
       std::cout << "evaluation of " << ckpt << " (" << r.pipeline->name << ", "
                 << res.value().episodes.size() << " episodes, " << res.value().seconds << " s):\n"
-                << train::format_eval_table(res.value(), r.pipeline->name) << "wrote "
-                << run.file(RunFile::kEvalCsv) << " and " << run.file(RunFile::kEvalJson) << "\n";
+                << train::format_eval_table(res.value(), r.pipeline->name) << "wrote " << csv
+                << " and " << js << "\n";
     }
   });
 }

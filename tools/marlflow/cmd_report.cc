@@ -40,7 +40,7 @@ std::vector<std::string> split_csv_line(const std::string& line) {
 }
 
 // summary.json (pipeline name, seed) and eval.csv (one row per evaluation episode) of a run.
-RunEval read_run(const std::string& path) {
+RunEval read_run(const std::string& path, const std::string& tag) {
   RunEval run;
   auto opened = train::RunDirectory::open(path);
   if (!opened.ok()) fail(opened.status().message());
@@ -56,9 +56,11 @@ RunEval read_run(const std::string& path) {
   } catch (const std::exception& e) {
     fail(summary + ": expected a JSON object with \"pipeline\" and \"seed\": " + e.what());
   }
-  const std::string csv = dir.file(RunFile::kEvalCsv);
+  const std::string csv = dir.eval_file(RunFile::kEvalCsv, tag);
   std::ifstream cf(csv);
-  if (!cf) fail(csv + ": cannot read (run marlflow eval " + path + " first)");
+  if (!cf)
+    fail(csv + ": cannot read (run marlflow eval " + path +
+         (tag.empty() ? std::string() : " --tag " + tag + " --set ...") + " first)");
   std::string line;
   std::getline(cf, line);
   const std::vector<std::string> header = split_csv_line(line);
@@ -96,6 +98,7 @@ void add_report_command(CLI::App& app) {
   auto dirs = std::make_shared<std::vector<std::string>>();
   auto out = std::make_shared<std::string>();
   auto precision = std::make_shared<int>(3);
+  auto tag = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand(
       "report", "results table (metrics.md protocol) over finished run directories");
   cmd->add_option("run_dirs", *dirs,
@@ -104,12 +107,19 @@ void add_report_command(CLI::App& app) {
   cmd->add_option("--out", *out, "also write the tables to this Markdown file (atomically)");
   cmd->add_option("--precision", *precision, "digits after the decimal point")
       ->check(CLI::Range(0, 12));
-  cmd->callback([dirs, out, precision] {
+  cmd->add_option("--tag", *tag,
+                  "report the evaluations written by marlflow eval --tag TAG (eval-TAG.csv); "
+                  "groups are labelled <pipeline>@<tag>");
+  cmd->callback([dirs, out, precision, tag] {
+    if (!tag->empty())
+      if (std::string e = train::RunDirectory::check_tag(*tag); !e.empty())
+        fail("--tag '" + *tag + "': " + e);
     std::vector<metrics::AlgorithmResult> results;  // in order of first appearance
     std::map<std::string, size_t> index;
     std::map<std::string, std::set<uint64_t>> seeds;
     for (const std::string& d : *dirs) {
-      RunEval run = read_run(d);
+      RunEval run = read_run(d, *tag);
+      if (!tag->empty()) run.pipeline += "@" + *tag;
       if (!seeds[run.pipeline].insert(run.seed).second)
         fail(d + ": a second run of pipeline '" + run.pipeline + "' with seed " +
              std::to_string(run.seed) + " (each run of a group must be another seed)");

@@ -1,6 +1,7 @@
 #include "tools/train/run_dir.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -113,6 +114,20 @@ Result<RunDirectory> RunDirectory::create(const std::string& path, bool force,
 
 std::string RunDirectory::file(RunFile f) const {
   return (fs::path(path_) / name(f)).string();
+}
+
+std::string RunDirectory::eval_file(RunFile f, const std::string& tag) const {
+  if (tag.empty() || (f != RunFile::kEvalCsv && f != RunFile::kEvalJson)) return file(f);
+  return (fs::path(path_) / ("eval-" + tag + (f == RunFile::kEvalCsv ? ".csv" : ".json"))).string();
+}
+
+std::string RunDirectory::check_tag(const std::string& tag) {
+  if (tag.empty() || tag.size() > 64) return "a tag has 1 to 64 characters";
+  if (tag[0] == '.') return "a tag does not start with '.'";
+  for (char c : tag)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'))
+      return std::string("a tag holds only letters, digits, '_', '-' and '.', not '") + c + "'";
+  return "";
 }
 
 bool RunDirectory::has(RunFile f) const {

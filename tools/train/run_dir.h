@@ -56,6 +56,12 @@ class RunDirectory {
   const std::string& path() const { return path_; }
   // The path of `f` in this directory.
   std::string file(RunFile f) const;
+  // An evaluation file under a tag (eval-<tag>.csv / eval-<tag>.json; "" = eval.csv / eval.json):
+  // an evaluation in another setting (e.g. N = 6) sits beside eval.csv, never over it.
+  std::string eval_file(RunFile f, const std::string& tag) const;
+  // "" when `tag` may name evaluation files (1-64 of [A-Za-z0-9_.-], not starting with '.'),
+  // else what is wrong.
+  static std::string check_tag(const std::string& tag);
   bool has(RunFile f) const;
   // The pipeline the run ended with: pipeline_final.json when present (a run with --swap-at),
   // else pipeline.json.
