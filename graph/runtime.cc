@@ -136,14 +136,18 @@ Status Runtime::run_ticks(const std::string& name, int64_t n, int64_t episode) {
   return Status();
 }
 
-Status Runtime::run_episode(int64_t ep) {
+Status Runtime::run_episode(int64_t ep, const TickHook& after_tick) {
   const PipelineSchedule& s = pipeline_->schedule;
+  auto tick = [&](int g, int64_t r) {
+    MF_RETURN_IF_ERROR(run_graph(g, ep, r));
+    return after_tick ? after_tick(g, r) : Status();
+  };
   for (const auto& e : s.episode)
-    for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
+    for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(tick(e.graph, r));
   for (const auto& every : s.every) {
     if ((ep + 1) % every.episodes != 0) continue;
     for (const auto& e : every.run)
-      for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(run_graph(e.graph, ep, r));
+      for (int64_t r = 0; r < e.repeat; ++r) MF_RETURN_IF_ERROR(tick(e.graph, r));
   }
   return Status();
 }

@@ -51,7 +51,9 @@ class Runtime {
   Status run_schedule(const std::function<Status(int64_t episode)>& after_episode = {});
   // Schedule episode `episode` alone: its "episode" entries, then the "every" entries due after
   // it ((episode + 1) % K == 0). run_schedule is this for episodes 0..episodes-1.
-  Status run_episode(int64_t episode);
+  // `after_tick(g, step)`, when set, runs after every tick (e.g. to record outputs per step).
+  using TickHook = std::function<Status(int graph, int64_t step)>;
+  Status run_episode(int64_t episode, const TickHook& after_tick = {});
   int64_t ticks() const { return tick_; }
   // Restores the global tick counter (TickInfo::tick) when resuming from a checkpoint.
   void set_ticks(int64_t ticks) { tick_ = ticks; }

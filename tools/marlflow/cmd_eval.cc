@@ -4,6 +4,7 @@
 // (train::RunDirectory). --set changes the trained pipeline before the evaluation pipeline is
 // derived from it (e.g. resources.env.params.agents=6: a policy trained at N = 3 evaluated at
 // N = 6 without retraining); such an evaluation needs --tag, and goes to eval-TAG.csv / .json.
+// --record K writes the first K episodes step by step to eval-record.json (eval-TAG-record.json).
 #include <iostream>
 
 #include "tools/marlflow/commands.h"
@@ -29,6 +30,7 @@ void add_eval_command(CLI::App& app) {
   auto json = std::make_shared<bool>(false);
   auto sets = std::make_shared<std::vector<std::string>>();
   auto tag = std::make_shared<std::string>();
+  auto record = std::make_shared<int>(0);
   CLI::App* cmd = app.add_subcommand(
       "eval", "evaluate a run directory's newest checkpoint (greedy, final curriculum values)");
   cmd->add_option("run_dir", *dir, "run directory written by marlflow train")->required();
@@ -42,7 +44,11 @@ void add_eval_command(CLI::App& app) {
                   "(JSON, else string); repeatable; needs --tag");
   cmd->add_option("--tag", *tag,
                   "write eval-TAG.csv and eval-TAG.json instead of eval.csv / eval.json");
-  cmd->callback([dir, episodes, threads, json, sets, tag] {
+  cmd->add_option("--record", *record,
+                  "also write the first K episodes step by step (positions, actions, and for "
+                  "GACRL edges and message symbols) to eval-record.json (eval-TAG-record.json)")
+      ->check(CLI::Range(1, 100000));
+  cmd->callback([dir, episodes, threads, json, sets, tag, record] {
     using train::RunFile;
     auto opened = train::RunDirectory::open(*dir);
     if (!opened.ok()) fail(opened.status().message());
@@ -65,6 +71,7 @@ void add_eval_command(CLI::App& app) {
     train::EvalOptions eo;
     eo.episodes = *episodes;
     eo.threads = *threads;
+    eo.record = *record;
     eo.load_plugin = plugin_loader();
     auto ev = train::Evaluator::create(*r.pipeline, registry(), eo);
     if (!ev.ok()) fail(ev.status().message());
@@ -82,6 +89,14 @@ void add_eval_command(CLI::App& app) {
                       js = run.eval_file(RunFile::kEvalJson, *tag);
     Status written = train::write_file_atomic(csv, train::eval_csv(res.value()));
     if (written.ok()) written = train::write_file_atomic(js, j.dump(2) + "\n");
+    std::string rec;
+    if (written.ok() && *record > 0) {
+      rec = run.path() + "/eval" + (tag->empty() ? "" : "-" + *tag) + "-record.json";
+      nlohmann::ordered_json out = {{"pipeline", r.pipeline->name}, {"checkpoint", ckpt}};
+      if (!tag->empty()) out["tag"] = *tag;
+      for (const auto& [k, v] : res.value().record.items()) out[k] = v;
+      written = train::write_file_atomic(rec, out.dump() + "\n");
+    }
     if (!written.ok()) fail(written.message());
     if (*json) {
       std::cout << j.dump() << "\n";
@@ -89,7 +104,7 @@ void add_eval_command(CLI::App& app) {
       std::cout << "evaluation of " << ckpt << " (" << r.pipeline->name << ", "
                 << res.value().episodes.size() << " episodes, " << res.value().seconds << " s):\n"
                 << train::format_eval_table(res.value(), r.pipeline->name) << "wrote " << csv
-                << " and " << js << "\n";
+                << " and " << js << (rec.empty() ? "" : " and " + rec) << "\n";
     }
   });
 }

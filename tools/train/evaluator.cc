@@ -10,6 +10,7 @@
 #include "operators/metrics/results_table.h"
 #include "operators/metrics/statistics.h"
 #include "tools/train/checkpoint.h"
+#include "tools/train/episode_recorder.h"
 
 namespace mf::train {
 
@@ -20,6 +21,7 @@ uint64_t evaluation_seed(uint64_t run_seed) {
 Result<std::unique_ptr<Evaluator>> Evaluator::create(const Pipeline& trained, Registry& registry,
                                                      const EvalOptions& options) {
   if (options.episodes < 0) return Status::error("evaluation episodes must be >= 0");
+  if (options.record < 0) return Status::error("recorded episodes must be >= 0");
   std::unique_ptr<Evaluator> ev(new Evaluator());
   LoadOptions lo;
   lo.threads = options.threads;
@@ -55,6 +57,14 @@ Result<std::unique_ptr<Evaluator>> Evaluator::create(const Pipeline& trained, Re
   for (const auto& name : ev->carry_)
     if (ev->runtime_->resource(name) == nullptr)
       return Status::error("evaluation: carried resource '" + name + "' is missing");
+  if (options.record > 0) {
+    if (options.record > ev->layout_.episodes)
+      return Status::error("recording " + std::to_string(options.record) +
+                           " episodes of an evaluation of " + std::to_string(ev->layout_.episodes));
+    auto rec = EpisodeRecorder::create(*ev->runtime_, options.record);  // checks the taps now
+    if (!rec.ok()) return rec.status();
+    ev->record_ = options.record;
+  }
   MF_RETURN_IF_ERROR(ev->runtime_->save_state(ev->initial_).with_prefix("evaluation snapshot"));
   return ev;
 }
@@ -92,9 +102,22 @@ Result<EvalResult> Evaluator::run(const StateDict& carried, const std::string& s
   }
   rt.set_ticks(0);
   const int64_t want = layout_.episodes;
+  std::optional<EpisodeRecorder> recorder;
+  if (record_ > 0) {
+    auto rec = EpisodeRecorder::create(rt, record_);
+    if (!rec.ok()) return rec.status();
+    recorder.emplace(std::move(rec).value());
+  }
   for (int64_t ep = 0; ep < pipeline_->schedule.episodes && log_->num_rows() < want; ++ep) {
     const int64_t before = log_->num_rows();
-    MF_RETURN_IF_ERROR(rt.run_episode(ep).with_prefix("evaluation episode " + std::to_string(ep)));
+    Runtime::TickHook hook;
+    if (recorder && ep == 0)  // the first schedule episode holds the first `record_` episodes
+      hook = [&](int g, int64_t step) {
+        recorder->capture(g, step);
+        return Status();
+      };
+    MF_RETURN_IF_ERROR(
+        rt.run_episode(ep, hook).with_prefix("evaluation episode " + std::to_string(ep)));
     if (log_->num_rows() == before)
       return Status::error("evaluation: schedule episode " + std::to_string(ep) +
                            " logged no finished episode (does the schedule step the env to its "
@@ -112,6 +135,7 @@ Result<EvalResult> Evaluator::run(const StateDict& carried, const std::string& s
     res.names.push_back(name);
     res.metrics[name] = MetricStats{sum.mean, sum.std, sum.n};
   }
+  if (recorder) res.record = recorder->json();
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

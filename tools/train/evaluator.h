@@ -38,12 +38,15 @@ struct EvalResult {
   std::map<std::string, MetricStats> metrics;     // every metric of spec/metrics.md
   std::vector<metrics::EpisodeMetrics> episodes;  // every evaluation episode, (episode, env) order
   double seconds = 0;                             // wall time of the evaluation
+  nlohmann::ordered_json record;                  // EpisodeRecorder::json(), or null
 };
 
 struct EvalOptions {
   int episodes = 0;  // 0: the pipeline's evaluation.episodes (metrics.md: 100)
   std::optional<int> threads;
   std::function<Status(const std::string&, Registry&)> load_plugin;  // for "plugins"
+  // Record the first `record` evaluation episodes step by step (episode_recorder.h); 0 = none.
+  int record = 0;
 };
 
 // Seed of the evaluation pipeline: mix64(run_seed ^ stream_id("evaluation")) with the top bit
@@ -74,6 +77,7 @@ class Evaluator {
   std::unique_ptr<Runtime> runtime_;
   EpisodeReporter* log_ = nullptr;
   StateDict initial_;  // the evaluation runtime's state right after it was built
+  int record_ = 0;
 };
 
 // "| metric | <title> (n = N) |" with mean ± sample std per metric (metrics.md order).

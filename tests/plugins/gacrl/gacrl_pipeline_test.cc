@@ -11,6 +11,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <set>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -221,6 +223,53 @@ TEST(GacrlEvaluation, IsGreedyAndRepeatable) {
     ASSERT_GE(i, 0) << node;
     EXPECT_EQ(step.nodes[static_cast<size_t>(i)].params.at("greedy"), true) << node;
   }
+}
+
+// eval --record: the first episodes step by step, with edges exactly between the agents closer
+// than the radius (from the recorded positions) and symbols from the alphabet.
+TEST(GacrlEvaluation, RecordsPositionsActionsEdgesAndSymbols) {
+  auto s = session_of("gacrl_smoke.json", 2);
+  ASSERT_NE(s, nullptr);
+  run_all(*s);
+  train::EvalOptions eo;
+  eo.episodes = 8;
+  eo.record = 2;
+  eo.load_plugin = PipelineEnv::get().loader.pipeline_hook();
+  auto ev = train::Evaluator::create(s->pipeline(), PipelineEnv::get().registry, eo);
+  ASSERT_TRUE(ev.ok()) << ev.status().message();
+  auto r = ev.value()->evaluate(s->runtime());
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const nlohmann::ordered_json& rec = r.value().record;
+  ASSERT_EQ(rec.at("episodes").size(), 2u);
+  EXPECT_EQ(rec.at("agents"), 3);
+  int edges = 0, far_pairs = 0;
+  for (const auto& ep : rec.at("episodes")) {
+    EXPECT_EQ(ep.at("landmarks").size(), 3u);
+    ASSERT_EQ(ep.at("frames").size(), 25u);
+    for (const auto& f : ep.at("frames")) {
+      const auto& a = f.at("agents");
+      std::set<std::pair<int, int>> heard;
+      for (const auto& e : f.at("edges")) heard.insert({e.at(0).get<int>(), e.at(1).get<int>()});
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+          if (i == j) continue;
+          const double d = std::hypot(a[j][0].get<double>() - a[i][0].get<double>(),
+                                      a[j][1].get<double>() - a[i][1].get<double>());
+          EXPECT_EQ(heard.count({j, i}) == 1, d < 1.5) << d;
+          far_pairs += d >= 1.5;
+        }
+      edges += static_cast<int>(heard.size());
+      for (const auto& sym : f.at("symbols")) {
+        EXPECT_GE(sym.get<int>(), 0);
+        EXPECT_LT(sym.get<int>(), 8);
+      }
+      EXPECT_EQ(f.at("actions").size(), 3u);
+    }
+  }
+  EXPECT_GT(edges, 0);
+  // Asking for more recorded episodes than the evaluation has is refused when building.
+  eo.record = 9;
+  EXPECT_FALSE(train::Evaluator::create(s->pipeline(), PipelineEnv::get().registry, eo).ok());
 }
 
 // The ablation switches: no edges (messages off) and no VAE term give other trained actors than
