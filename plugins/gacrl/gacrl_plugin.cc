@@ -378,8 +378,9 @@ constexpr In kLatentIn = In::f32(1, "latent", "E, N, L", "gacrl.encode latent");
 
 class MessagePassOp : public ActorRowsOp {
  public:
-  static constexpr Out kState =
-      Out::f32(0, "state", "E, N, D", "aggregated message state per agent (0 messages: zero)");
+  static constexpr Out kState = Out::f32(
+      0, "state", "E, N, D",
+      "message state per agent after the rounds (an agent without neighbours aggregates zero)");
   static constexpr Out kSymbols = Out::i32(1, "symbols", "E, N", "the symbol each agent sent");
   static constexpr Out kAdjacency =
       Out::f32(2, "adjacency", "E, N, N", "1 at [e, i, j] for an edge j -> i (for recording)");
