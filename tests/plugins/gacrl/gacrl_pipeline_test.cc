@@ -9,15 +9,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <filesystem>
 #include <set>
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "graph/plugin_swap.h"
-#include "tests/pipelines/pipeline_env.h"
+#include "tests/plugins/plugin_session.h"
 #include "tools/train/evaluator.h"
 #include "tools/train/train_session.h"
 
@@ -29,73 +28,21 @@ namespace fs = std::filesystem;
 const std::vector<std::string> kShort = {"schedule.episodes=3"};
 
 std::unique_ptr<train::TrainSession> session_of(const std::string& file, int threads,
-                                                std::vector<std::string> sets = kShort) {
-  LoadResult r = load_shipped(file, sets);
-  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
-  if (!r.ok()) return nullptr;
-  train::SessionOptions o;
-  o.threads = threads;
-  auto s = train::TrainSession::create(r.pipeline, o);
-  EXPECT_TRUE(s.ok()) << s.status().message();
-  return s.ok() ? std::move(s.value()) : nullptr;
-}
-
-StateDict state_of(const Runtime& rt, const char* resource) {
-  StateDict d;
-  EXPECT_TRUE(rt.resource(resource)->save_state(d).ok());
-  return d;
-}
-
-// Same tensors (bitwise), integers and scalars.
-void expect_same(const StateDict& a, const StateDict& b, const std::string& what) {
-  EXPECT_EQ(a.ints, b.ints) << what;
-  EXPECT_EQ(a.scalars, b.scalars) << what;
-  ASSERT_EQ(a.tensors.size(), b.tensors.size()) << what;
-  for (const auto& [k, t] : a.tensors) {
-    auto it = b.tensors.find(k);
-    ASSERT_NE(it, b.tensors.end()) << what << ": " << k;
-    EXPECT_TRUE(t.bitwise_equal(it->second)) << what << ": " << k;
-  }
-}
-
-bool tensors_differ(const StateDict& a, const StateDict& b) {
-  for (const auto& [k, t] : a.tensors) {
-    auto it = b.tensors.find(k);
-    if (it == b.tensors.end() || !t.bitwise_equal(it->second)) return true;
-  }
-  return false;
-}
-
-std::vector<double> log_rows(const Runtime& rt) {
-  const EpisodeReporter* log = reporter(rt);
-  EXPECT_NE(log, nullptr);
-  std::vector<double> rows;
-  if (log == nullptr) return rows;
-  for (int64_t i = 0; i < log->num_rows(); ++i)
-    rows.insert(rows.end(), log->row(i), log->row(i) + log->columns().size());
-  return rows;
-}
-
-void run_all(train::TrainSession& s) {
-  while (!s.done()) {
-    Status st = s.run_episode();
-    ASSERT_TRUE(st.ok()) << st.message();
-  }
+                                                const std::vector<std::string>& sets = kShort) {
+  return shipped_session(file, threads, sets);
 }
 
 TEST(GacrlSmoke, OneAndTwoThreadsGiveTheSameBits) {
   auto one = session_of("gacrl_smoke.json", 1), two = session_of("gacrl_smoke.json", 2);
   ASSERT_NE(one, nullptr);
   ASSERT_NE(two, nullptr);
-  run_all(*one);
-  run_all(*two);
+  run_to_end(*one);
+  run_to_end(*two);
   EXPECT_EQ(one->counters().gradient_steps, 2 * 3 * 5 * 4);  // (actor + critic) x 3 x epochs x mb
   EXPECT_EQ(one->counters().gradient_steps, two->counters().gradient_steps);
   for (const char* r : {"actor", "critic", "exploration"})
     expect_same(state_of(one->runtime(), r), state_of(two->runtime(), r), r);
-  const std::vector<double> a = log_rows(one->runtime()), b = log_rows(two->runtime());
-  ASSERT_EQ(a.size(), b.size());
-  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+  expect_same_bytes(log_rows(one->runtime()), log_rows(two->runtime()));
 }
 
 TEST(GacrlSmoke, TrainingMovesBothNetworksAndLogsTheCoefficient) {
@@ -103,7 +50,7 @@ TEST(GacrlSmoke, TrainingMovesBothNetworksAndLogsTheCoefficient) {
   ASSERT_NE(s, nullptr);
   const StateDict actor0 = state_of(s->runtime(), "actor"),
                   critic0 = state_of(s->runtime(), "critic");
-  run_all(*s);
+  run_to_end(*s);
   EXPECT_TRUE(tensors_differ(actor0, state_of(s->runtime(), "actor")));
   EXPECT_TRUE(tensors_differ(critic0, state_of(s->runtime(), "critic")));
   const EpisodeReporter* log = reporter(s->runtime());
@@ -131,14 +78,14 @@ TEST(GacrlSmoke, ResumedCheckpointEndsBitwiseWhereAnUninterruptedRunDoes) {
   ASSERT_NE(a, nullptr);
   for (int e = 0; e < 2; ++e) ASSERT_TRUE(a->run_episode().ok());
   ASSERT_TRUE(a->save_checkpoint(ckpt, nullptr).ok());
-  run_all(*a);
+  run_to_end(*a);
 
   auto b = session_of("gacrl_smoke.json", 2, five);
   ASSERT_NE(b, nullptr);
   Status st = b->load_checkpoint(ckpt, nullptr);
   ASSERT_TRUE(st.ok()) << st.message();
   EXPECT_EQ(b->next_episode(), 2);
-  run_all(*b);
+  run_to_end(*b);
   for (const char* r : {"actor", "critic", "exploration"})
     expect_same(state_of(a->runtime(), r), state_of(b->runtime(), r), r);
   fs::remove_all(dir);
@@ -169,8 +116,8 @@ TEST(GacrlSwap, ARebuiltGacrlSwapsInKeepingTheNetworks) {
   EXPECT_EQ(report.value().resources.size(), 4u);  // actor, critic, rollout, exploration
   expect_same(actor, state_of(a->runtime(), "actor"), "actor after swap");
   expect_same(critic, state_of(a->runtime(), "critic"), "critic after swap");
-  run_all(*a);
-  run_all(*ref);
+  run_to_end(*a);
+  run_to_end(*ref);
   expect_same(state_of(ref->runtime(), "actor"), state_of(a->runtime(), "actor"), "trained on");
   fs::remove_all(rebuilt.parent_path());
 }
@@ -207,7 +154,7 @@ double eval_raw_return(train::TrainSession& s, int episodes) {
 TEST(GacrlEvaluation, IsGreedyAndRepeatable) {
   auto s = session_of("gacrl_smoke.json", 2);
   ASSERT_NE(s, nullptr);
-  run_all(*s);
+  run_to_end(*s);
   const double first = eval_raw_return(*s, 8), again = eval_raw_return(*s, 8);
   EXPECT_EQ(first, again);
   // The derived evaluation pipeline sets both greedy switches.
@@ -230,7 +177,7 @@ TEST(GacrlEvaluation, IsGreedyAndRepeatable) {
 TEST(GacrlEvaluation, RecordsPositionsActionsEdgesAndSymbols) {
   auto s = session_of("gacrl_smoke.json", 2);
   ASSERT_NE(s, nullptr);
-  run_all(*s);
+  run_to_end(*s);
   train::EvalOptions eo;
   eo.episodes = 8;
   eo.record = 2;
@@ -284,7 +231,7 @@ TEST(GacrlAblations, EachSwitchChangesTheRun) {
                           {"schedule.episodes=3", "resources.exploration.params.adaptive=false"});
   for (auto* s : {full.get(), silent.get(), no_vae.get(), fixed.get()}) {
     ASSERT_NE(s, nullptr);
-    run_all(*s);
+    run_to_end(*s);
   }
   const StateDict a = state_of(full->runtime(), "actor");
   EXPECT_TRUE(tensors_differ(a, state_of(silent->runtime(), "actor")));

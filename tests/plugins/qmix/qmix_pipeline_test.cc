@@ -6,13 +6,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include <cstring>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include "graph/plugin_swap.h"
-#include "tests/pipelines/pipeline_env.h"
+#include "tests/plugins/plugin_session.h"
 #include "tools/train/evaluator.h"
 #include "tools/train/train_session.h"
 
@@ -25,41 +24,7 @@ const std::vector<std::string> kShort = {"schedule.episodes=6"};
 
 std::unique_ptr<train::TrainSession> session_of(const std::string& file, int threads,
                                                 const std::vector<std::string>& sets = kShort) {
-  LoadResult r = load_shipped(file, sets);
-  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
-  if (!r.ok()) return nullptr;
-  train::SessionOptions o;
-  o.threads = threads;
-  auto s = train::TrainSession::create(r.pipeline, o);
-  EXPECT_TRUE(s.ok()) << s.status().message();
-  return s.ok() ? std::move(s.value()) : nullptr;
-}
-
-StateDict state_of(const Runtime& rt, const char* resource) {
-  StateDict d;
-  EXPECT_TRUE(rt.resource(resource)->save_state(d).ok());
-  return d;
-}
-
-// Same tensors (bitwise) and integers.
-void expect_same(const StateDict& a, const StateDict& b, const std::string& what) {
-  EXPECT_EQ(a.ints, b.ints) << what;
-  ASSERT_EQ(a.tensors.size(), b.tensors.size()) << what;
-  for (const auto& [k, t] : a.tensors) {
-    auto it = b.tensors.find(k);
-    ASSERT_NE(it, b.tensors.end()) << what << ": " << k;
-    EXPECT_TRUE(t.bitwise_equal(it->second)) << what << ": " << k;
-  }
-}
-
-std::vector<double> log_rows(const Runtime& rt) {
-  const EpisodeReporter* log = reporter(rt);
-  EXPECT_NE(log, nullptr);
-  std::vector<double> rows;
-  if (log == nullptr) return rows;
-  for (int64_t i = 0; i < log->num_rows(); ++i)
-    rows.insert(rows.end(), log->row(i), log->row(i) + log->columns().size());
-  return rows;
+  return shipped_session(file, threads, sets);
 }
 
 TEST(QmixSmoke, OneAndTwoThreadsGiveTheSameBits) {
@@ -72,9 +37,7 @@ TEST(QmixSmoke, OneAndTwoThreadsGiveTheSameBits) {
   EXPECT_EQ(one->counters().gradient_steps, two->counters().gradient_steps);
   expect_same(state_of(one->runtime(), "learner"), state_of(two->runtime(), "learner"), "learner");
   expect_same(state_of(one->runtime(), "replay"), state_of(two->runtime(), "replay"), "replay");
-  const std::vector<double> a = log_rows(one->runtime()), b = log_rows(two->runtime());
-  ASSERT_EQ(a.size(), b.size());
-  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+  expect_same_bytes(log_rows(one->runtime()), log_rows(two->runtime()));
 }
 
 // The recurrent agent (hidden state carried by qmix.act, episodes unrolled by the update).
@@ -90,9 +53,7 @@ TEST(QmixSmoke, GruAgentGivesTheSameBitsWithOneAndTwoThreads) {
   const StateDict a = state_of(one->runtime(), "learner");
   EXPECT_TRUE(a.tensors.count("params/agent.gru.wx"));
   expect_same(a, state_of(two->runtime(), "learner"), "gru learner");
-  const std::vector<double> la = log_rows(one->runtime()), lb = log_rows(two->runtime());
-  ASSERT_EQ(la.size(), lb.size());
-  EXPECT_EQ(std::memcmp(la.data(), lb.data(), la.size() * sizeof(double)), 0);
+  expect_same_bytes(log_rows(one->runtime()), log_rows(two->runtime()));
 }
 
 TEST(QmixSmoke, GruAgentRefusesTransitionSampling) {
