@@ -5,10 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "graph/plugin_swap.h"
 #include "tests/pipelines/pipeline_env.h"
 #include "tools/train/train_session.h"
 
@@ -76,6 +78,20 @@ inline std::vector<double> log_rows(const Runtime& rt) {
 inline void expect_same_bytes(const std::vector<double>& a, const std::vector<double>& b) {
   ASSERT_EQ(a.size(), b.size());
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+}
+
+// "Rebuilds" algorithm plugin `name`: a copy of the built library (MF_ALGO_PLUGIN_DIR) at a
+// fresh path under `dir`, then hot-swaps it into `runtime` at the next tick boundary.
+inline Result<SwapReport> swap_in_rebuilt(Runtime& runtime, const std::string& name,
+                                          const std::filesystem::path& dir) {
+  const std::filesystem::path rebuilt = dir / ("libmf_plugin_" + name + ".so");
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(std::string(MF_ALGO_PLUGIN_DIR) + "/libmf_plugin_" + name + ".so",
+                             rebuilt, std::filesystem::copy_options::overwrite_existing);
+  PluginLoader& loader = PipelineEnv::get().loader;
+  return runtime.swap_with([&](SwapTarget& target, const TickInfo& tick) {
+    return loader.hot_swap(name, rebuilt.string(), target, tick);
+  });
 }
 
 }  // namespace mf::test

@@ -102,16 +102,9 @@ TEST(GacrlSwap, ARebuiltGacrlSwapsInKeepingTheNetworks) {
   }
   const StateDict actor = state_of(a->runtime(), "actor"),
                   critic = state_of(a->runtime(), "critic");
-  const fs::path rebuilt = fs::temp_directory_path() /
-                           ("mf_gacrl_rebuilt_" + std::to_string(::getpid())) /
-                           "libmf_plugin_gacrl.so";
-  fs::create_directories(rebuilt.parent_path());
-  fs::copy_file(std::string(MF_ALGO_PLUGIN_DIR) + "/libmf_plugin_gacrl.so", rebuilt,
-                fs::copy_options::overwrite_existing);
-  PluginLoader& loader = PipelineEnv::get().loader;
-  auto report = a->runtime().swap_with([&](SwapTarget& target, const TickInfo& tick) {
-    return loader.hot_swap("gacrl", rebuilt.string(), target, tick);
-  });
+  const fs::path dir =
+      fs::temp_directory_path() / ("mf_gacrl_rebuilt_" + std::to_string(::getpid()));
+  auto report = swap_in_rebuilt(a->runtime(), "gacrl", dir);
   ASSERT_TRUE(report.ok()) << report.status().message();
   EXPECT_EQ(report.value().resources.size(), 4u);  // actor, critic, rollout, exploration
   expect_same(actor, state_of(a->runtime(), "actor"), "actor after swap");
@@ -119,7 +112,7 @@ TEST(GacrlSwap, ARebuiltGacrlSwapsInKeepingTheNetworks) {
   run_to_end(*a);
   run_to_end(*ref);
   expect_same(state_of(ref->runtime(), "actor"), state_of(a->runtime(), "actor"), "trained on");
-  fs::remove_all(rebuilt.parent_path());
+  fs::remove_all(dir);
 }
 
 TEST(GacrlSwap, MappoToGacrlIsRefused) {

@@ -116,16 +116,9 @@ TEST(QmixSwap, ARebuiltQmixSwapsInKeepingNetworksAndReplay) {
   }
   const StateDict learner = state_of(a->runtime(), "learner"),
                   replay = state_of(a->runtime(), "replay");
-  const fs::path rebuilt = fs::temp_directory_path() /
-                           ("mf_qmix_rebuilt_" + std::to_string(::getpid())) /
-                           "libmf_plugin_qmix.so";
-  fs::create_directories(rebuilt.parent_path());
-  fs::copy_file(std::string(MF_ALGO_PLUGIN_DIR) + "/libmf_plugin_qmix.so", rebuilt,
-                fs::copy_options::overwrite_existing);
-  PluginLoader& loader = PipelineEnv::get().loader;
-  auto report = a->runtime().swap_with([&](SwapTarget& target, const TickInfo& tick) {
-    return loader.hot_swap("qmix", rebuilt.string(), target, tick);
-  });
+  const fs::path dir =
+      fs::temp_directory_path() / ("mf_qmix_rebuilt_" + std::to_string(::getpid()));
+  auto report = swap_in_rebuilt(a->runtime(), "qmix", dir);
   ASSERT_TRUE(report.ok()) << report.status().message();
   EXPECT_EQ(report.value().resources.size(), 2u);  // learner, replay
   EXPECT_GE(report.value().nodes.size(), 3u);      // act, store, update
@@ -134,7 +127,7 @@ TEST(QmixSwap, ARebuiltQmixSwapsInKeepingNetworksAndReplay) {
   while (!a->done()) ASSERT_TRUE(a->run_episode().ok());
   while (!ref->done()) ASSERT_TRUE(ref->run_episode().ok());
   expect_same(state_of(ref->runtime(), "learner"), state_of(a->runtime(), "learner"), "trained on");
-  fs::remove_all(rebuilt.parent_path());
+  fs::remove_all(dir);
 }
 
 TEST(QmixSwap, MappoToQmixIsRefusedSayingWhy) {
