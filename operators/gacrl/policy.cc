@@ -13,8 +13,14 @@ Policy<T>::Policy(nn::ParamStore<T>& store, const std::string& name, const Polic
                          nn::Init{nn::InitKind::kOrthogonal, 0.01}, key);
   embed_ = nn::Linear<T>(store, name + ".embed", c.symbols, D, nn::Init{}, key, /*bias=*/false);
   const nn::Init relu{nn::InitKind::kOrthogonal, nn::gain_for(nn::Act::kRelu)};
-  for (int r = 0; r < c.rounds; ++r)
-    rounds_.emplace_back(store, name + ".round" + std::to_string(r), 2 * D + 2, D, relu, key);
+  for (int r = 0; r < c.rounds; ++r) {
+    const std::string round = name + ".round" + std::to_string(r);
+    rounds_.emplace_back(store, round, 2 * D + 2, D, relu, key);
+    if (c.aggregate == Aggregate::kAttention) {  // new names: mean / sum states load unchanged
+      query_.emplace_back(store, round + ".query", D, D, nn::Init{}, key, /*bias=*/false);
+      key_.emplace_back(store, round + ".key", D + 2, D, nn::Init{}, key, /*bias=*/false);
+    }
+  }
   nn::MlpConfig h;
   h.in = L + D;
   h.hidden = {c.hidden};
@@ -28,10 +34,24 @@ nn::Var Policy<T>::message_state(nn::Tape<T>& tape, nn::Var messages,
                                  const RadiusGraph& graph) const {
   // Each round: an agent's state and the aggregate of its neighbours' [state, offset] -> state.
   nn::Var state = embed_.forward(tape, messages);
-  for (const nn::Linear<T>& round : rounds_)
-    state = round.forward(
-        tape, tape.concat_cols({state, aggregate_neighbours(tape, state, graph, c_.aggregate)}),
-        nn::Act::kRelu);
+  for (size_t r = 0; r < rounds_.size(); ++r) {
+    nn::Var heard;
+    if (c_.aggregate == Aggregate::kAttention) {
+      // Weights: softmax over the receiver's edges of <query(receiver), key(sender, offset)> /
+      // sqrt(D); an agent without edges aggregates zero (segment_sum of nothing).
+      const std::span<const int32_t> receivers(graph.receiver());
+      const nn::Var per_edge = edge_inputs(tape, state, graph);
+      const nn::Var q = tape.gather_rows(query_[r].forward(tape, state), receivers);
+      const nn::Var score =
+          tape.scale(tape.sum_cols(tape.mul(q, key_[r].forward(tape, per_edge))),
+                     static_cast<T>(1.0 / std::sqrt(static_cast<double>(c_.message_dim))));
+      const nn::Var w = tape.segment_softmax(score, receivers, graph.rows());
+      heard = tape.segment_sum(tape.mul_col(per_edge, w), receivers, graph.rows());
+    } else {
+      heard = aggregate_neighbours(tape, state, graph, c_.aggregate);
+    }
+    state = rounds_[r].forward(tape, tape.concat_cols({state, heard}), nn::Act::kRelu);
+  }
   return state;
 }
 

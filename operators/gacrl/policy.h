@@ -19,7 +19,7 @@ struct PolicyConfig {
   int symbols = 8;       // K
   int message_dim = 16;  // embedding of a symbol, and the width of the aggregate state
   int rounds = 1;
-  Aggregate aggregate = Aggregate::kMean;
+  Aggregate aggregate = Aggregate::kMean;  // kAttention: query / key projections per round
   int hidden = 64;
   int actions = 5;
 };
@@ -57,6 +57,7 @@ class Policy {
   EntityEncoder<T> encoder_;
   nn::Linear<T> speak_, embed_;
   std::vector<nn::Linear<T>> rounds_;
+  std::vector<nn::Linear<T>> query_, key_;  // per round, only for Aggregate::kAttention
   nn::Mlp<T> head_;
 };
 

@@ -47,8 +47,7 @@ void RadiusGraph::adjacency(float* out) const {
 }
 
 template <class T>
-nn::Var aggregate_neighbours(nn::Tape<T>& tape, nn::Var features, const RadiusGraph& graph,
-                             Aggregate kind) {
+nn::Var edge_inputs(nn::Tape<T>& tape, nn::Var features, const RadiusGraph& graph) {
   const auto E = static_cast<int>(graph.edges());
   nn::Var offsets;
   if constexpr (std::is_same_v<T, float>) {
@@ -59,13 +58,21 @@ nn::Var aggregate_neighbours(nn::Tape<T>& tape, nn::Var features, const RadiusGr
       off.data()[k] = static_cast<T>(graph.offset()[static_cast<size_t>(k)]);
     offsets = tape.input(off);
   }
-  const nn::Var per_edge = tape.concat_cols(
+  return tape.concat_cols(
       {tape.gather_rows(features, std::span<const int32_t>(graph.sender())), offsets});
-  const std::span<const int32_t> receivers(graph.receiver());
-  return kind == Aggregate::kSum ? tape.segment_sum(per_edge, receivers, graph.rows())
-                                 : tape.segment_mean(per_edge, receivers, graph.rows());
 }
 
+template <class T>
+nn::Var aggregate_neighbours(nn::Tape<T>& tape, nn::Var features, const RadiusGraph& graph,
+                             Aggregate kind) {
+  const nn::Var per_edge = edge_inputs(tape, features, graph);
+  const std::span<const int32_t> receivers(graph.receiver());
+  return kind == Aggregate::kSum ? tape.segment_sum(per_edge, receivers, graph.rows())
+                                 : tape.segment_mean(per_edge, receivers, graph.rows());  // kMean
+}
+
+template nn::Var edge_inputs<float>(nn::Tape<float>&, nn::Var, const RadiusGraph&);
+template nn::Var edge_inputs<double>(nn::Tape<double>&, nn::Var, const RadiusGraph&);
 template nn::Var aggregate_neighbours<float>(nn::Tape<float>&, nn::Var, const RadiusGraph&,
                                              Aggregate);
 template nn::Var aggregate_neighbours<double>(nn::Tape<double>&, nn::Var, const RadiusGraph&,

@@ -38,7 +38,15 @@ class RadiusGraph {
   std::vector<float> offset_;
 };
 
-enum class Aggregate : uint8_t { kSum, kMean };
+// kAttention: a softmax over each receiver's edges of scaled dot products between a query of the
+// receiver's features and a key of [sender features, offset] (learned projections, so it is
+// built by the policy, which owns them: aggregate_neighbours takes only kSum and kMean).
+enum class Aggregate : uint8_t { kSum, kMean, kAttention };
+
+// Per edge (in the graph's order) [features of the sender, offset of the sender]: edges() x
+// (features' columns + 2); what aggregate_neighbours reduces and attention weighs.
+template <class T>
+nn::Var edge_inputs(nn::Tape<T>& tape, nn::Var features, const RadiusGraph& graph);
 
 // For every agent row, the sum (or mean) over its incoming edges of [features of the sender,
 // offset of the sender]: rows() x (features' columns + 2). An agent without neighbours gets

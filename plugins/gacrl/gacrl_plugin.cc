@@ -87,8 +87,9 @@ class ActorResource : public kit::NetworkResource {
             int_param("message_dim", 16, "embedding width of a message (and aggregate state)")
                 .range(1, 1024),
             int_param("rounds", 1, "message-passing rounds").range(1, 8),
-            choice_param("aggregate", "mean", {"mean", "sum"},
-                         "how an agent combines its neighbours' [embedding, offset]"),
+            choice_param("aggregate", "mean", {"mean", "sum", "attention"},
+                         "how an agent combines its neighbours' [embedding, offset] (attention: "
+                         "softmax weights of query / key dot products, per round)"),
             float_param("radius", 1.5, "communication radius: an edge where |p_i - p_j| < radius")
                 .range(0.0, 1e6),
             bool_param("messages", true,
@@ -130,8 +131,10 @@ class ActorResource : public kit::NetworkResource {
     c.policy.symbols = static_cast<int>(ctx.param_int("symbols"));
     c.policy.message_dim = static_cast<int>(ctx.param_int("message_dim"));
     c.policy.rounds = static_cast<int>(ctx.param_int("rounds"));
-    c.policy.aggregate =
-        ctx.param_string("aggregate") == "sum" ? gacrl::Aggregate::kSum : gacrl::Aggregate::kMean;
+    const std::string agg = ctx.param_string("aggregate");
+    c.policy.aggregate = agg == "sum"         ? gacrl::Aggregate::kSum
+                         : agg == "attention" ? gacrl::Aggregate::kAttention
+                                              : gacrl::Aggregate::kMean;
     c.policy.hidden = c.policy.encoder.hidden;
     c.policy.actions = env().action.actions;
     c.radius = ctx.param_bool("messages") ? static_cast<float>(ctx.param_double("radius")) : 0.0f;

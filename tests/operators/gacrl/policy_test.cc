@@ -19,8 +19,9 @@ EntityLayout spread_layout(int N) {
   return l;
 }
 
-PolicyConfig small() {
+PolicyConfig small(Aggregate aggregate = Aggregate::kMean) {
   PolicyConfig c;
+  c.aggregate = aggregate;
   c.encoder.hidden = 6;
   c.encoder.latent = 4;
   c.encoder.decoder_hidden = 5;
@@ -32,8 +33,9 @@ PolicyConfig small() {
 }
 
 struct Fixture {
-  explicit Fixture(int N)
-      : layout(spread_layout(N)), policy(store, "pi", small(), rng::StreamKey::make(1, 2, 0, 0)) {}
+  explicit Fixture(int N, Aggregate aggregate = Aggregate::kMean)
+      : layout(spread_layout(N)),
+        policy(store, "pi", small(aggregate), rng::StreamKey::make(1, 2, 0, 0)) {}
   // Logits (and messages) of one env of N agents at `positions`.
   std::pair<nn::Mat<double>, nn::Mat<double>> run(const std::vector<float>& obs,
                                                   const std::vector<float>& positions,
@@ -66,9 +68,9 @@ std::vector<float> values(size_t n, uint64_t seed, double scale) {
 
 // Relabelling the agents (observation rows, positions and noise ids together) relabels the
 // logits and messages: the policy is permutation-equivariant.
-TEST(GacrlPolicy, IsEquivariantToRelabellingTheAgents) {
+void expect_equivariant(Aggregate aggregate) {
   const int N = 4;
-  Fixture f(N);
+  Fixture f(N, aggregate);
   const auto obs = values(static_cast<size_t>(N) * f.layout.obs_width, 1, 1.0);
   const auto pos = values(2 * N, 2, 0.8);
   const std::vector<uint64_t> ids = {10, 11, 12, 13};
@@ -91,10 +93,17 @@ TEST(GacrlPolicy, IsEquivariantToRelabellingTheAgents) {
   }
 }
 
+TEST(GacrlPolicy, IsEquivariantToRelabellingTheAgents) {
+  expect_equivariant(Aggregate::kMean);
+}
+TEST(GacrlPolicy, WithAttentionIsEquivariantToRelabellingTheAgents) {
+  expect_equivariant(Aggregate::kAttention);
+}
+
 // An agent hears a neighbour only within the radius: what the other agent observes changes the
 // first one's policy when they are close and not when they are apart.
-TEST(GacrlPolicy, AnAgentHearsOnlyNeighboursWithinTheRadius) {
-  Fixture f(2);
+void expect_hears_only_neighbours(Aggregate aggregate) {
+  Fixture f(2, aggregate);
   const size_t w = static_cast<size_t>(f.layout.obs_width);
   auto obs = values(2 * w, 3, 1.0);
   const std::vector<uint64_t> ids = {0, 1};
@@ -114,11 +123,18 @@ TEST(GacrlPolicy, AnAgentHearsOnlyNeighboursWithinTheRadius) {
   }
 }
 
+TEST(GacrlPolicy, AnAgentHearsOnlyNeighboursWithinTheRadius) {
+  expect_hears_only_neighbours(Aggregate::kMean);
+}
+TEST(GacrlPolicy, WithAttentionAnAgentHearsOnlyNeighboursWithinTheRadius) {
+  expect_hears_only_neighbours(Aggregate::kAttention);
+}
+
 // Gradients of every parameter through the soft Gumbel path and the encoder, against central
 // differences (the message noise is fixed by its key and row ids).
-TEST(GacrlPolicy, SoftPathGradientsMatchFiniteDifferences) {
+int checked_soft_path_gradients(Aggregate aggregate) {
   const int N = 3;
-  Fixture f(N);
+  Fixture f(N, aggregate);
   const auto obs = values(static_cast<size_t>(N) * f.layout.obs_width, 4, 1.0);
   const std::vector<float> pos = {0.0f, 0.0f, 0.7f, 0.2f, 0.1f, 0.9f};
   const std::vector<uint64_t> ids = {5, 6, 7};
@@ -140,18 +156,27 @@ TEST(GacrlPolicy, SoftPathGradientsMatchFiniteDifferences) {
     if (backward) tape.backward(l);
     return tape.scalar(l);
   };
-  EXPECT_GT(test::expect_param_gradients_match(f.store, loss, 3, {"decoder", "logvar"}), 60);
+  return test::expect_param_gradients_match(f.store, loss, 3, {"decoder", "logvar"});
+}
+
+TEST(GacrlPolicy, SoftPathGradientsMatchFiniteDifferences) {
+  EXPECT_GT(checked_soft_path_gradients(Aggregate::kMean), 60);
+}
+// The attention's query and key projections included (more parameters checked than with mean).
+TEST(GacrlPolicy, WithAttentionSoftPathGradientsMatchFiniteDifferences) {
+  EXPECT_GT(checked_soft_path_gradients(Aggregate::kAttention),
+            checked_soft_path_gradients(Aggregate::kMean));
 }
 
 // A task solvable only through a neighbour's message: agent 1 privately observes a bit (the sign
 // of its velocity), agent 0 observes nothing and is rewarded (cross-entropy) for choosing action
 // = the bit. Trained with messages (agents within the radius) agent 0 learns it and still reads
 // it through hard one-hot messages; with the radius 0 (no edges) it stays at chance.
-double message_task_accuracy(float radius) {
+double message_task_accuracy(float radius, Aggregate aggregate = Aggregate::kMean) {
   const int E = 64, N = 2;
   const EntityLayout layout = spread_layout(N);
   const int M = layout.entities(), w = layout.obs_width;
-  PolicyConfig c = small();
+  PolicyConfig c = small(aggregate);
   c.rounds = 1;
   nn::ParamStore<float> store;
   Policy<float> policy(store, "pi", c, rng::StreamKey::make(7, 7, 0, 0));
@@ -211,6 +236,9 @@ TEST(GacrlPolicy, MessagesCarryWhatOnlyANeighbourSees) {
   EXPECT_GT(with_messages, 0.95);
   EXPECT_LT(without, 0.65);  // chance is 0.5 (640 episodes: 3 sigma = 0.06)
   EXPECT_GT(without, 0.35);
+  const double attention = message_task_accuracy(1.5f, Aggregate::kAttention);
+  std::printf("message task with attention: %.3f\n", attention);
+  EXPECT_GT(attention, 0.95);
 }
 
 }  // namespace
