@@ -554,18 +554,8 @@ class CriticOp : public Operator {
   kit::BlockWorkspaces<BlockScratch> blocks_;
 };
 
-class StoreOp : public Operator {
+class StoreOp : public Operator, public kit::RolloutStorePorts {
  public:
-  static constexpr In kObsTaken =
-      In::f32(0, "obs", "E, N, 6*N", "observations the actions were taken on");
-  static constexpr In kActionsTaken = In::i32(1, "actions", "E, N", "actions taken");
-  static constexpr In kLogProbsTaken = In::f32(2, "log_probs", "E, N", "their log-probabilities");
-  static constexpr In kValuesTaken = In::f32(3, "values", "E, N", "V(s_t), critic scale");
-  static constexpr In kReward = In::f32(4, "reward", "E, N", "reward to learn from");
-  static constexpr In kTruncated =
-      In::i32(5, "truncated", "E", "1 where the episode was truncated");
-  static constexpr Out kStored = Out::i32(0, "stored", "1", "steps stored so far");
-
   Status open(OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "rollout", ro_));
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "actor", actor_));
@@ -576,12 +566,9 @@ class StoreOp : public Operator {
   Status process(ProcessContext& ctx) override {
     auto t = ro_->begin_step(ctx.node_id(), ctx.tick().step);
     if (!t.ok()) return t.status();
-    rl::RolloutBuffer& b = ro_->buffer();
-    std::memcpy(b.obs(t.value()), ctx.in(kObsTaken).f32(),
+    std::memcpy(ro_->buffer().obs(t.value()), ctx.in(kObsTaken).f32(),
                 sizeof(float) * static_cast<size_t>(E_) * N_ * actor_->env().obs_width);
-    ro_->store_step(t.value(), ctx.in(kActionsTaken).i32(), ctx.in(kLogProbsTaken).f32(),
-                    ctx.in(kValuesTaken).f32(), ctx.in(kReward).f32(), ctx.in(kTruncated).i32());
-    ctx.out(kStored).i32()[0] = b.steps_stored();
+    store_step(ctx, *ro_, t.value());
     return Status();
   }
 

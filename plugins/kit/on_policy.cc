@@ -57,6 +57,12 @@ Status RolloutResource::configure(int actor_dim, int critic_dim) {
   return Status();
 }
 
+void RolloutStorePorts::store_step(ProcessContext& ctx, RolloutResource& rollout, int t) {
+  rollout.store_step(t, ctx.in(kActionsTaken).i32(), ctx.in(kLogProbsTaken).f32(),
+                     ctx.in(kValuesTaken).f32(), ctx.in(kReward).f32(), ctx.in(kTruncated).i32());
+  ctx.out(kStored).i32()[0] = rollout.buffer().steps_stored();
+}
+
 Status RolloutResource::check_dims(const std::string& who, int E, int N) const {
   if (envs_ == E && agents_ == N) return Status();
   return Status::error(who + ": inputs are [E=" + std::to_string(E) + ", N=" + std::to_string(N) +

@@ -1,5 +1,5 @@
 // On-policy pieces any actor-critic plugin reuses: a rollout resource of one episode sized by
-// its env dependency, and an advantages operator (bootstrap + GAE + normalisation). Neither
+// its env dependency, the ports of a store operator, and an advantages operator (bootstrap + GAE + normalisation). Neither
 // knows the critic's type: the advantages node reaches the value normaliser through
 // ValueNormSource, an interface any critic resource can provide (or not: raw values).
 #pragma once
@@ -8,6 +8,8 @@
 #include <string>
 #include <string_view>
 
+#include "graph/contract_builder.h"
+#include "graph/operator.h"
 #include "graph/registry.h"
 #include "graph/resource.h"
 #include "operators/rl/rollout_buffer.h"
@@ -60,6 +62,23 @@ class RolloutResource : public Resource {
   float gamma_ = 0.99f, lambda_ = 0.95f;
   bool normalize_ = true;
   std::unique_ptr<rl::RolloutBuffer> buffer_;
+};
+
+// The ports of an on-policy store operator (PPO's, GACRL's): derive the operator from it and
+// list these in its contract; store_step copies step t's actions, log-probs, values, rewards and
+// truncation flags (the operator writes the network inputs itself).
+struct RolloutStorePorts {
+  static constexpr In kObsTaken =
+      In::f32(0, "obs", "E, N, 6*N", "observations the actions were taken on");
+  static constexpr In kActionsTaken = In::i32(1, "actions", "E, N", "actions taken");
+  static constexpr In kLogProbsTaken = In::f32(2, "log_probs", "E, N", "their log-probabilities");
+  static constexpr In kValuesTaken = In::f32(3, "values", "E, N", "V(s_t), critic scale");
+  static constexpr In kReward = In::f32(4, "reward", "E, N", "reward to learn from");
+  static constexpr In kTruncated =
+      In::i32(5, "truncated", "E", "1 where the episode was truncated");
+  static constexpr Out kStored = Out::i32(0, "stored", "1", "steps stored so far");
+  // After the inputs of step t were written: commits it and writes `stored`.
+  static void store_step(ProcessContext& ctx, RolloutResource& rollout, int t);
 };
 
 // The advantages step on a filled rollout: next_values [E*N] bootstraps V(s_T) at the

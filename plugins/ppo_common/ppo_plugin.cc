@@ -196,18 +196,8 @@ class ValueOp : public Operator {
   kit::AgentRows<nn::Workspace<float>> rows_;
 };
 
-class StoreOp : public Operator {
+class StoreOp : public Operator, public kit::RolloutStorePorts {
  public:
-  static constexpr In kObsTaken =
-      In::f32(0, "obs", "E, N, 6*N", "observations the actions were taken on");
-  static constexpr In kActionsTaken = In::i32(1, "actions", "E, N", "actions taken");
-  static constexpr In kLogProbsTaken = In::f32(2, "log_probs", "E, N", "their log-probabilities");
-  static constexpr In kValuesTaken = In::f32(3, "values", "E, N", "V(s_t), critic scale");
-  static constexpr In kReward = In::f32(4, "reward", "E, N", "reward to learn from");
-  static constexpr In kTruncated =
-      In::i32(5, "truncated", "E", "1 where the episode was truncated");
-  static constexpr Out kStored = Out::i32(0, "stored", "1", "steps stored so far");
-
   Status open(OpenContext& ctx) override {
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "actor", actor_));
     MF_RETURN_IF_ERROR(kit::require_resource(ctx, "critic", critic_));
@@ -227,9 +217,7 @@ class StoreOp : public Operator {
     ppo::build_actor_input_rows(a.config(), a.shape(), 0, E_, obs, b.obs(t.value()));
     ppo::build_critic_input_rows(critic_->net().config(), task_, 0, E_, obs,
                                  b.critic_input(t.value()));
-    ro_->store_step(t.value(), ctx.in(kActionsTaken).i32(), ctx.in(kLogProbsTaken).f32(),
-                    ctx.in(kValuesTaken).f32(), ctx.in(kReward).f32(), ctx.in(kTruncated).i32());
-    ctx.out(kStored).i32()[0] = b.steps_stored();
+    store_step(ctx, *ro_, t.value());
     return Status();
   }
 
