@@ -1,5 +1,8 @@
 #include "operators/metrics/statistics.h"
 
+#include "base/counter_rng.h"
+
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -132,6 +135,49 @@ SeedSummary summarize_seeds(const std::vector<std::vector<double>>& per_seed, do
   out.ci_low = out.seeds.mean - out.ci_half_width;
   out.ci_high = out.seeds.mean + out.ci_half_width;
   return out;
+}
+
+double interquartile_mean(std::vector<double> values) {
+  if (values.empty()) return kNaN;
+  std::sort(values.begin(), values.end());
+  const size_t cut = values.size() / 4;
+  double sum = 0.0;
+  for (size_t i = cut; i < values.size() - cut; ++i) sum += values[i];
+  return sum / static_cast<double>(values.size() - 2 * cut);
+}
+
+double quantile_sorted(const std::vector<double>& sorted, double q) {
+  if (sorted.empty()) return kNaN;
+  const double pos = q * static_cast<double>(sorted.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(pos));
+  const size_t hi = std::min(lo + 1, sorted.size() - 1);
+  return sorted[lo] + (pos - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
+}
+
+Interval iqm_bootstrap_ci(const std::vector<std::vector<double>>& per_seed, int samples,
+                          uint64_t seed, double confidence) {
+  size_t total = 0;
+  for (const auto& s : per_seed) total += s.size();
+  if (total == 0 || samples < 1) return {kNaN, kNaN};
+  const rng::StreamKey key =
+      rng::StreamKey::make(seed, rng::stream_id("metrics.iqm_bootstrap"), 0, 0);
+  const uint32_t seeds = static_cast<uint32_t>(per_seed.size());
+  std::vector<double> replicates(static_cast<size_t>(samples));
+  std::vector<double> pooled;
+  for (int r = 0; r < samples; ++r) {
+    pooled.clear();
+    const uint64_t rep = static_cast<uint64_t>(r);
+    for (uint32_t j = 0; j < seeds; ++j) {
+      // Agent slot 0 draws the seeds, slot j + 1 the episodes of the j-th drawn seed.
+      const std::vector<double>& drawn = per_seed[key.below(seeds, rep, 0, j)];
+      const uint32_t n = static_cast<uint32_t>(drawn.size());
+      for (uint32_t i = 0; i < n; ++i) pooled.push_back(drawn[key.below(n, rep, j + 1, i)]);
+    }
+    replicates[static_cast<size_t>(r)] = interquartile_mean(pooled);
+  }
+  std::sort(replicates.begin(), replicates.end());
+  const double alpha = (1.0 - confidence) / 2.0;
+  return {quantile_sorted(replicates, alpha), quantile_sorted(replicates, 1.0 - alpha)};
 }
 
 }  // namespace mf::metrics

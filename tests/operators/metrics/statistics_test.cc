@@ -88,5 +88,65 @@ TEST(SummarizeSeeds, OneSeedHasNoConfidenceInterval) {
   EXPECT_TRUE(std::isnan(s.ci_half_width));
 }
 
+TEST(InterquartileMean, CutsAQuarterOfEachEnd) {
+  EXPECT_DOUBLE_EQ(interquartile_mean({8, 1, 7, 2, 6, 3, 5, 4}), 4.5);  // mean of 3, 4, 5, 6
+  EXPECT_DOUBLE_EQ(interquartile_mean({1, 2, 3, 100}), 2.5);           // the outlier is cut
+  EXPECT_DOUBLE_EQ(interquartile_mean({-1, 0, 10, 20, 30, 40, 1000}), 20.0);  // cut 1 each side
+  EXPECT_DOUBLE_EQ(interquartile_mean({2, 4, 9}), 5.0);  // n < 4: nothing cut, the mean
+  EXPECT_TRUE(std::isnan(interquartile_mean({})));
+}
+
+TEST(QuantileSorted, InterpolatesLinearlyBetweenOrderStatistics) {
+  const std::vector<double> v = {0, 10, 20, 30, 40};
+  EXPECT_DOUBLE_EQ(quantile_sorted(v, 0.0), 0.0);
+  EXPECT_DOUBLE_EQ(quantile_sorted(v, 1.0), 40.0);
+  EXPECT_DOUBLE_EQ(quantile_sorted(v, 0.5), 20.0);
+  EXPECT_DOUBLE_EQ(quantile_sorted(v, 0.025), 1.0);  // position 0.1
+  EXPECT_DOUBLE_EQ(quantile_sorted(v, 0.975), 39.0);
+}
+
+TEST(IqmBootstrap, ConstantDataGiveAPointInterval) {
+  const Interval ci = iqm_bootstrap_ci({{3, 3, 3}, {3, 3}}, 500, 1);
+  EXPECT_DOUBLE_EQ(ci.low, 3.0);
+  EXPECT_DOUBLE_EQ(ci.high, 3.0);
+}
+
+TEST(IqmBootstrap, ResamplesSeedsSoTheSpreadBetweenSeedsIsInTheInterval) {
+  // Seed A scores 0 and seed B scores 1 in every episode. A replicate that draws (A, A) has IQM
+  // 0, (B, B) 1, (A, B) 0.5; each of the two pure draws has probability 1/4, so the 2.5% and
+  // 97.5% quantiles of 2000 replicates are 0 and 1. A bootstrap of episodes within each seed
+  // alone would give the point interval [0.5, 0.5].
+  const Interval ci = iqm_bootstrap_ci({{0, 0, 0, 0}, {1, 1, 1, 1}}, 2000, 7);
+  EXPECT_DOUBLE_EQ(ci.low, 0.0);
+  EXPECT_DOUBLE_EQ(ci.high, 1.0);
+}
+
+TEST(IqmBootstrap, IsAPureFunctionOfDataAndSeedAndCoversTheIqm) {
+  std::vector<std::vector<double>> per_seed(3);
+  for (int s = 0; s < 3; ++s)
+    for (int i = 0; i < 50; ++i) per_seed[s].push_back(s + std::sin(i * 1.7 + s) * 2.0);
+  const Interval a = iqm_bootstrap_ci(per_seed, 1000, 11);
+  const Interval b = iqm_bootstrap_ci(per_seed, 1000, 11);
+  const Interval c = iqm_bootstrap_ci(per_seed, 1000, 12);
+  EXPECT_EQ(a.low, b.low);
+  EXPECT_EQ(a.high, b.high);
+  EXPECT_NE(a.low, c.low);
+  std::vector<double> pooled;
+  for (const auto& s : per_seed) pooled.insert(pooled.end(), s.begin(), s.end());
+  const double iqm = interquartile_mean(pooled);
+  EXPECT_LT(a.low, iqm);
+  EXPECT_GT(a.high, iqm);
+  EXPECT_LT(a.high - a.low, 4.0);  // bounded by the data's range
+  const Interval narrow = iqm_bootstrap_ci(per_seed, 1000, 11, 0.5);
+  EXPECT_GT(narrow.low, a.low);
+  EXPECT_LT(narrow.high, a.high);
+}
+
+TEST(IqmBootstrap, NoEpisodesGiveNaN) {
+  const Interval ci = iqm_bootstrap_ci({}, 100, 1);
+  EXPECT_TRUE(std::isnan(ci.low));
+  EXPECT_TRUE(std::isnan(ci.high));
+}
+
 }  // namespace
 }  // namespace mf::metrics
