@@ -19,3 +19,10 @@ foreach(t train_session_test train_cli_test)
   target_compile_definitions(${t} PRIVATE MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 endforeach()
+
+# tools/report: the experiment format and the result files.
+mf_add_test(experiment_test SOURCES experiment_test.cc LIBS mf_report)
+mf_add_test(results_test SOURCES results_test.cc LIBS mf_report)
+foreach(t experiment_test results_test)
+  target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+endforeach()

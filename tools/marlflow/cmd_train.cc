@@ -5,7 +5,6 @@
 // directory (mf::train::RunDirectory; layout in docs/cli.md) and evaluates at the end.
 #include <sys/resource.h>
 #include <unistd.h>
-#include <xxhash.h>
 
 #include <algorithm>
 #include <chrono>
@@ -83,17 +82,6 @@ struct Swap {
 
 void check(const Status& s, const std::string& context = "") {
   if (!s.ok()) fail(context.empty() ? s.message() : context + ": " + s.message());
-}
-
-std::string hex64(uint64_t v) {
-  char b[17];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
-  return b;
-}
-
-std::string pipeline_hash(const nlohmann::json& canonical) {
-  const std::string text = canonical.dump();
-  return hex64(XXH64(text.data(), text.size(), 0));
 }
 
 // "%.17g": doubles round-trip exactly, so the text of two runs compares their numbers.
@@ -355,7 +343,7 @@ RunStart reopen_run(const TrainArgs& args) {
   LoadResult r = load_with(pipeline_file, run.at("seed").get<uint64_t>(), sets);
   if (!r.ok()) fail("cannot reload " + pipeline_file);
   rs.pipeline = r.pipeline;
-  if (pipeline_hash(rs.pipeline->canonical) != run.value("pipeline_hash", ""))
+  if (train::pipeline_hash(rs.pipeline->canonical) != run.value("pipeline_hash", ""))
     fail(pipeline_file + " does not match the hash recorded in " + dir.file(RunFile::kRun) +
          " (edited?)");
   if (!rs.threads && run.contains("threads") && run["threads"].is_number_integer())
@@ -665,7 +653,7 @@ void run_train(const TrainArgs& args) {
   RunStart rs = resuming ? reopen_run(args) : start_run(args);
   std::shared_ptr<const Pipeline> final_pipeline =
       plan_swaps(rs.pipeline, rs.swaps, PluginLoader::global());
-  const std::string hash = pipeline_hash(rs.pipeline->canonical);
+  const std::string hash = train::pipeline_hash(rs.pipeline->canonical);
   if (!resuming) make_run_directory(args, hash, rs);
   TrainRun run(args, rs, final_pipeline, wall0);
   const int64_t csv_bytes = resuming ? run.resume_from_checkpoint() : 0;

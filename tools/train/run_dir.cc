@@ -9,9 +9,19 @@
 #include <sstream>
 #include <vector>
 
+#include <xxhash.h>
+
 #include "tools/train/checkpoint.h"
 
 namespace mf::train {
+
+std::string pipeline_hash(const nlohmann::json& canonical) {
+  const std::string text = canonical.dump();
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx",
+                static_cast<unsigned long long>(XXH64(text.data(), text.size(), 0)));
+  return b;
+}
 
 namespace {
 

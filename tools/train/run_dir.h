@@ -33,6 +33,10 @@ enum class RunFile {
   kEvalJson,       // eval.json
 };
 
+// xxHash64 (16 hex digits) of a canonical pipeline's compact JSON text: run.json's and
+// summary.json's "pipeline_hash", which resume and marlflow compare match runs by.
+std::string pipeline_hash(const nlohmann::json& canonical);
+
 class RunDirectory {
  public:
   static constexpr int kRunFormatVersion = 1;  // run.json "version"
