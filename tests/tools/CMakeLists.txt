@@ -19,3 +19,7 @@ foreach(t train_session_test train_cli_test)
   target_compile_definitions(${t} PRIVATE MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 endforeach()
+# tools/report figures: drawn by the real gnuplot, the PNGs decoded with libpng.
+find_package(PNG REQUIRED)
+mf_add_test(figures_test SOURCES figures_test.cc LIBS mf_report PNG::PNG)
+target_compile_options(figures_test PRIVATE ${MF_GCC12_STRING_WORKAROUND})
