@@ -343,7 +343,7 @@ TEST_F(FiguresTest, ComparisonFiguresAreWellFormedImagesNamingEveryLabel) {
     EXPECT_FALSE(fs::exists(root_ / "figures" / (f.id + ".log")));  // gnuplot said nothing
     // The exploration figure: only alpha logs the schedules.
     if (f.id == "exploration_curriculum") {
-      expect_image(f, {"alpha", "alpha coverage_threshold", "alpha local_ratio"});
+      expect_image(f, {"alpha", "coverage threshold (solid)", "local ratio (dashed)"});
       const std::string text = svg_text(read(f.svg));
       EXPECT_EQ(text.find("gamma"), std::string::npos);
     } else {

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -30,7 +31,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Algorithm colours (colour-blind friendly, Okabe-Ito then Tableau), reference greys.
 constexpr const char* kColours[] = {"#0072b2", "#e69f00", "#009e73", "#d55e00", "#cc79a7",
                                     "#56b4e9", "#8c564b", "#000000", "#bcbd22", "#17becf"};
-constexpr const char* kGreys[] = {"#555555", "#999999", "#333333", "#777777"};
+constexpr const char* kGreys[] = {"#444444", "#888888", "#222222", "#666666"};
+constexpr int kDashes[] = {2, 4, 5, 3};  // dash types of the reference lines
 const char* colour(size_t i) {
   return kColours[i % (sizeof(kColours) / sizeof(kColours[0]))];
 }
@@ -74,14 +76,14 @@ std::string comment_text(std::string s) {
 // The y-axis label of a metric, with its unit.
 std::string axis_label(const std::string& metric) {
   static const std::map<std::string, std::string> labels = {
-      {"raw_return", "raw return (per episode: sum over steps of the agents' mean reward)"},
-      {"team_return", "team return (per episode: sum over steps of the agents' summed reward)"},
-      {"shaped_return", "shaped return (per episode: sum over steps of the agents' mean)"},
+      {"raw_return", "raw return (per episode)"},
+      {"team_return", "team return (per episode)"},
+      {"shaped_return", "shaped return (per episode)"},
       {"min_landmark_distance", "min landmark distance (world units, last step)"},
       {"mean_landmark_distance", "mean landmark distance (world units, over steps)"},
-      {"landmarks_covered", "landmarks covered (fraction, distance < 0.1, last step)"},
-      {"landmarks_covered_tau", "landmarks covered at tau (fraction, distance < 0.15)"},
-      {"collision_rate", "collision rate (colliding pairs per agent pair per step)"},
+      {"landmarks_covered", "landmarks covered (fraction, distance < 0.1)"},
+      {"landmarks_covered_tau", "landmarks covered (fraction, distance < 0.15)"},
+      {"collision_rate", "collision rate (per agent pair and step)"},
       {"collisions", "collisions (colliding pair-steps per episode)"},
       {"env_steps", "env steps"},
       {"train_s", "training time (s)"},
@@ -94,10 +96,31 @@ std::string axis_label(const std::string& metric) {
   return it == labels.end() ? metric : it->second;
 }
 
+// What a metric measures, for captions ("" when unknown).
+std::string definition(const std::string& metric) {
+  static const std::map<std::string, std::string> d = {
+      {"raw_return", "per episode, the sum over steps of the agents' mean reward at lambda = 0.5"},
+      {"team_return", "per episode, the sum over steps of the agents' summed reward"},
+      {"shaped_return", "per episode, the sum over steps of the agents' mean shaped reward"},
+      {"landmarks_covered", "the fraction of landmarks with an agent within 0.1 at the last step"},
+      {"landmarks_covered_tau",
+       "the fraction of landmarks with an agent within 0.15 at the last step"},
+      {"collision_rate", "colliding agent pairs per pair of agents, averaged over steps"},
+      {"min_landmark_distance", "per landmark the nearest agent's distance at the last step"},
+  };
+  auto it = d.find(metric);
+  return it == d.end() ? std::string() : " (" + it->second + ")";
+}
+
 // A metric's name in prose: "raw return".
 std::string prose(std::string metric) {
   std::replace(metric.begin(), metric.end(), '_', ' ');
   return metric;
+}
+
+std::string capitalised(std::string s) {
+  if (!s.empty()) s[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(s[0])));
+  return s;
 }
 
 Status write_file(const fs::path& path, const std::string& text) {
@@ -129,7 +152,7 @@ Status run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::s
       "gnuplot not found (options.gnuplot = " + gnuplot + "): " + kInstallHint;
   posix_spawn_file_actions_t actions;
   if (posix_spawn_file_actions_init(&actions) != 0)
-    return Status::error("figure " + id + ": cannot run gnuplot (posix_spawn_file_actions_init)");
+    return Status::error("cannot run gnuplot (posix_spawn_file_actions_init)");
   std::unique_ptr<posix_spawn_file_actions_t, int (*)(posix_spawn_file_actions_t*)> guard(
       &actions, posix_spawn_file_actions_destroy);
   const std::string dir_s = dir.string();
@@ -138,18 +161,17 @@ Status run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::s
       posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0) != 0 ||
       posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
                                        0644) != 0)
-    return Status::error("figure " + id + ": cannot run gnuplot (file actions)");
+    return Status::error("cannot run gnuplot (file actions)");
   std::string arg0 = gnuplot, arg1 = script;
   char* argv[] = {arg0.data(), arg1.data(), nullptr};
   pid_t pid = 0;
   const int rc = posix_spawnp(&pid, gnuplot.c_str(), &actions, nullptr, argv, environ);
   if (rc == ENOENT || rc == EACCES || rc == ENOTDIR || rc == ENOEXEC)
     return Status::error(not_found);
-  if (rc != 0)
-    return Status::error("figure " + id + ": cannot run " + gnuplot + ": " + std::strerror(rc));
+  if (rc != 0) return Status::error("cannot run " + gnuplot + ": " + std::strerror(rc));
   int status = 0;
   while (waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) return Status::error("figure " + id + ": waitpid: " + std::strerror(errno));
+    if (errno != EINTR) return Status::error(std::string("waitpid: ") + std::strerror(errno));
   }
   const fs::path log_path = dir / log;
   std::string err = read_text(log_path);
@@ -160,14 +182,14 @@ Status run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::s
                                 : "was killed by signal " + std::to_string(WTERMSIG(status));
     if (err.size() > 4000) err = "..." + err.substr(err.size() - 4000);
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
-    return Status::error("figure " + id + ": gnuplot " + how + " on " + (dir / script).string() +
-                         ": " + (err.empty() ? std::string("(no stderr)") : err));
+    return Status::error("gnuplot " + how + " on " + (dir / script).string() + ": " +
+                         (err.empty() ? std::string("(no stderr)") : err));
   }
   std::error_code ec;
   if (err.empty()) fs::remove(log_path, ec);
   for (const char* ext : {".svg", ".png"})
     if (!fs::exists(dir / (id + ext)))
-      return Status::error("figure " + id + ": gnuplot wrote no " + id + ext +
+      return Status::error("gnuplot wrote no " + id + ext +
                            (err.empty() ? std::string() : ": " + err));
   return Status::success();
 }
@@ -352,6 +374,7 @@ Result<Curve> label_curve(Logs& logs, const LabelRuns& label, const std::string&
 
 struct CurveFigureSpec {
   std::string id, column, title;
+  bool nonnegative = false;  // a fraction or a rate: the y axis starts at 0
 };
 
 const LabelRuns* find_runs(const std::vector<LabelRuns>& labels, const std::string& name) {
@@ -443,7 +466,7 @@ Status curve_figure(const std::vector<const json*>& res, const std::vector<Label
               ", evaluation seed_mean\n";
     blocks += num(xmin) + " " + num(value) + "\n" + num(xmax) + " " + num(value) + "\n";
     refs += gp_str(spec.id + ".dat") + " index " + std::to_string(index) +
-            " using 1:2 with lines dt " + std::to_string(2 + nref % 4) + " lw 1.5 lc rgb '" +
+            " using 1:2 with lines dt " + std::to_string(kDashes[nref % 4]) + " lw 1.5 lc rgb '" +
             grey(nref) + "' title " + gp_str(name + " (reference, evaluation)") + ", \\\n";
     ++index;
     ++nref;
@@ -455,12 +478,13 @@ Status curve_figure(const std::vector<const json*>& res, const std::vector<Label
   settings += "set title " + gp_str(spec.title) + "\n";
   settings += "set xlabel 'training episode'\n";
   settings += "set ylabel " + gp_str(axis_label(spec.column)) + "\n";
-  settings += "set grid\nset key outside right top vertical noenhanced\n";
+  settings += "set grid\nset key outside below center horizontal noenhanced width 2 height 1.5\n";
   settings += "set xrange [0:" + num(xmax) + "]\n";
+  if (spec.nonnegative) settings += "set yrange [0:*]\n";
   Figure fig;
   fig.id = spec.id;
   fig.title = spec.title;
-  fig.caption = prose(spec.column) +
+  fig.caption = capitalised(prose(spec.column)) + definition(spec.column) +
                 " over training episodes (metrics.csv): per label, the mean "
                 "over its seeds of each seed's mean over consecutive windows of " +
                 window_text(windows) +
@@ -477,7 +501,7 @@ Status curve_figure(const std::vector<const json*>& res, const std::vector<Label
     for (size_t i = 0; i < prefix.size(); ++i) fig.caption += (i ? ", " : " ") + prefix[i];
     fig.caption += ".";
   }
-  if (nref) fig.caption += " Dashed lines: the evaluation mean of the reference policies.";
+  if (nref) fig.caption += " Grey dashed lines: the evaluation mean of each reference policy.";
   MF_RETURN_IF_ERROR(fail(emit(options.gnuplot, dir, fig, dat,
                                script(spec.id, spec.title, settings, "plot " + plot + "\n"))));
   out.push_back(std::move(fig));
@@ -494,7 +518,7 @@ Status exploration_figure(const std::vector<const json*>& res, const std::vector
   std::string blocks;
   std::string entropy_plot, curriculum_plot;
   int index = 0;
-  size_t algo = 0;
+  size_t algo = 0, longest = 0;
   double xmax = 0;
   std::vector<size_t> windows;
   for (const json* l : res) {
@@ -502,6 +526,7 @@ Status exploration_figure(const std::vector<const json*>& res, const std::vector
     const std::string name = (*l)["label"].get<std::string>();
     const LabelRuns* runs = find_runs(labels, name);
     if (!runs) return fail(Status::error("label '" + name + "' of results.json has no runs given"));
+    bool named = false;  // the label's name is in the curriculum panel's key
     for (const char* column : {"entropy_coef", "coverage_threshold", "local_ratio"}) {
       bool missing = false;
       auto curve = label_curve(logs, *runs, column, options.curve_window, true, &missing);
@@ -518,11 +543,15 @@ Status exploration_figure(const std::vector<const json*>& res, const std::vector
       const std::string entry = gp_str(id + ".dat") + " index " + std::to_string(index) +
                                 " using 1:2 with lines lw 2 dt " +
                                 (std::string(column) == "local_ratio" ? "2" : "1") + " lc rgb '" +
-                                colour(algo) + "' title ";
-      if (std::string(column) == "entropy_coef")
-        entropy_plot += entry + gp_str(name) + ", \\\n";
-      else
-        curriculum_plot += entry + gp_str(name + " " + column) + ", \\\n";
+                                colour(algo) + "' ";
+      longest = std::max(longest, name.size());
+      if (std::string(column) == "entropy_coef") {
+        entropy_plot += entry + "title " + gp_str(name) + ", \\\n";
+      } else {
+        curriculum_plot +=
+            entry + (named ? std::string("notitle") : "title " + gp_str(name)) + ", \\\n";
+        named = true;
+      }
       ++index;
     }
     ++algo;
@@ -538,8 +567,11 @@ Status exploration_figure(const std::vector<const json*>& res, const std::vector
   const std::string title = "Exploration and curriculum schedules during training";
   std::string settings = "set grid\nset key outside right top vertical noenhanced\n";
   settings += "set xrange [0:" + num(xmax) + "]\n";
-  // The same left margin for both panels, so their x axes line up.
-  settings += "set lmargin 12\nset rmargin 34\n";
+  // The same margins for both panels (the key in the right one), so their x axes line up.
+  const char* kCoverageKey = "coverage threshold (solid)";
+  const char* kRatioKey = "local ratio (dashed)";
+  longest = std::max(longest, std::strlen(kCoverageKey));
+  settings += "set lmargin 12\nset rmargin " + std::to_string(longest + 8) + "\n";
   std::string draw;
   const bool both = !entropy_plot.empty() && !curriculum_plot.empty();
   auto strip = [](std::string p) {
@@ -555,9 +587,11 @@ Status exploration_figure(const std::vector<const json*>& res, const std::vector
   }
   if (!curriculum_plot.empty()) {
     if (!both) draw += "set title " + gp_str(title) + "\n";
-    draw += "set xlabel 'training episode'\nset ylabel " +
-            gp_str("coverage threshold (world units) / local ratio") + "\n";
-    draw += "plot " + strip(curriculum_plot) + "\n";
+    draw += "set xlabel 'training episode'\nset ylabel 'threshold / ratio'\n";
+    draw += "plot " + curriculum_plot + "     keyentry with lines lw 2 dt 1 lc rgb 'black' title " +
+            gp_str(kCoverageKey) +
+            ", \\\n     keyentry with lines lw 2 dt 2 lc rgb 'black' title " + gp_str(kRatioKey) +
+            "\n";
   }
   if (both) draw += "unset multiplot\n";
   Figure fig;
@@ -571,7 +605,8 @@ Status exploration_figure(const std::vector<const json*>& res, const std::vector
     fig.caption += "the entropy coefficient (labels that log entropy_coef)";
   if (both) fig.caption += "; below, ";
   if (!curriculum_plot.empty())
-    fig.caption += "the curriculum's coverage threshold (solid) and local ratio (dashed)";
+    fig.caption +=
+        "the curriculum's coverage threshold (solid, world units) and local ratio (dashed)";
   fig.caption += ". Labels without these columns are not drawn.";
   MF_RETURN_IF_ERROR(fail(emit(options.gnuplot, dir, fig, dat, script(id, title, settings, draw))));
   out.push_back(std::move(fig));
@@ -620,15 +655,15 @@ Status bar_figure(const std::vector<const json*>& res, const fs::path& dir,
   if (any_ref)
     plot += d + " using 1:(column(5) == 1 ? column(2) : NaN) with boxes lc rgb '#aaaaaa' " +
             "title 'reference policy', \\\n     ";
-  plot += d + " using 1:2:3:4 with yerrorbars lc rgb 'black' lw 1.5 pt 0 " +
+  plot += d + " using 1:2:3:4 with yerrorbars lc rgb 'black' lw 1.5 pt 7 ps 0.6 " +
           "title '95% CI of the seed mean (Student t)'\n";
   Figure fig;
   fig.id = id;
   fig.title = title;
-  fig.caption =
-      "Shaped return over evaluation episodes: per label the mean of the per-seed "
-      "means, with the Student-t 95% confidence interval over seeds as error bars; "
-      "reference policies in grey.";
+  fig.caption = "Shaped return" + definition("shaped_return") +
+                " over evaluation episodes: per label the mean of the per-seed "
+                "means, with the Student-t 95% confidence interval over seeds as error bars; "
+                "reference policies in grey.";
   if (!no_ci.empty()) {
     fig.caption += " No error bar for";
     for (size_t i = 0; i < no_ci.size(); ++i) fig.caption += (i ? ", " : " ") + no_ci[i];
@@ -691,9 +726,9 @@ Status coverage_bars(const std::vector<const json*>& res, const fs::path& dir,
     boxes(" - 0.19", 2, 1, "#666666", "reference, < 0.1");
     boxes(" + 0.19", 5, 1, "#bbbbbb", "reference, < 0.15");
   }
-  plot += d + " using (column(1) - 0.19):2:3:4 with yerrorbars lc rgb 'black' lw 1.5 pt 0 " +
+  plot += d + " using (column(1) - 0.19):2:3:4 with yerrorbars lc rgb 'black' lw 1.5 pt 7 ps 0.6 " +
           "title '95% CI of the seed mean', \\\n     ";
-  plot += d + " using (column(1) + 0.19):5:6:7 with yerrorbars lc rgb 'black' lw 1.5 pt 0 " +
+  plot += d + " using (column(1) + 0.19):5:6:7 with yerrorbars lc rgb 'black' lw 1.5 pt 7 ps 0.6 " +
           "notitle\n";
   Figure fig;
   fig.id = id;
@@ -744,9 +779,9 @@ Result<std::vector<Figure>> write_comparison_figures(const nlohmann::ordered_jso
   MF_RETURN_IF_ERROR(bar_figure(res.value(), dir, options, out));
   MF_RETURN_IF_ERROR(coverage_bars(res.value(), dir, options, out));
   const CurveFigureSpec curves[] = {
-      {"fig7_3_raw_return_curve", "raw_return", "Raw return during training"},
-      {"coverage_curve", "landmarks_covered", "Landmarks covered during training"},
-      {"collision_curve", "collision_rate", "Collision rate during training"},
+      {"fig7_3_raw_return_curve", "raw_return", "Raw return during training", false},
+      {"coverage_curve", "landmarks_covered", "Landmarks covered during training", true},
+      {"collision_curve", "collision_rate", "Collision rate during training", true},
   };
   for (const CurveFigureSpec& spec : curves)
     MF_RETURN_IF_ERROR(curve_figure(res.value(), labels, logs, spec, dir, options, out));
@@ -845,7 +880,7 @@ Result<std::vector<Figure>> write_sensitivity_figures(const nlohmann::ordered_js
         const std::string title = series[s].empty() ? prose(metric) : series[s];
         plot += d + idx + " using 1:2 with linespoints lw 2 pt 7 ps 1 lc rgb '" + colour(s) +
                 "' title " + gp_str(title) + ", \\\n     ";
-        plot += d + idx + " using 1:2:3:4 with yerrorbars lw 1.5 pt 0 lc rgb '" + colour(s) +
+        plot += d + idx + " using 1:2:3:4 with yerrorbars lw 1.5 pt 7 ps 0.6 lc rgb '" + colour(s) +
                 "' notitle, \\\n     ";
       }
       plot.erase(plot.size() - 9);
@@ -853,8 +888,10 @@ Result<std::vector<Figure>> write_sensitivity_figures(const nlohmann::ordered_js
       settings += categorical_xtics(tics);
       settings += "set xlabel " + gp_str(key) + "\n";
       settings += "set ylabel " + gp_str(axis_label(metric)) + "\n";
-      settings += "set grid ytics\nset key outside right top vertical noenhanced\n";
-      fig.caption = prose(metric) + " at evaluation against the sweep's " + key +
+      settings +=
+          "set grid ytics\nset key outside below center horizontal noenhanced width 2 height 1.5\n";
+      fig.caption = capitalised(prose(metric)) + definition(metric) +
+                    " at evaluation against the sweep's " + key +
                     " (its values in grid order): the mean of the per-seed means with the "
                     "Student-t 95% confidence interval over seeds as error bars" +
                     (series.size() > 1 ? ", one series per combination of the other grid keys"
