@@ -326,6 +326,19 @@ void expect_image(const Figure& f, const std::vector<std::string>& names) {
   EXPECT_GT(png.distinct_colours(), 10u);
 }
 
+TEST(FiguresXmlCheck, CatchesBrokenSvg) {
+  const std::string ok =
+      "<?xml version=\"1.0\"?>\n<!DOCTYPE svg PUBLIC \"-//W3C//DTD SVG 1.1//EN\" "
+      "\"x.dtd\">\n<svg a='>'><g><text>a &amp; b</text><path d='M0'/></g>"
+      "<!-- <g> --></svg>\n";
+  EXPECT_EQ(xml_error(ok), "");
+  EXPECT_NE(xml_error(ok.substr(ok.find("<svg"))), "");             // no prolog
+  EXPECT_NE(xml_error(ok.substr(0, ok.size() - 8)), "");            // cut: </svg> missing
+  EXPECT_NE(xml_error("<?xml?><svg><g></svg></g>"), "");            // crossed
+  EXPECT_NE(xml_error("<?xml?><html></html>"), "");                 // not an SVG
+  EXPECT_NE(xml_error("<?xml?><svg><g><text>x</text></svg>"), "");  // <g> not closed
+}
+
 TEST_F(FiguresTest, ComparisonFiguresAreWellFormedImagesNamingEveryLabel) {
   auto figs = draw("figures");
   ASSERT_TRUE(figs.ok()) << figs.status().message();

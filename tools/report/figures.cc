@@ -30,7 +30,7 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Algorithm colours (colour-blind friendly, Okabe-Ito then Tableau), reference greys.
 constexpr const char* kColours[] = {"#0072b2", "#e69f00", "#009e73", "#d55e00", "#cc79a7",
-                                    "#56b4e9", "#8c564b", "#000000", "#bcbd22", "#17becf"};
+                                    "#56b4e9", "#8c564b", "#7b3294", "#bcbd22", "#17becf"};
 constexpr const char* kGreys[] = {"#444444", "#888888", "#222222", "#666666"};
 constexpr int kDashes[] = {2, 4, 5, 3};  // dash types of the reference lines
 const char* colour(size_t i) {
