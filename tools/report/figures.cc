@@ -232,7 +232,9 @@ std::string categorical_xtics(const std::vector<std::string>& names) {
   s += ")\nset xtics nomirror scale 0\n";
   if (names.size() > 6 || (names.size() > 3 && longest > 14) || longest > 30)
     s += "set xtics rotate by 30 right\n";
-  s += "set xrange [-0.6:" + num(static_cast<double>(names.size()) - 0.4) + "]\n";
+  char range[64];
+  std::snprintf(range, sizeof(range), "set xrange [-0.6:%.6g]\n", double(names.size()) - 0.4);
+  s += range;
   return s;
 }
 
@@ -488,8 +490,8 @@ Status curve_figure(const std::vector<const json*>& res, const std::vector<Label
                 " over training episodes (metrics.csv): per label, the mean "
                 "over its seeds of each seed's mean over consecutive windows of " +
                 window_text(windows) +
-                " training episodes, drawn at the window's last episode, with a band of ± 1 "
-                "sample std over seeds.";
+                " training episodes (full windows only), drawn at the window's last episode, "
+                "with a band of ± 1 sample std over seeds.";
   if (!single_seed.empty()) {
     fig.caption += " No band for";
     for (size_t i = 0; i < single_seed.size(); ++i)
