@@ -26,3 +26,8 @@ mf_add_test(results_test SOURCES results_test.cc LIBS mf_report)
 foreach(t experiment_test results_test)
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 endforeach()
+
+# tools/report figures: drawn by the real gnuplot, the PNGs decoded with libpng.
+find_package(PNG REQUIRED)
+mf_add_test(figures_test SOURCES figures_test.cc LIBS mf_report PNG::PNG)
+target_compile_options(figures_test PRIVATE ${MF_GCC12_STRING_WORKAROUND})
