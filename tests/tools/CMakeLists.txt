@@ -19,3 +19,17 @@ foreach(t train_session_test train_cli_test)
   target_compile_definitions(${t} PRIVATE MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 endforeach()
+
+# tools/report: the HTML report and replay player (html_report_test: rendering on synthetic
+# inputs; report_browser_test: the page in Debian's headless Chromium, its screenshot decoded with
+# libpng; replay_cli_test: `marlflow replay` on a GACRL smoke run).
+find_package(PNG REQUIRED)
+mf_add_test(html_report_test SOURCES html_report_test.cc LIBS mf_report)
+mf_add_test(report_browser_test SOURCES report_browser_test.cc LIBS mf_report PNG::PNG)
+mf_add_test(replay_cli_test SOURCES replay_cli_test.cc LIBS mf_report)
+target_compile_definitions(replay_cli_test PRIVATE MF_MARLFLOW_BIN="$<TARGET_FILE:marlflow>"
+  MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
+add_dependencies(replay_cli_test marlflow mf_plugin_gacrl)
+foreach(t html_report_test report_browser_test replay_cli_test)
+  target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
+endforeach()

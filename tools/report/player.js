@@ -1,5 +1,5 @@
 // The replay player of marlflow's HTML report (vanilla JavaScript, nothing fetched). Every
-// element .mf-player names the <script type="application/json"> holding its record
+// element .mf-player names (data-replay) the JSON script element holding its record
 // (marlflow eval --record K: {"agents", "landmarks", "episode_length", "episodes": [{"env",
 // "landmarks": [[x, y]...], "frames": [{"step", "agents": [[x, y]...], "actions": [...],
 // "edges": [[j, i]...], "symbols": [...]}]}]}) in data-replay. The player draws one frame of one
