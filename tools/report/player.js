@@ -109,6 +109,25 @@ Player.prototype.build = function() {
     var o = html('option', {value: String(s)}, self.speed, s + '×');
     if (s === 1) o.selected = true;
   });
+  // Keys on the focused player: space plays / pauses, arrows step, Home / End jump.
+  root.setAttribute('tabindex', '0');
+  root.addEventListener('keydown', function(event) {
+    if (event.target.tagName === 'SELECT' || event.target.tagName === 'INPUT') return;
+    var last = self.record.episodes[self.episode].frames.length - 1;
+    var to = {ArrowLeft: self.frame - 1, ArrowRight: self.frame + 1, Home: 0, End: last}[event.key];
+    if (event.key === ' ') {
+      if (self.timer)
+        self.pause();
+      else
+        self.play();
+    } else if (to !== undefined) {
+      self.pause();
+      self.draw(to);
+    } else {
+      return;
+    }
+    event.preventDefault();
+  });
 
   var stage = html('div', {class: 'mf-stage'}, root);
   // Parsed as HTML, so the SVG namespace comes from the parser (no namespace URL in here).
@@ -150,7 +169,8 @@ Player.prototype.build = function() {
       (hasMessages ?
            '; arrows j → i: agent i hears agent j, label m = the agent\'s message symbol' :
            '') +
-      '.';
+      '.' +
+      ' Keys (click the player first): space plays / pauses, ← → step, Home / End jump.';
 };
 
 Player.prototype.el = function(tag, attrs, parent, text) {
