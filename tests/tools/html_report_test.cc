@@ -149,10 +149,10 @@ TEST(ExternalUrls, FlagsFetchesButNotSvgNamespaces) {
 
 TEST_F(HtmlReport, ScriptEndTagInDataIsEscapedEverywhere) {
   const std::string html = render();
-  // Every </script> closes a <script> the page opened itself: the error handler, the replay's
-  // data and the player.
-  EXPECT_EQ(count(html, "<script"), 3u);
-  EXPECT_EQ(count(html, "</script>"), 3u);
+  // Every </script> closes a <script> the page opened itself: the error handler, the two
+  // replays' data and the player.
+  EXPECT_EQ(count(html, "<script"), 4u);
+  EXPECT_EQ(count(html, "</script>"), 4u);
   EXPECT_EQ(html.find(mf::testing::kNastyLabel), std::string::npos);
   EXPECT_EQ(html.find("<!-- x"), std::string::npos);
   // The replay data parses back to the record exactly.
@@ -160,6 +160,8 @@ TEST_F(HtmlReport, ScriptEndTagInDataIsEscapedEverywhere) {
   ASSERT_FALSE(data.empty());
   EXPECT_NE(data.find("gacrl<\\/script>\\u003c!-- x"), std::string::npos) << data.substr(0, 200);
   EXPECT_EQ(ordered_json::parse(data), mf::testing::record_fixture());
+  EXPECT_EQ(ordered_json::parse(mf::testing::script_text(html, "mf-replay-data-1")),
+            mf::testing::plain_record_fixture());
 }
 
 TEST_F(HtmlReport, RunsShowManifestSummaryAndThePipelineJson) {
@@ -214,6 +216,12 @@ TEST_F(HtmlReport, ReplayPlayerRootCarriesDataFrameAndNamesItsData) {
             std::string::npos);
   EXPECT_NE(html.find("<h3>gacrl <span class=\"mf-sub\">seed 1 · "
                       "runs/gacrl-s1/checkpoints/episode-000030.ckpt</span></h3>"),
+            std::string::npos);
+  EXPECT_NE(html.find("<div class=\"mf-player\" id=\"mf-player-1\" data-frame=\"0\" "
+                      "data-replay=\"mf-replay-data-1\">"),
+            std::string::npos);
+  EXPECT_NE(html.find("<h3>mappo@n3 <span class=\"mf-sub\">seed 2 · "
+                      "runs/gacrl-s1/checkpoints/episode-000030.ckpt · tag n3</span></h3>"),
             std::string::npos);
 }
 

@@ -159,17 +159,20 @@ TEST_F(ReportBrowser, ReportPlaysWithoutErrors) {
   ASSERT_NE(b.out.find("</html>"), std::string::npos) << "no DOM dumped:\n" << b.err;
   EXPECT_EQ(dom_errors(b.out), "");
   EXPECT_EQ(console_errors(b.err), std::vector<std::string>{}) << join(console_errors(b.err));
-  // It played: autoplay ran the episode of 3 frames to its end.
-  EXPECT_EQ(player_frames(b.out), std::vector<int>{2});
-  // The player drew the world and its controls.
-  EXPECT_NE(b.out.find("step 2 / 2"), std::string::npos);
-  EXPECT_NE(b.out.find("class=\"mf-world\""), std::string::npos);
-  EXPECT_EQ(mf::testing::count(b.out, "<g class=\"mf-agent\""), 3u);
-  EXPECT_NE(b.out.find("data-collisions=\"0\""), std::string::npos);
-  EXPECT_EQ(mf::testing::count(b.out, "<g class=\"mf-landmark\""), 3u);
+  // Both played: autoplay ran the first episode (3 frames) to its end.
+  EXPECT_EQ(player_frames(b.out), (std::vector<int>{2, 2}));
+  // The players drew the world and their controls: the GACRL replay with its 3 edges and the
+  // symbols, the plain one without.
+  EXPECT_EQ(mf::testing::count(b.out, "step 2 / 2"), 2u);
+  EXPECT_EQ(mf::testing::count(b.out, "<svg class=\"mf-world\" role=\"img\" viewBox=\""), 2u);
+  EXPECT_EQ(mf::testing::count(b.out, "<g class=\"mf-agent\""), 6u);
+  EXPECT_EQ(mf::testing::count(b.out, "data-collisions=\"0\""), 2u);
+  EXPECT_EQ(mf::testing::count(b.out, "<g class=\"mf-landmark\""), 6u);
   EXPECT_EQ(mf::testing::count(b.out, "class=\"mf-edge\""), 3u);
-  EXPECT_NE(b.out.find(">m=2</text>"), std::string::npos);            // agent 0's symbol at frame 2
-  EXPECT_EQ(mf::testing::count(b.out, "<option value=\""), 2u + 5u);  // episodes + speeds
+  EXPECT_EQ(mf::testing::count(b.out, ">m="), 3u);
+  EXPECT_NE(b.out.find(">m=2</text>"), std::string::npos);  // agent 0's symbol at frame 2
+  EXPECT_EQ(mf::testing::count(b.out, "<th>hears</th>"), 1u);
+  EXPECT_EQ(mf::testing::count(b.out, "<option value=\""), 2u * (2u + 5u));  // episodes, speeds
   EXPECT_NE(b.out.find("mf-test-figure-text"), std::string::npos);
 }
 

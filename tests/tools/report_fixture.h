@@ -99,7 +99,20 @@ inline nlohmann::ordered_json record_fixture() {
           {"episodes", episodes}};
 }
 
-// The report's inputs; the figure's SVG is written into `dir`.
+// The same without edges and symbols (a pipeline without message passing: MAPPO, IPPO), tagged.
+inline nlohmann::ordered_json plain_record_fixture() {
+  nlohmann::ordered_json r = record_fixture();
+  r["pipeline"] = "mappo";
+  r["tag"] = "n3";
+  for (auto& e : r["episodes"])
+    for (auto& f : e["frames"]) {
+      f.erase("edges");
+      f.erase("symbols");
+    }
+  return r;
+}
+
+// The report's inputs; the figure's SVG is written into `dir`. Replays: GACRL-like, then plain.
 inline mf::report::HtmlReportInputs inputs_fixture(const std::filesystem::path& dir) {
   using nlohmann::ordered_json;
   mf::report::HtmlReportInputs in;
@@ -142,6 +155,7 @@ inline mf::report::HtmlReportInputs inputs_fixture(const std::filesystem::path& 
   random.reference = true;
   in.labels.push_back(random);
   in.replays.push_back({"gacrl", 1, record_fixture()});
+  in.replays.push_back({"mappo@n3", 2, plain_record_fixture()});
   return in;
 }
 
