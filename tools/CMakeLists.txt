@@ -33,6 +33,7 @@ add_executable(marlflow
   marlflow/main.cc
   marlflow/common.cc
   marlflow/builtins.cc
+  marlflow/experiment_runner.cc
   ${mf_cmd_sources}
   ${mf_cmd_gen})
 target_link_libraries(marlflow PRIVATE mf_graph mf_core_ops mf_train mf_report CLI11::CLI11)

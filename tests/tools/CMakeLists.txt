@@ -22,8 +22,8 @@ endforeach()
 
 # tools/report: the experiment format, the result files, the figures (drawn by the real gnuplot),
 # the HTML report (html_report_test: rendering on synthetic inputs; report_browser_test: the page
-# in Debian's headless Chromium, its screenshot decoded with libpng); `marlflow replay` as the
-# binary.
+# in Debian's headless Chromium, its screenshot decoded with libpng); `marlflow compare` and
+# `marlflow replay` as the binary.
 find_package(PNG REQUIRED)
 mf_add_test(experiment_test SOURCES experiment_test.cc LIBS mf_report)
 mf_add_test(results_test SOURCES results_test.cc LIBS mf_report)
@@ -32,11 +32,13 @@ mf_add_test(html_report_test SOURCES html_report_test.cc LIBS mf_report)
 mf_add_test(report_browser_test SOURCES report_browser_test.cc LIBS mf_report PNG::PNG)
 mf_add_test(replay_cli_test SOURCES replay_cli_test.cc LIBS mf_report)
 add_dependencies(replay_cli_test marlflow mf_plugin_gacrl)
-foreach(t replay_cli_test)
+mf_add_test(compare_cli_test SOURCES compare_cli_test.cc LIBS mf_report)
+add_dependencies(compare_cli_test marlflow mf_plugin_mappo mf_plugin_ippo)
+foreach(t replay_cli_test compare_cli_test)
   target_compile_definitions(${t} PRIVATE MF_MARLFLOW_BIN="$<TARGET_FILE:marlflow>"
     MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
 endforeach()
 foreach(t experiment_test results_test figures_test html_report_test report_browser_test
-    replay_cli_test)
+    replay_cli_test compare_cli_test)
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 endforeach()

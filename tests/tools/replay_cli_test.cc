@@ -2,18 +2,16 @@
 // directory: without a record it records one (marlflow eval --record 3) and writes replay.html
 // holding the record's frames with edges and symbols; --out and --episodes; refusals (no
 // pipeline.json, a missing tagged record) exit 1 naming the path.
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
 
+#include "tests/tools/cli_process.h"
 #include "tests/tools/report_fixture.h"
 
 namespace {
@@ -21,19 +19,8 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::ordered_json;
 
-const std::string kBin = MF_MARLFLOW_BIN;
-
-std::string read_all(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-struct Outcome {
-  int code = -1;
-  std::string out, err;
-};
+using Outcome = mf::testing::CliOutcome;
+const auto& read_all = mf::testing::read_file;
 
 class ReplayCli : public ::testing::Test {
  protected:
@@ -53,30 +40,7 @@ class ReplayCli : public ::testing::Test {
 
   static Outcome marlflow(const std::vector<std::string>& args) {
     static int runs = 0;
-    const fs::path out = root_ / ("out_" + std::to_string(runs) + ".txt");
-    const fs::path err = root_ / ("err_" + std::to_string(runs) + ".txt");
-    ++runs;
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      const int o = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (o >= 0) ::dup2(o, 1);
-      if (e >= 0) ::dup2(e, 2);
-      std::vector<char*> argv;
-      argv.push_back(const_cast<char*>(kBin.c_str()));
-      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      ::setenv("MARLFLOW_PLUGIN_PATH", MF_ALGO_PLUGIN_DIR, 1);
-      ::execv(kBin.c_str(), argv.data());
-      ::_exit(127);
-    }
-    int status = 0;
-    ::waitpid(pid, &status, 0);
-    Outcome r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    r.out = read_all(out);
-    r.err = read_all(err);
-    return r;
+    return mf::testing::run_marlflow(args, root_ / ("cmd_" + std::to_string(runs++)));
   }
 
   static fs::path root_, run_;

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "tests/tools/cli_process.h"
 #include "tests/tools/png_image.h"
 #include "tests/tools/report_fixture.h"
 #include "tools/report/html_report.h"
@@ -26,12 +27,7 @@ namespace fs = std::filesystem;
 
 const char* const kChromium = "/usr/bin/chromium";
 
-std::string read_all(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+const auto& read_all = mf::testing::read_file;
 
 struct Browser {
   int code = -1;

@@ -1,0 +1,167 @@
+// `marlflow compare` as the real binary on the smoke pipelines: it trains what is missing, a
+// second run trains nothing and writes the same results, an interrupted run is resumed to the
+// numbers of an uninterrupted one, a changed override retrains, and bad experiments are refused
+// before anything is trained.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "tests/tools/cli_process.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using mf::testing::read_file;
+using mf::testing::run_marlflow;
+using nlohmann::json;
+
+std::string pipeline(const std::string& name) {
+  return std::string(MF_SOURCE_DIR) + "/pipelines/" + name;
+}
+
+class CompareCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    tmp_ = fs::temp_directory_path() /
+           ("mf_compare_cli_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  void TearDown() override { fs::remove_all(tmp_); }
+
+  // An experiment of MAPPO (seeds 1, 2) and IPPO (seed 1) smoke runs and a random reference.
+  json experiment() const {
+    return json::parse(R"({"format": "marlflow-experiment", "version": 1, "name": "smoke",
+      "seeds": [1, 2], "record": 2,
+      "runs": [{"label": "MAPPO", "pipeline": ")" +
+                       pipeline("mappo_smoke.json") + R"("},
+               {"label": "IPPO", "pipeline": ")" +
+                       pipeline("ippo_smoke.json") + R"(",
+                "seeds": [1]}],
+      "references": [{"label": "random", "pipeline": ")" +
+                       pipeline("random.json") + R"(",
+                      "seeds": [1],
+                      "set": ["resources.env.params.envs=8", "evaluation.episodes=8"]}]})");
+  }
+  std::string write_experiment(const json& j) {
+    const fs::path f = tmp_ / ("experiment" + std::to_string(files_++) + ".json");
+    std::ofstream(f) << j.dump(2);
+    return f.string();
+  }
+  mf::testing::CliOutcome compare(const std::string& file, const std::string& out) {
+    return run_marlflow({"compare", file, "--out", out, "--jobs", "2"},
+                        tmp_ / ("compare" + std::to_string(runs_++)));
+  }
+  mf::testing::CliOutcome marlflow(const std::vector<std::string>& args) {
+    return run_marlflow(args, tmp_ / ("cmd" + std::to_string(runs_++)));
+  }
+  static std::vector<std::string> actions(const fs::path& out) {
+    std::vector<std::string> a;
+    const json log = json::parse(read_file(out / "compare.json"));
+    for (const auto& r : log["runs"])
+      a.push_back(r["label"].get<std::string>() + "/" + std::to_string(r["seed"].get<int>()) + ":" +
+                  r["action"].get<std::string>());
+    return a;
+  }
+
+  fs::path tmp_;
+  int files_ = 0, runs_ = 0;
+};
+
+TEST_F(CompareCli, TrainsWhatIsMissingThenReusesEverything) {
+  const std::string file = write_experiment(experiment());
+  const fs::path out = tmp_ / "out";
+  auto first = compare(file, out.string());
+  ASSERT_EQ(first.code, 0) << first.err << first.out;
+  EXPECT_EQ(actions(out), (std::vector<std::string>{"MAPPO/1:train", "MAPPO/2:train",
+                                                    "IPPO/1:train", "random/1:train"}));
+  const json results = json::parse(read_file(out / "results.json"));
+  ASSERT_EQ(results["labels"].size(), 3u);
+  EXPECT_EQ(results["labels"][0]["label"], "MAPPO");
+  EXPECT_EQ(results["labels"][0]["metrics"]["raw_return"]["seeds"], 2);
+  EXPECT_EQ(results["labels"][2]["metrics"]["raw_return"]["n"], 8);  // its evaluation.episodes
+  // Each label's results are its runs' eval.csv, pooled: MAPPO seed 1's own eval.json agrees.
+  const json eval1 = json::parse(read_file(out / "runs/MAPPO/s1/summary.json"))["eval"];
+  EXPECT_EQ(results["labels"][1]["metrics"]["raw_return"]["mean"],
+            json::parse(read_file(
+                out / "runs/IPPO/s1/summary.json"))["eval"]["metrics"]["raw_return"]["mean"]);
+  EXPECT_GT(eval1["episodes"].get<int>(), 0);
+  // Replays of each label's first seed, beside (not over) eval.csv.
+  EXPECT_TRUE(fs::exists(out / "runs/MAPPO/s1/eval-replay-record.json"));
+  EXPECT_FALSE(fs::exists(out / "runs/MAPPO/s2/eval-replay-record.json"));
+  for (const char* f : {"results.md", "results.csv", "marl_eval.json", "report.html"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  EXPECT_NE(first.out.find("| MAPPO | 2 |"), std::string::npos) << first.out;
+  EXPECT_NE(first.out.find("report: " + (out / "report.html").string()), std::string::npos);
+
+  const auto metrics_time = fs::last_write_time(out / "runs/MAPPO/s1/metrics.csv");
+  const std::string results_text = read_file(out / "results.json");
+  auto second = compare(file, out.string());
+  ASSERT_EQ(second.code, 0) << second.err;
+  EXPECT_EQ(actions(out), (std::vector<std::string>{"MAPPO/1:reuse", "MAPPO/2:reuse",
+                                                    "IPPO/1:reuse", "random/1:reuse"}));
+  EXPECT_NE(second.out.find("0 to run"), std::string::npos) << second.out;
+  EXPECT_EQ(fs::last_write_time(out / "runs/MAPPO/s1/metrics.csv"), metrics_time);
+  EXPECT_EQ(read_file(out / "results.json"), results_text);  // a pure function of the runs
+}
+
+TEST_F(CompareCli, AnInterruptedRunIsResumedToTheNumbersOfAnUninterruptedOne) {
+  const fs::path out = tmp_ / "out";
+  const std::string dir = (out / "runs/MAPPO/s1").string();
+  fs::create_directories(out / "runs/MAPPO");
+  auto halted = marlflow({"train", pipeline("mappo_smoke.json"), "--seed", "1", "--out", dir,
+                          "--checkpoint-every", "1", "--quiet", "--halt-after-episode", "2"});
+  ASSERT_EQ(halted.code, 75) << halted.err;
+  auto fresh = marlflow({"train", pipeline("mappo_smoke.json"), "--seed", "1", "--out",
+                         (tmp_ / "fresh").string(), "--quiet"});
+  ASSERT_EQ(fresh.code, 0) << fresh.err;
+  json j = experiment();
+  j["runs"].erase(1);
+  j["runs"][0]["seeds"] = {1};
+  j.erase("references");
+  auto r = compare(write_experiment(j), out.string());
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  EXPECT_EQ(actions(out), std::vector<std::string>{"MAPPO/1:resume"});
+  EXPECT_EQ(read_file(fs::path(dir) / "metrics.csv"), read_file(tmp_ / "fresh/metrics.csv"));
+  EXPECT_EQ(read_file(fs::path(dir) / "eval.csv"), read_file(tmp_ / "fresh/eval.csv"));
+}
+
+TEST_F(CompareCli, AChangedOverrideRetrainsOnlyThatRun) {
+  json j = experiment();
+  j["runs"].erase(0);  // IPPO seed 1 and the reference
+  const fs::path out = tmp_ / "out";
+  ASSERT_EQ(compare(write_experiment(j), out.string()).code, 0);
+  j["runs"][0]["set"] = {"resources.env.params.envs=2"};
+  auto r = compare(write_experiment(j), out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(actions(out), (std::vector<std::string>{"IPPO/1:retrain", "random/1:reuse"}));
+  EXPECT_NE(r.out.find("retrain (pipeline hash"), std::string::npos) << r.out;
+  const json run = json::parse(read_file(out / "runs/IPPO/s1/run.json"));
+  EXPECT_EQ(run["sets"], json::array({"resources.env.params.envs=2"}));
+}
+
+TEST_F(CompareCli, BadExperimentsAreRefusedBeforeAnythingIsTrained) {
+  json j = experiment();
+  j["runs"][1]["label"] = "MAPPO";
+  const std::string bad = write_experiment(j);
+  auto r = compare(bad, (tmp_ / "out").string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find(bad + ":/runs/1/label: label 'MAPPO' is used twice"), std::string::npos)
+      << r.err;
+  json k = experiment();
+  k["runs"][1]["set"] = {"resources.env.params.agents=-1"};
+  const std::string unloadable = write_experiment(k);
+  auto u = compare(unloadable, (tmp_ / "out2").string());
+  EXPECT_EQ(u.code, 1);
+  EXPECT_NE(u.err.find(unloadable + ":/runs/1: label 'IPPO': the pipeline does not load"),
+            std::string::npos)
+      << u.err;
+  EXPECT_NE(u.err.find("agents"), std::string::npos) << u.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "out2/runs"));  // nothing trained
+}
+
+}  // namespace

@@ -1,0 +1,32 @@
+// What `marlflow compare` and `marlflow sweep` share: an experiment's runs are planned (reuse a
+// finished run matched by pipeline hash, --set overrides and seed; resume an interrupted one;
+// retrain a stale one), trained J side by side as child processes of this binary (each pinned
+// to its own cores), recorded for replays, then read back into results.{csv,json,md}, the
+// marl-eval export, the figures and report.html.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "tools/report/experiment.h"
+#include "tools/report/results.h"
+
+namespace mf::cli {
+
+struct ExperimentOptions {
+  std::string out;  // the experiment's folder (runs/, logs/, figures/, results.*, report.html)
+  int jobs = 1;     // trainings side by side
+  bool quiet = false;
+  int precision = 3;
+  bool figures = true;  // gnuplot figures (and their inlining in report.html)
+  bool html = true;     // report.html
+  report::StatsOptions stats;
+  // marlflow sweep: the metrics of the sensitivity figures (empty: none).
+  std::vector<std::string> sensitivity_metrics;
+};
+
+// Runs `ex` into options.out; prints the plan, progress, the results table and the paths it
+// wrote. Throws Exit{1} (after every job has ended) when any run fails, naming its log.
+void run_experiment(const report::Experiment& ex, const ExperimentOptions& options);
+
+}  // namespace mf::cli
