@@ -7,19 +7,12 @@
 #include <unistd.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
-namespace mf::testing {
+#include "tests/tools/read_file.h"
 
-inline std::string read_file(const std::filesystem::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+namespace mf::testing {
 
 struct CliOutcome {
   int code = -1;    // exit code, or 128 + signal

@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "tests/tools/cli_process.h"
 #include "tests/tools/png_image.h"
+#include "tests/tools/read_file.h"
 #include "tests/tools/report_fixture.h"
 #include "tools/report/html_report.h"
 
