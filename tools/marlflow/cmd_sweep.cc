@@ -99,14 +99,22 @@ void add_sweep_command(CLI::App& app) {
       if (!keys.insert(axes.back().key).second)
         fail("--grid: key '" + axes.back().key + "' is given twice");
     }
-    // Each axis is named by its key's last part, or the whole key when two last parts clash.
+    // Each axis is named by its key's last part ("lr"), or where two keys share it by the key
+    // without "resources." and ".params." ("actor.lr", "critic.lr").
+    auto last_part = [](const std::string& key) {
+      const size_t dot = key.rfind('.');
+      return dot == std::string::npos ? key : key.substr(dot + 1);
+    };
+    auto compact = [](std::string key) {
+      if (key.rfind("resources.", 0) == 0) key = key.substr(10);
+      for (size_t at; (at = key.find(".params.")) != std::string::npos;) key.replace(at, 8, ".");
+      return key;
+    };
     for (Axis& a : axes) {
-      a.name = a.key.substr(a.key.rfind('.') == std::string::npos ? 0 : a.key.rfind('.') + 1);
+      a.name = last_part(a.key);
       int same = 0;
-      for (const Axis& b : axes)
-        same += b.key.substr(b.key.rfind('.') == std::string::npos ? 0 : b.key.rfind('.') + 1) ==
-                a.name;
-      if (same > 1) a.name = a.key;
+      for (const Axis& b : axes) same += last_part(b.key) == a.name;
+      if (same > 1) a.name = compact(a.key);
     }
     size_t points = 1;
     for (const Axis& a : axes) {
