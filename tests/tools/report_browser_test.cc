@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/tools/cli_process.h"
 #include "tests/tools/png_image.h"
-#include "tests/tools/read_file.h"
 #include "tests/tools/report_fixture.h"
 #include "tools/report/html_report.h"
 
@@ -170,6 +170,40 @@ TEST_F(ReportBrowser, ReportPlaysWithoutErrors) {
   EXPECT_EQ(mf::testing::count(b.out, "<th>hears</th>"), 1u);
   EXPECT_EQ(mf::testing::count(b.out, "<option value=\""), 2u * (2u + 5u));  // episodes, speeds
   EXPECT_NE(b.out.find("mf-test-figure-text"), std::string::npos);
+}
+
+// End to end: the report.html that `marlflow compare` writes from real smoke runs (its gnuplot
+// figures inlined, a MAPPO and a GACRL replay) renders without errors and its players play.
+TEST_F(ReportBrowser, TheReportOfARealComparisonPlaysWithoutErrors) {
+  const std::string pipelines = std::string(MF_SOURCE_DIR) + "/pipelines/";
+  const fs::path experiment = tmp_ / "experiment.json";
+  std::ofstream(experiment) << R"({"format": "marlflow-experiment", "version": 1, "name": "e2e",
+    "seeds": [1], "record": 2,
+    "runs": [{"label": "MAPPO", "pipeline": ")"
+                            << pipelines << R"(mappo_smoke.json"},
+             {"label": "GACRL", "pipeline": ")"
+                            << pipelines << R"(gacrl_smoke.json",
+              "set": ["schedule.episodes=3"]}],
+    "references": [{"label": "random", "pipeline": ")"
+                            << pipelines << R"(random.json",
+                    "set": ["resources.env.params.envs=8", "evaluation.episodes=8"]}]})";
+  const fs::path out = tmp_ / "out";
+  const auto r = mf::testing::run_marlflow(
+      {"compare", experiment.string(), "--out", out.string(), "--jobs", "2"}, tmp_ / "compare");
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  const Browser b = chromium(out / "report.html", {"--dump-dom"});
+  ASSERT_EQ(b.code, 0) << b.err;
+  ASSERT_NE(b.out.find("</html>"), std::string::npos) << "no DOM dumped:\n" << b.err;
+  EXPECT_EQ(dom_errors(b.out), "");
+  EXPECT_EQ(console_errors(b.err), std::vector<std::string>{}) << join(console_errors(b.err));
+  // One player per label (the reference too), each played to the last frame of its episode.
+  const std::vector<int> frames = player_frames(b.out);
+  ASSERT_EQ(frames.size(), 3u);
+  for (int f : frames) EXPECT_GT(f, 0);
+  EXPECT_GT(mf::testing::count(b.out, "class=\"mf-edge\""), 0u);  // GACRL's edges
+  // The six comparison figures are inlined as SVG, each naming the labels in its legend.
+  EXPECT_GE(mf::testing::count(b.out, "<svg"), 6u + 3u);
+  EXPECT_NE(b.out.find("Raw return during training"), std::string::npos);
 }
 
 TEST_F(ReportBrowser, ScreenshotIsARealImage) {
