@@ -1,7 +1,7 @@
 // `marlflow compare` as the real binary on the smoke pipelines: it trains what is missing, a
 // second run trains nothing and writes the same results, an interrupted run is resumed to the
 // numbers of an uninterrupted one, a changed override retrains, and bad experiments are refused
-// before anything is trained.
+// before anything is trained; `marlflow sweep` runs a grid as one label per point.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -165,3 +165,30 @@ TEST_F(CompareCli, BadExperimentsAreRefusedBeforeAnythingIsTrained) {
 }
 
 }  // namespace
+
+TEST_F(CompareCli, AGridIsOneLabelPerPointWithItsValuesAndSensitivityFigures) {
+  const fs::path out = tmp_ / "sweep";
+  auto r = marlflow(
+      {"sweep", pipeline("mappo_smoke.json"), "--grid", "resources.actor.params.lr=0.001,0.003",
+       "--grid", "resources.critic.params.lr=0.001,0.002", "--set", "resources.env.params.envs=2",
+       "--seeds", "2", "--jobs", "2", "--out", out.string()});
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  const json results = json::parse(read_file(out / "results.json"));
+  ASSERT_EQ(results["labels"].size(), 4u);
+  // The last key varies fastest; keys sharing "lr" are named actor.lr / critic.lr.
+  EXPECT_EQ(results["labels"][1]["label"], "actor.lr-0.001_critic.lr-0.002");
+  EXPECT_EQ(results["labels"][1]["grid"],
+            (json{{"resources.actor.params.lr", 0.001}, {"resources.critic.params.lr", 0.002}}));
+  EXPECT_EQ(results["labels"][3]["metrics"]["raw_return"]["seeds"], 2);
+  const json run = json::parse(read_file(out / "runs/actor.lr-0.003_critic.lr-0.001/s2/run.json"));
+  EXPECT_EQ(run["sets"],
+            (json::array({"resources.env.params.envs=2", "resources.actor.params.lr=0.003",
+                          "resources.critic.params.lr=0.001"})));
+  for (const char* f : {"sensitivity_resources.actor.params.lr_raw_return.svg",
+                        "sensitivity_resources.critic.params.lr_collision_rate.png"})
+    EXPECT_TRUE(fs::exists(out / "figures" / f)) << f;
+  auto bad =
+      marlflow({"sweep", pipeline("mappo_smoke.json"), "--grid", "resources.actor.params.lr"});
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("expected KEY=V1,V2"), std::string::npos) << bad.err;
+}
