@@ -215,12 +215,15 @@ constexpr const char* kSummaryFacts[] = {"env_steps", "train_s", "env_steps_per_
 
 void runs_section(std::ostringstream& o, const std::vector<LabelRuns>& labels) {
   o << "<section id=\"runs\">\n<h2>Runs</h2>\n";
+  // One collapsed block per label: the facts of every seed are there, but a comparison of many
+  // seeds stays one screen long until a reader opens a label.
   for (const LabelRuns& l : labels) {
-    o << "<div class=\"mf-label\">\n<h3>" << escape(l.label);
+    o << "<details class=\"mf-label\">\n<summary><h3>" << escape(l.label);
     if (l.reference) o << " <span class=\"mf-badge\">reference</span>";
     if (!l.pipeline.empty() && l.pipeline != l.label)
       o << " <span class=\"mf-sub\">pipeline " << escape(l.pipeline) << "</span>";
-    o << "</h3>\n";
+    o << " <span class=\"mf-sub\">" << l.runs.size() << " run" << (l.runs.size() == 1 ? "" : "s")
+      << "</span></h3></summary>\n";
     if (l.runs.empty()) o << "<p class=\"mf-note\">No runs.</p>\n";
     for (const RunRecord& r : l.runs) {
       o << "<div class=\"mf-run\">\n<h4>seed " << r.seed << " <code>" << escape(r.dir)
@@ -237,7 +240,7 @@ void runs_section(std::ostringstream& o, const std::vector<LabelRuns>& labels) {
       o << " (JSON)</summary><pre class=\"mf-json\">" << escape(pretty_json(r.pipeline))
         << "</pre></details>\n</div>\n";
     }
-    o << "</div>\n";
+    o << "</details>\n";
   }
   o << "</section>\n";
 }
@@ -307,8 +310,8 @@ Result<std::string> render_report_html(const HtmlReportInputs& inputs) {
       << "</b>.</p>\n";
   o << "<nav><a href=\"#results\">Results</a>";
   if (!inputs.figures.empty()) o << " · <a href=\"#figures\">Figures</a>";
-  if (!inputs.labels.empty()) o << " · <a href=\"#runs\">Runs</a>";
   if (!inputs.replays.empty()) o << " · <a href=\"#replays\">Replays</a>";
+  if (!inputs.labels.empty()) o << " · <a href=\"#runs\">Runs</a>";
   o << "</nav>\n";
   results_table(o, inputs.results);
   if (!inputs.figures.empty()) {
@@ -322,8 +325,8 @@ Result<std::string> render_report_html(const HtmlReportInputs& inputs) {
     }
     o << "</section>\n";
   }
-  if (!inputs.labels.empty()) runs_section(o, inputs.labels);
   replays_section(o, inputs.replays);
+  if (!inputs.labels.empty()) runs_section(o, inputs.labels);
   page_end(o, !inputs.replays.empty());
   return o.str();
 }
