@@ -7,8 +7,10 @@
 #include <unistd.h>
 #include <xxhash.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -259,6 +261,41 @@ TEST(Checkpoint, RefusesTruncationCorruptionAndAnotherVersionNamingTheFile) {
   auto s2 = session_of("mappo_smoke.json");
   ASSERT_NE(s2, nullptr);
   EXPECT_FALSE(s2->load_checkpoint((tmp.path / "flipped.ckpt").string()).ok());
+}
+
+// Row 10 of issue 13: a checkpoint whose checksums are valid but whose weights hold a NaN or an
+// infinity is refused, naming the file and the tensor; a NaN scalar (a bit pattern) still loads.
+TEST(Checkpoint, RefusesNonFiniteTensorsNamingTheFileAndTheTensor) {
+  TempDir tmp;
+  for (const float bad :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+        -std::numeric_limits<float>::infinity()}) {
+    StateDict d;
+    Tensor w(DType::kF32, Shape{2, 3});
+    for (int i = 0; i < 6; ++i) w.f32()[i] = 0.5f;
+    w.f32()[4] = bad;
+    d.tensors["resources.actor.w0"] = w;
+    d.tensors["resources.actor.b0"] = Tensor(DType::kF32, Shape{3});
+    const std::string path = (tmp.path / "nan.ckpt").string();
+    ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+    auto r = train::read_checkpoint(path);
+    ASSERT_FALSE(r.ok());
+    const std::string m = r.status().message();
+    EXPECT_NE(m.find(path), std::string::npos) << m;
+    EXPECT_NE(m.find("tensor 'resources.actor.w0' holds a non-finite value"), std::string::npos)
+        << m;
+    EXPECT_NE(m.find(" at element 4"), std::string::npos) << m;
+    // The session refuses it too.
+    auto s = session_of("mappo_smoke.json");
+    ASSERT_NE(s, nullptr);
+    EXPECT_FALSE(s->load_checkpoint(path).ok());
+  }
+  Tensor t(DType::kF32, Shape{3});
+  t.f32()[0] = 1.0f;
+  t.f32()[1] = std::numeric_limits<float>::quiet_NaN();
+  t.f32()[2] = -2.0f;
+  EXPECT_EQ(train::describe_non_finite(t), "nan at element 1");
+  EXPECT_EQ(train::describe_non_finite(Tensor(DType::kI32, Shape{4})), "");
 }
 
 // The graph-level swap: IPPO trains two episodes, swaps to MAPPO at the boundary (the actor's

@@ -5,6 +5,7 @@
 #include <xxhash.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -48,6 +49,20 @@ Status sys_error(const std::string& what, const std::string& path) {
 }
 
 }  // namespace
+
+std::string describe_non_finite(const Tensor& t) {
+  if (t.dtype() != DType::kF32) return "";
+  const float* x = t.data<float>();
+  const size_t n = t.bytes() / sizeof(float);
+  for (size_t i = 0; i < n; ++i) {
+    if (std::isfinite(x[i])) continue;
+    return std::string(std::isnan(x[i]) ? "nan"
+                       : x[i] > 0       ? "inf"
+                                        : "-inf") +
+           " at element " + std::to_string(i);
+  }
+  return "";
+}
 
 Status write_file_atomic(const std::string& path, const std::string& bytes) {
   namespace fs = std::filesystem;
@@ -187,6 +202,9 @@ Result<StateDict> read_checkpoint(const std::string& path) {
       if (n) std::memcpy(x.data<std::byte>(), all.data() + data0 + off, n);
       if (hex64(XXH64(x.data<std::byte>(), n, 0)) != t.at("xxh64").get<std::string>())
         return bad("checksum mismatch in tensor '" + name + "' (corrupted file)");
+      if (const std::string nf = describe_non_finite(x); !nf.empty())
+        return bad("tensor '" + name + "' holds a non-finite value (" + nf +
+                   "); refusing to load non-finite parameters");
       d.tensors[name] = std::move(x);
     }
     for (const auto& [name, v] : h.at("scalars").items()) {

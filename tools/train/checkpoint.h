@@ -24,8 +24,12 @@ namespace mf::train {
 inline constexpr int kCheckpointVersion = 1;
 
 Status write_checkpoint(const std::string& path, const StateDict& state);
-// Reads a checkpoint file and verifies its checksums; errors name the file.
+// Reads a checkpoint file and verifies its checksums; errors name the file. A tensor holding a
+// NaN or an infinity is refused too, naming it: no run or evaluation starts from such weights.
 Result<StateDict> read_checkpoint(const std::string& path);
+// "" when every element of `t` (f32; other dtypes always pass) is finite, else the first
+// offending value and its flat index, e.g. "nan at element 17".
+std::string describe_non_finite(const Tensor& t);
 // Writes `bytes` to `path` atomically (temp + fsync + rename + directory fsync).
 Status write_file_atomic(const std::string& path, const std::string& bytes);
 
