@@ -14,7 +14,12 @@ endforeach()
 mf_add_test(train_cli_test SOURCES train_cli_test.cc LIBS ${mf_tools_test_libs})
 target_compile_definitions(train_cli_test PRIVATE MF_MARLFLOW_BIN="$<TARGET_FILE:marlflow>")
 add_dependencies(train_cli_test marlflow mf_plugin_qmix mf_plugin_gacrl)
-foreach(t train_session_test train_cli_test)
+# Faults (issue 13): fallback past bad checkpoints, a removed checkpoints/, orphan temp files,
+# SIGINT / SIGTERM, a full disk, NaN weights.
+mf_add_test(train_fault_cli_test SOURCES train_fault_cli_test.cc LIBS mf_train)
+target_compile_definitions(train_fault_cli_test PRIVATE MF_MARLFLOW_BIN="$<TARGET_FILE:marlflow>")
+add_dependencies(train_fault_cli_test marlflow)
+foreach(t train_session_test train_cli_test train_fault_cli_test)
   add_dependencies(${t} mf_plugin_mappo mf_plugin_ippo)
   target_compile_definitions(${t} PRIVATE MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})

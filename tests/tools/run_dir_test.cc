@@ -6,10 +6,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "tools/train/checkpoint.h"
 
@@ -175,6 +177,59 @@ TEST_F(RunDirTest, LatestCheckpointIsWhatCommitNamedAndOnlyTheNewestTwoStay) {
                "names " + d.checkpoint_path(6) + ", which is missing");
   write(dir("run") + "/checkpoints/LATEST", "../elsewhere.ckpt\n");
   expect_error(d.latest_checkpoint().status(), "does not name a checkpoint file");
+}
+
+// Row 8 / item 5 of issue 13: resume falls back along the checkpoint files, newest first; the
+// commit of a fallback removes the stale newer files so the kept ones are it and its elder.
+TEST_F(RunDirTest, CheckpointFilesAreNewestFirstAndACommitDropsNewerStaleOnes) {
+  RunDirectory d = opened("run");
+  EXPECT_TRUE(d.checkpoint_files().empty());  // no checkpoints/ at all
+  ASSERT_TRUE(d.ensure_checkpoints_dir().ok());
+  EXPECT_TRUE(fs::is_directory(dir("run") + "/checkpoints"));
+  for (int64_t e : {9, 100, 10}) {
+    StateDict s;
+    s.ints["episode"] = e;
+    ASSERT_TRUE(write_checkpoint(d.checkpoint_path(e), s).ok());
+  }
+  write(dir("run") + "/checkpoints/notes.txt", "mine");
+  write(dir("run") + "/checkpoints/episode-x.ckpt", "not one of ours");
+  EXPECT_EQ(d.checkpoint_files(),
+            (std::vector<std::string>{d.checkpoint_path(100), d.checkpoint_path(10),
+                                      d.checkpoint_path(9)}));
+  EXPECT_EQ(RunDirectory::checkpoint_episode(d.checkpoint_path(42)), 42);
+  EXPECT_EQ(RunDirectory::checkpoint_episode(dir("run") + "/checkpoints/LATEST"), -1);
+  ASSERT_TRUE(d.commit_checkpoint(d.checkpoint_path(10)).ok());
+  EXPECT_EQ(d.checkpoint_files(),
+            (std::vector<std::string>{d.checkpoint_path(10), d.checkpoint_path(9)}));
+  EXPECT_EQ(read(dir("run") + "/checkpoints/LATEST"), "episode-000010.ckpt\n");
+  EXPECT_EQ(read(dir("run") + "/checkpoints/notes.txt"), "mine");
+}
+
+// Row 14 of issue 13: a kill during an atomic write leaves ".NAME.tmp.PID"; such files of a
+// writer that is gone are removed, a running writer's are not, nor anything else.
+TEST_F(RunDirTest, OrphanTempFilesOfKilledWritersAreRemovedAndLiveOnesKept) {
+  RunDirectory d = opened("run");
+  ASSERT_TRUE(d.ensure_checkpoints_dir().ok());
+  const fs::path run = dir("run");
+  const std::string gone = "2147483647";  // above any pid_max: no such process
+  const fs::path orphans[] = {run / "checkpoints" / (".episode-000002.ckpt.tmp." + gone),
+                              run / "checkpoints" / (".LATEST.tmp." + gone),
+                              run / (".summary.json.tmp." + gone)};
+  for (const fs::path& p : orphans) write(p, "partial");
+  const fs::path live = run / ".eval.json.tmp.1";  // PID 1 is always running
+  write(live, "being written");
+  const fs::path mine[] = {run / "notes.tmp.5", run / ".hidden", run / ".x.tmp.12ab"};
+  for (const fs::path& p : mine) write(p, "mine");
+  std::vector<std::string> removed = d.remove_orphan_temp_files();
+  std::sort(removed.begin(), removed.end());
+  std::vector<std::string> expected;
+  for (const fs::path& p : orphans) expected.push_back(p.string());
+  std::sort(expected.begin(), expected.end());
+  EXPECT_EQ(removed, expected);
+  for (const fs::path& p : orphans) EXPECT_FALSE(fs::exists(p)) << p;
+  EXPECT_TRUE(fs::exists(live));
+  for (const fs::path& p : mine) EXPECT_TRUE(fs::exists(p)) << p;
+  EXPECT_TRUE(d.remove_orphan_temp_files().empty());
 }
 
 }  // namespace

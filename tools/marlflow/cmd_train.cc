@@ -491,35 +491,72 @@ class TrainRun {
     every_ = every <= 0 ? std::max<int64_t>(1, pipeline.schedule.episodes / 10) : every;
   }
 
-  // Resume: the swaps before the newest checkpoint, its state, metrics.csv cut to its length.
-  // Returns metrics.csv's byte count to continue from (0: write from the start).
+  // Resume: the newest usable checkpoint (falling back past a missing, corrupt or non-finite
+  // one, or one metrics.csv is shorter than), the swaps before it, its state, metrics.csv cut to
+  // its length. Orphan temp files of a killed write go first. Returns metrics.csv's byte count
+  // to continue from (0: write from the start).
   int64_t resume_from_checkpoint() {
-    auto latest = dir_.latest_checkpoint();
-    if (!latest.ok()) {
-      if (!args_.quiet)
-        std::cerr << "resuming " << dir_.path() << ": no checkpoint yet, starting from episode 0\n";
+    for (const std::string& f : dir_.remove_orphan_temp_files())
+      std::cerr << "removed " << f << " (the temp file of a write that was killed)\n";
+    const std::string csv_path = dir_.file(RunFile::kMetrics);
+    const auto latest = dir_.latest_checkpoint();
+    const std::vector<std::string> files = dir_.checkpoint_files();
+    std::vector<std::string> skipped;  // "<file>: <why>"
+    if (!latest.ok() && fs::exists(fs::path(dir_.path()) / "checkpoints" / "LATEST"))
+      skipped.push_back(latest.status().message());
+    std::string chosen;
+    StateDict state;
+    int64_t csv_bytes = 0;
+    for (const std::string& f : files) {
+      auto read = train::read_checkpoint(f);
+      if (!read.ok()) {
+        skipped.push_back(read.status().message());
+        continue;
+      }
+      const auto it = read.value().ints.find("run.metrics_csv_bytes");
+      const int64_t need = it == read.value().ints.end() ? 0 : it->second;
+      std::error_code ec;
+      const auto have = fs::file_size(csv_path, ec);
+      if (ec || static_cast<int64_t>(have) < need) {
+        skipped.push_back("checkpoint '" + f + "': " + csv_path + " is shorter than it records (" +
+                          std::to_string(need) + " bytes)");
+        continue;
+      }
+      chosen = f;
+      state = std::move(read).value();
+      csv_bytes = need;
+      break;
+    }
+    for (const std::string& why : skipped) std::cerr << "warning: " << why << "\n";
+    if (chosen.empty() && !files.empty())
+      fail("no usable checkpoint in " + dir_.path() + "/checkpoints (every one is refused " +
+           "above); start over with --force");
+    const bool had_dir = fs::is_directory(fs::path(dir_.path()) / "checkpoints");
+    check(dir_.ensure_checkpoints_dir());
+    if (chosen.empty()) {
+      if (!had_dir || !skipped.empty() || !args_.quiet)
+        std::cerr << (had_dir ? "" : "warning: ") << "resuming " << dir_.path() << ": no checkpoint"
+                  << (had_dir ? " yet" : " (checkpoints/ was missing)")
+                  << ", starting from episode 0 (metrics.csv is written again from its header)\n";
       return 0;
     }
-    auto state = train::read_checkpoint(latest.value());
-    if (!state.ok()) fail(state.status().message());
-    const auto ne = state.value().ints.find("session.next_episode");
-    const int64_t at = ne == state.value().ints.end() ? 0 : ne->second;
+    const auto ne = state.ints.find("session.next_episode");
+    const int64_t at = ne == state.ints.end() ? 0 : ne->second;
     // Swaps that happened before the checkpoint: create, swap, then load the state.
     while (next_swap_ < rs_.swaps.size() && rs_.swaps[next_swap_].episode < at)
       apply_swap(rs_.swaps[next_swap_++], false);
     StateDict extra;
-    check(session_->load_state(state.value(), &extra), "checkpoint '" + latest.value() + "'");
-    const int64_t csv_bytes =
-        extra.ints.count("metrics_csv_bytes") ? extra.ints.at("metrics_csv_bytes") : 0;
+    check(session_->load_state(state, &extra), "checkpoint '" + chosen + "'");
     wall_before_ = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
-    const std::string csv_path = dir_.file(RunFile::kMetrics);
-    if (!fs::exists(csv_path) || static_cast<int64_t>(fs::file_size(csv_path)) < csv_bytes)
-      fail(csv_path + " is shorter than checkpoint '" + latest.value() + "' records (" +
-           std::to_string(csv_bytes) + " bytes)");
+    // Only rows written after the chosen checkpoint are cut, never rows it covers.
     fs::resize_file(csv_path, static_cast<uintmax_t>(csv_bytes));
-    if (!args_.quiet)
-      std::cerr << "resuming " << dir_.path() << " from " << latest.value() << " (episode " << at
-                << "/" << rs_.pipeline->schedule.episodes << ")\n";
+    if (!skipped.empty())
+      std::cerr << "falling back to " << chosen << " (episode " << at << "), the newest valid "
+                << "checkpoint\n";
+    else if (!args_.quiet)
+      std::cerr << "resuming " << dir_.path() << " from " << chosen << " (episode " << at << "/"
+                << rs_.pipeline->schedule.episodes << ")\n";
+    if (!latest.ok() || latest.value() != chosen) check(dir_.commit_checkpoint(chosen));
     return csv_bytes;
   }
 

@@ -1,15 +1,18 @@
 #include "tools/train/run_dir.h"
 
+#include <signal.h>
+#include <unistd.h>
+#include <xxhash.h>
+
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <vector>
-
-#include <xxhash.h>
 
 #include "tools/train/checkpoint.h"
 
@@ -52,6 +55,27 @@ std::string utc_stamp() {
 
 bool is_checkpoint_file(const fs::path& p) {
   return p.filename().string().rfind("episode-", 0) == 0 && p.extension() == ".ckpt";
+}
+
+// The writer PID of a write_file_atomic temp file name (".NAME.tmp.PID"), or 0 for another name.
+long temp_file_pid(const std::string& name) {
+  const size_t at = name.rfind(".tmp.");
+  if (name.empty() || name[0] != '.' || at == std::string::npos || at == 0) return 0;
+  const std::string digits = name.substr(at + 5);
+  if (digits.empty() || digits.size() > 10) return 0;
+  long pid = 0;
+  for (char c : digits) {
+    if (c < '0' || c > '9') return 0;
+    pid = pid * 10 + (c - '0');
+  }
+  return pid;
+}
+
+// Our own PID counts as gone: this process is not writing while it cleans up (the file is from an
+// earlier process that had the same PID).
+bool process_alive(long pid) {
+  if (pid <= 0 || pid > 0x7fffffffL || pid == static_cast<long>(::getpid())) return false;
+  return ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
 }
 
 }  // namespace
@@ -116,6 +140,7 @@ Result<RunDirectory> RunDirectory::create(const std::string& path, bool force,
     }
     for (RunFile f : kAllFiles) fs::remove_all(d.file(f), ec);
     fs::remove_all(d.checkpoints_dir(), ec);
+    (void)d.remove_orphan_temp_files();
   }
   fs::create_directories(d.checkpoints_dir(), ec);
   if (ec) return Status::error("'" + path + "' cannot be created: " + ec.message());
@@ -193,6 +218,54 @@ Result<std::string> RunDirectory::latest_checkpoint() const {
   return p.string();
 }
 
+std::vector<std::string> RunDirectory::checkpoint_files() const {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(checkpoints_dir(), ec))
+    if (is_checkpoint_file(e.path()) && checkpoint_episode(e.path().string()) >= 0)
+      out.push_back(e.path().string());
+  std::sort(out.begin(), out.end(), [](const std::string& a, const std::string& b) {
+    return checkpoint_episode(a) > checkpoint_episode(b);
+  });
+  return out;
+}
+
+int64_t RunDirectory::checkpoint_episode(const std::string& path) {
+  const std::string name = fs::path(path).filename().string();
+  const std::string pre = "episode-", suf = ".ckpt";
+  if (name.size() <= pre.size() + suf.size() || name.rfind(pre, 0) != 0 ||
+      name.compare(name.size() - suf.size(), suf.size(), suf) != 0)
+    return -1;
+  const std::string digits = name.substr(pre.size(), name.size() - pre.size() - suf.size());
+  if (digits.size() > 18) return -1;
+  int64_t v = 0;
+  for (char c : digits) {
+    if (c < '0' || c > '9') return -1;
+    v = v * 10 + (c - '0');
+  }
+  return v;
+}
+
+Status RunDirectory::ensure_checkpoints_dir() const {
+  std::error_code ec;
+  fs::create_directories(checkpoints_dir(), ec);
+  if (ec) return Status::error("cannot create '" + checkpoints_dir() + "': " + ec.message());
+  return Status();
+}
+
+std::vector<std::string> RunDirectory::remove_orphan_temp_files() const {
+  std::vector<std::string> removed;
+  for (const std::string& d : {path_, checkpoints_dir()}) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(d, ec)) {
+      const long pid = temp_file_pid(e.path().filename().string());
+      if (pid == 0 || process_alive(pid) || !e.is_regular_file(ec)) continue;
+      if (fs::remove(e.path(), ec)) removed.push_back(e.path().string());
+    }
+  }
+  return removed;
+}
+
 Result<StateDict> RunDirectory::read_latest_checkpoint(std::string* path) const {
   auto latest = latest_checkpoint();
   if (!latest.ok()) return latest.status();
@@ -207,10 +280,21 @@ Status RunDirectory::commit_checkpoint(const std::string& path) const {
   std::vector<fs::path> ckpts;
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec))
-    if (is_checkpoint_file(e.path())) ckpts.push_back(e.path());
+    if (is_checkpoint_file(e.path()) && checkpoint_episode(e.path().string()) >= 0)
+      ckpts.push_back(e.path());
   if (ec) return Status::error("cannot list '" + dir.string() + "': " + ec.message());
-  std::sort(ckpts.begin(), ckpts.end());
-  for (size_t i = 0; i + kKeepCheckpoints < ckpts.size(); ++i) fs::remove(ckpts[i], ec);
+  // Files past the committed one are stale (a resume fell back behind them): removed, so that
+  // the kept ones are the committed checkpoint and the newest before it.
+  const int64_t at = checkpoint_episode(path);
+  std::vector<fs::path> kept;
+  for (const fs::path& p : ckpts) {
+    if (checkpoint_episode(p.string()) > at)
+      fs::remove(p, ec);
+    else
+      kept.push_back(p);
+  }
+  std::sort(kept.begin(), kept.end());
+  for (size_t i = 0; i + kKeepCheckpoints < kept.size(); ++i) fs::remove(kept[i], ec);
   return Status();
 }
 

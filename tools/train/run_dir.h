@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "base/state_dict.h"
 #include "base/status.h"
@@ -78,10 +79,22 @@ class RunDirectory {
   std::string checkpoint_path(int64_t episodes_done) const;
   // The newest checkpoint (named by checkpoints/LATEST); an error when there is none yet.
   Result<std::string> latest_checkpoint() const;
+  // Every checkpoint file in checkpoints/ (episode-NNNNNN.ckpt), newest (most episodes) first;
+  // empty when there is none or checkpoints/ is missing. What resume falls back along.
+  std::vector<std::string> checkpoint_files() const;
+  // The schedule episodes a checkpoint_path() file name records (-1 for another name).
+  static int64_t checkpoint_episode(const std::string& path);
+  // Makes checkpoints/ again when it is missing (e.g. removed by hand before a resume).
+  Status ensure_checkpoints_dir() const;
+  // Removes the temp files of atomic writes (".NAME.tmp.PID" in the run directory and in
+  // checkpoints/) whose writer PID is no longer running: what a kill during a write leaves.
+  // Returns the removed paths.
+  std::vector<std::string> remove_orphan_temp_files() const;
   // Reads the newest checkpoint (checksums verified); `path` receives its file.
   Result<StateDict> read_latest_checkpoint(std::string* path = nullptr) const;
   // After the checkpoint file `path` (checkpoint_path) was written: LATEST names it and only
-  // the kKeepCheckpoints newest checkpoints stay.
+  // the kKeepCheckpoints newest checkpoints up to it stay (newer ones, which a resume fell back
+  // behind, are removed).
   Status commit_checkpoint(const std::string& path) const;
 
   // Atomic writes of the layout's files.

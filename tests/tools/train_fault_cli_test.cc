@@ -1,0 +1,204 @@
+// `marlflow train` and `eval` as the real binary under faults (issue 13): the newest checkpoint
+// missing, corrupt or holding NaN weights (resume falls back to the newest valid one, eval
+// refuses), the checkpoints folder removed and an orphan temp file of a killed checkpoint write. Every resumed run must end with the uninterrupted run's
+// metrics.csv, byte for byte.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "tests/tools/cli_process.h"
+#include "tests/tools/read_file.h"
+#include "tools/train/checkpoint.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using mf::testing::CliOutcome;
+using mf::testing::read_file;
+
+std::string pipeline(const std::string& name) {
+  return std::string(MF_SOURCE_DIR) + "/pipelines/" + name;
+}
+
+bool has(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+// The temp files of atomic writes (".NAME.tmp.PID") anywhere in a run directory.
+std::vector<std::string> temp_files(const fs::path& run) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(run))
+    if (e.path().filename().string().find(".tmp.") != std::string::npos)
+      out.push_back(e.path().string());
+  return out;
+}
+
+class TrainFaultCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    tmp_ = fs::temp_directory_path() /
+           ("mf_train_fault_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  void TearDown() override { fs::remove_all(tmp_); }
+
+  CliOutcome marlflow(const std::vector<std::string>& args) {
+    return mf::testing::run_marlflow(args, tmp_ / ("run_" + std::to_string(runs_++)));
+  }
+  // The 4-episode MAPPO smoke run, without evaluation, with extra arguments.
+  CliOutcome train(const std::string& out, const std::vector<std::string>& extra) {
+    std::vector<std::string> a = {"train",    pipeline("mappo_smoke.json"), "--out", out, "--quiet",
+                                  "--no-eval"};
+    a.insert(a.end(), extra.begin(), extra.end());
+    return marlflow(a);
+  }
+  // metrics.csv of the uninterrupted run (computed once per test).
+  std::string full_metrics() {
+    if (full_.empty()) {
+      const std::string d = dir("full");
+      CliOutcome r = train(d, {"--checkpoint-every", "1"});
+      EXPECT_EQ(r.code, 0) << r.err;
+      full_ = read_file(fs::path(d) / "metrics.csv");
+    }
+    return full_;
+  }
+  // A run halted after 3 of 4 episodes with a checkpoint after every one (1 and 2 kept... the
+  // newest two: episode-000001 and episode-000002).
+  fs::path halted(const std::string& name, const std::string& every = "1") {
+    const std::string d = dir(name);
+    CliOutcome r = train(d, {"--checkpoint-every", every, "--halt-after-episode", "3"});
+    EXPECT_EQ(r.code, 75) << r.err;
+    return d;
+  }
+  std::string dir(const std::string& name) const { return (tmp_ / name).string(); }
+
+  fs::path tmp_;
+  int runs_ = 0;
+  std::string full_;
+};
+
+fs::path ckpt(const fs::path& run, int episode) {
+  char b[32];
+  std::snprintf(b, sizeof b, "episode-%06d.ckpt", episode);
+  return run / "checkpoints" / b;
+}
+
+// Row 8 and item 5: the newest checkpoint missing or corrupt, an older one intact: resume says
+// so, falls back to the older one (never to episode 0) and ends with the uninterrupted numbers.
+TEST_F(TrainFaultCli, ResumeFallsBackPastAMissingOrCorruptNewestCheckpoint) {
+  const std::string full = full_metrics();
+  {
+    const fs::path run = halted("deleted");
+    fs::remove(ckpt(run, 2));
+    CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(has(r.err, "names " + ckpt(run, 2).string() + ", which is missing")) << r.err;
+    EXPECT_TRUE(has(r.err, "falling back to " + ckpt(run, 1).string() + " (episode 1)")) << r.err;
+    EXPECT_EQ(read_file(run / "metrics.csv"), full);
+  }
+  {
+    const fs::path run = halted("corrupt");
+    std::string bytes = read_file(ckpt(run, 2));
+    ASSERT_GT(bytes.size(), 1000u);
+    bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x04);
+    std::ofstream(ckpt(run, 2), std::ios::binary | std::ios::trunc) << bytes;
+    CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(has(r.err, ckpt(run, 2).string() + "': checksum mismatch")) << r.err;
+    EXPECT_TRUE(has(r.err, "falling back to " + ckpt(run, 1).string())) << r.err;
+    EXPECT_EQ(read_file(run / "metrics.csv"), full);
+    EXPECT_EQ(read_file(run / "checkpoints" / "LATEST"), "episode-000004.ckpt\n");
+  }
+  {
+    // metrics.csv shorter than the newest checkpoint records (rows lost): the older checkpoint,
+    // whose rows are all there, is the one resumed from; metrics.csv is not cut below it.
+    const fs::path run = halted("short_csv");
+    auto newest = mf::train::read_checkpoint(ckpt(run, 2).string());
+    ASSERT_TRUE(newest.ok()) << newest.status().message();
+    const int64_t bytes = newest.value().ints.at("run.metrics_csv_bytes");
+    fs::resize_file(run / "metrics.csv", static_cast<uintmax_t>(bytes - 1));
+    CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(has(r.err, "is shorter than it records")) << r.err;
+    EXPECT_TRUE(has(r.err, "falling back to " + ckpt(run, 1).string())) << r.err;
+    EXPECT_EQ(read_file(run / "metrics.csv"), full);
+  }
+}
+
+// Row 10: NaN weights in a checkpoint whose checksums are valid. `eval` refuses it naming the
+// file and the tensor; resume falls back past it.
+TEST_F(TrainFaultCli, NanWeightsInACheckpointAreRefusedByEvalAndSkippedByResume) {
+  const std::string full = full_metrics();
+  const fs::path run = halted("nan");
+  auto state = mf::train::read_checkpoint(ckpt(run, 2).string());
+  ASSERT_TRUE(state.ok()) << state.status().message();
+  std::string poisoned;
+  for (auto& [name, t] : state.value().tensors)
+    if (name.rfind("resources.actor.", 0) == 0 && t.dtype() == mf::DType::kF32 && t.numel() > 3) {
+      t.f32()[3] = std::numeric_limits<float>::quiet_NaN();
+      poisoned = name;
+      break;
+    }
+  ASSERT_FALSE(poisoned.empty());
+  ASSERT_TRUE(mf::train::write_checkpoint(ckpt(run, 2).string(), state.value()).ok());
+
+  CliOutcome ev = marlflow({"eval", run.string(), "--episodes", "2"});
+  EXPECT_NE(ev.code, 0) << ev.out;
+  EXPECT_TRUE(has(ev.err, ckpt(run, 2).string())) << ev.err;
+  EXPECT_TRUE(has(ev.err, "tensor '" + poisoned + "' holds a non-finite value (nan at element 3)"))
+      << ev.err;
+  EXPECT_FALSE(fs::exists(run / "eval.csv"));
+
+  CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(has(r.err, "tensor '" + poisoned + "' holds a non-finite value")) << r.err;
+  EXPECT_TRUE(has(r.err, "falling back to " + ckpt(run, 1).string())) << r.err;
+  EXPECT_EQ(read_file(run / "metrics.csv"), full);
+}
+
+// Row 9: the checkpoints folder removed, then --resume: no state is left, so the run starts
+// over from episode 0 (saying so), makes checkpoints/ again and ends with the uninterrupted
+// numbers instead of cutting metrics.csv and failing on the first checkpoint write.
+TEST_F(TrainFaultCli, ResumeWithoutTheCheckpointsFolderStartsOverAndEndsExact) {
+  const std::string full = full_metrics();
+  const fs::path run = halted("no_ckpts", "2");
+  fs::remove_all(run / "checkpoints");
+  CliOutcome r = marlflow(
+      {"train", "--resume", run.string(), "--quiet", "--no-eval", "--checkpoint-every", "1"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(has(r.err, "checkpoints/ was missing")) << r.err;
+  EXPECT_EQ(read_file(run / "metrics.csv"), full);
+  EXPECT_EQ(read_file(run / "checkpoints" / "LATEST"), "episode-000004.ckpt\n");
+  // Every checkpoint refused: nothing to fall back to, so resume refuses (it does not start
+  // over silently) naming the checkpoints.
+  const fs::path bad = halted("all_bad");
+  for (int e : {1, 2}) std::ofstream(ckpt(bad, e), std::ios::binary | std::ios::trunc) << "x";
+  CliOutcome refused = marlflow({"train", "--resume", bad.string(), "--quiet", "--no-eval"});
+  EXPECT_EQ(refused.code, 1);
+  EXPECT_TRUE(has(refused.err, ckpt(bad, 1).string() + "': truncated")) << refused.err;
+  EXPECT_TRUE(has(refused.err, "no usable checkpoint")) << refused.err;
+}
+
+// Row 14: a kill during a checkpoint write leaves ".episode-NNNNNN.ckpt.tmp.PID" (the writer's
+// PID); the resume removes it, saying so, and nothing of the kind is left at the end.
+TEST_F(TrainFaultCli, ResumeRemovesTheOrphanTempFileOfAKilledCheckpointWrite) {
+  const fs::path run = halted("orphan");
+  const fs::path orphan = run / "checkpoints" / ".episode-000003.ckpt.tmp.2147483647";
+  std::ofstream(orphan, std::ios::binary) << "the first half of a checkpoint";
+  const fs::path orphan2 = run / ".manifest.json.tmp.2147483647";
+  std::ofstream(orphan2, std::ios::binary) << "{";
+  CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(has(r.err, "removed " + orphan.string())) << r.err;
+  EXPECT_FALSE(fs::exists(orphan));
+  EXPECT_FALSE(fs::exists(orphan2));
+  EXPECT_TRUE(temp_files(run).empty());
+}
+
+}  // namespace
