@@ -1,6 +1,7 @@
 // `marlflow train` and `eval` as the real binary under faults (issue 13): the newest checkpoint
 // missing, corrupt or holding NaN weights (resume falls back to the newest valid one, eval
-// refuses), the checkpoints folder removed and an orphan temp file of a killed checkpoint write. Every resumed run must end with the uninterrupted run's
+// refuses), the checkpoints folder removed, an orphan temp file of a killed checkpoint write and
+// a full disk under metrics.csv. Every resumed run must end with the uninterrupted run's
 // metrics.csv, byte for byte.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -199,6 +200,21 @@ TEST_F(TrainFaultCli, ResumeRemovesTheOrphanTempFileOfAKilledCheckpointWrite) {
   EXPECT_FALSE(fs::exists(orphan));
   EXPECT_FALSE(fs::exists(orphan2));
   EXPECT_TRUE(temp_files(run).empty());
+}
+
+// Row 16 (part): a full disk under metrics.csv (here /dev/full) says why the write failed.
+TEST_F(TrainFaultCli, AFullDiskUnderMetricsCsvNamesTheReason) {
+  ASSERT_TRUE(fs::exists("/dev/full"));
+  const fs::path run = halted("full_disk", "2");
+  fs::remove(run / "checkpoints" / "episode-000002.ckpt");
+  fs::remove(run / "checkpoints" / "LATEST");
+  fs::remove(run / "metrics.csv");
+  fs::create_symlink("/dev/full", run / "metrics.csv");
+  CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_TRUE(has(
+      r.err, "failed writing '" + (run / "metrics.csv").string() + "': No space left on device"))
+      << r.err;
 }
 
 }  // namespace

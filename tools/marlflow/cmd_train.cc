@@ -7,10 +7,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -433,15 +435,18 @@ class MetricsCsv {
  public:
   MetricsCsv(std::string path, int64_t bytes) : path_(std::move(path)), bytes_(bytes) {
     file_ = std::fopen(path_.c_str(), bytes_ > 0 ? "ab" : "wb");
-    if (file_ == nullptr) fail("cannot write '" + path_ + "'");
+    if (file_ == nullptr) fail("cannot write '" + path_ + "': " + std::strerror(errno));
   }
   ~MetricsCsv() { close(); }
   MetricsCsv(const MetricsCsv&) = delete;
   MetricsCsv& operator=(const MetricsCsv&) = delete;
   void write(const std::string& text) {
     if (text.empty()) return;
+    errno = 0;
     if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fflush(file_) != 0)
-      fail("failed writing '" + path_ + "'");
+      fail("failed writing '" + path_ +
+           "': " + (errno != 0 ? std::strerror(errno) : "short write") +
+           "; the run stays resumable from its last checkpoint (--resume)");
     bytes_ += static_cast<int64_t>(text.size());
   }
   // The rows of `log` (one episode's), as CSV lines.
