@@ -1,14 +1,20 @@
 // `marlflow train` and `eval` as the real binary under faults (issue 13): the newest checkpoint
 // missing, corrupt or holding NaN weights (resume falls back to the newest valid one, eval
-// refuses), the checkpoints folder removed, an orphan temp file of a killed checkpoint write and
+// refuses), the checkpoints folder removed, an orphan temp file of a killed checkpoint write,
+// SIGINT / SIGTERM (a checkpoint after the current episode, exit 128 + signal, resume exact) and
 // a full disk under metrics.csv. Every resumed run must end with the uninterrupted run's
 // metrics.csv, byte for byte.
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "tests/tools/cli_process.h"
@@ -27,6 +33,12 @@ std::string pipeline(const std::string& name) {
 
 bool has(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;
+}
+
+size_t lines(const std::string& text) {
+  size_t n = 0;
+  for (char c : text) n += c == '\n';
+  return n;
 }
 
 // The temp files of atomic writes (".NAME.tmp.PID") anywhere in a run directory.
@@ -215,6 +227,77 @@ TEST_F(TrainFaultCli, AFullDiskUnderMetricsCsvNamesTheReason) {
   EXPECT_TRUE(has(
       r.err, "failed writing '" + (run / "metrics.csv").string() + "': No space left on device"))
       << r.err;
+}
+
+// Row 13 and item 4: SIGINT / SIGTERM finish the current schedule episode, write its checkpoint
+// (also off the --checkpoint-every boundary), exit with 128 + signal saying "interrupted", leave
+// no temp file, and --resume ends with the numbers of an uninterrupted run.
+TEST_F(TrainFaultCli, SigintAndSigtermCheckpointTheEpisodeAndResumeExactly) {
+  const std::vector<std::string> common = {"train",
+                                           pipeline("mappo_smoke.json"),
+                                           "--set",
+                                           "schedule.episodes=150",
+                                           "--checkpoint-every",
+                                           "1000",
+                                           "--quiet",
+                                           "--no-eval"};
+  std::vector<std::string> a = common;
+  a.insert(a.end(), {"--out", dir("full150")});
+  CliOutcome full = marlflow(a);
+  ASSERT_EQ(full.code, 0) << full.err;
+  const std::string expected = read_file(fs::path(dir("full150")) / "metrics.csv");
+
+  for (const int sig : {SIGINT, SIGTERM}) {
+    const fs::path run = dir(std::string("sig") + std::to_string(sig));
+    std::vector<std::string> b = common;
+    b.insert(b.end(), {"--out", run.string()});
+    const fs::path err_file = tmp_ / ("sig_err_" + std::to_string(sig));
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const int fd = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (fd >= 0) ::dup2(fd, 2);
+      std::vector<char*> argv;
+      const std::string bin = MF_MARLFLOW_BIN;
+      argv.push_back(const_cast<char*>(bin.c_str()));
+      for (const auto& x : b) argv.push_back(const_cast<char*>(x.c_str()));
+      argv.push_back(nullptr);
+      ::setenv("MARLFLOW_PLUGIN_PATH", MF_ALGO_PLUGIN_DIR, 1);
+      ::execv(bin.c_str(), argv.data());
+      ::_exit(127);
+    }
+    // Signalled once the first episode's rows are in metrics.csv (the handler is set by then).
+    const fs::path csv = run / "metrics.csv";
+    const auto t0 = std::chrono::steady_clock::now();
+    while (lines(read_file(csv)) < 2 &&
+           std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    ASSERT_GE(lines(read_file(csv)), 2u);
+    ::kill(pid, sig);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    const std::string err = read_file(err_file);
+    ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status) << ": " << err;
+    EXPECT_EQ(WEXITSTATUS(status), 128 + sig) << err;
+    EXPECT_TRUE(has(err, std::string("interrupted by ") + (sig == SIGINT ? "SIGINT" : "SIGTERM")))
+        << err;
+    EXPECT_TRUE(has(err, "marlflow train --resume " + run.string())) << err;
+    EXPECT_FALSE(fs::exists(run / "summary.json"));
+    EXPECT_TRUE(temp_files(run).empty());
+    // The checkpoint covers every row written: the episode finished, nothing is redone.
+    auto latest = mf::train::read_checkpoint(
+        (run / "checkpoints" / read_file(run / "checkpoints" / "LATEST").substr(0, 19)).string());
+    ASSERT_TRUE(latest.ok()) << latest.status().message();
+    EXPECT_EQ(latest.value().ints.at("run.metrics_csv_bytes"),
+              static_cast<int64_t>(fs::file_size(csv)));
+    const int64_t at = latest.value().ints.at("session.next_episode");
+    EXPECT_GE(at, 1);
+    EXPECT_LT(at, 150);
+    EXPECT_EQ(static_cast<int64_t>(lines(read_file(csv))), 1 + 8 * at);  // 8 envs per episode
+
+    CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(read_file(csv), expected);
+  }
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 // marlflow train --resume RUN_DIR [--threads T]
 // Runs the schedule one schedule episode at a time through mf::train::TrainSession, writes the run
 // directory (mf::train::RunDirectory; layout in docs/cli.md) and evaluates at the end.
+#include <signal.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -59,6 +61,40 @@ using train::RunFile;
 using train::TrainSession;
 
 constexpr int kHaltExitCode = 75;  // --halt-after-episode (tests): a simulated kill
+
+// SIGINT / SIGTERM: the handler only records the signal; the schedule loop looks at it between
+// schedule episodes, checkpoints and exits with 128 + signal (130 / 143: "interrupted").
+volatile std::sig_atomic_t g_stop_signal = 0;
+
+extern "C" void record_stop_signal(int sig) {
+  g_stop_signal = sig;
+}
+
+// Installs the handler for the life of a training process. SA_RESETHAND: a second signal has
+// the default effect (the process ends at once; --resume continues from the last checkpoint).
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal = 0;
+    struct sigaction sa {};
+    sa.sa_handler = record_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESTART | SA_RESETHAND;
+    ::sigaction(SIGINT, &sa, &old_int_);
+    ::sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    ::sigaction(SIGINT, &old_int_, nullptr);
+    ::sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+  static int pending() { return static_cast<int>(g_stop_signal); }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
 
 struct TrainArgs {
   std::shared_ptr<PipelineArgs> pipeline = std::make_shared<PipelineArgs>();
@@ -588,8 +624,17 @@ class TrainRun {
         std::cerr << "halted after episode " << args_.halt_after << " (--halt-after-episode)\n";
         throw Exit{kHaltExitCode};
       }
-      if (session.next_episode() % every_ == 0 || session.done()) checkpoint(csv.bytes());
+      const bool due = session.next_episode() % every_ == 0 || session.done();
+      if (due) checkpoint(csv.bytes());
+      if (StopSignals::pending() != 0) {
+        if (!due) checkpoint(csv.bytes());
+        csv.close();
+        progress.interrupt();
+        stop_interrupted();
+      }
     }
+    // A signal during the last episode: its checkpoint is written, the final evaluation is not.
+    if (StopSignals::pending() != 0) stop_interrupted();
   }
 
   // summary.json (and eval.csv through the final evaluation).
@@ -636,6 +681,16 @@ class TrainRun {
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
     // finds what ran.
     check(dir_.write_json(RunFile::kFinalPipeline, ojson(final_->canonical)));
+  }
+
+  [[noreturn]] void stop_interrupted() {
+    const int sig = StopSignals::pending();
+    std::cerr << "interrupted by " << (sig == SIGINT ? "SIGINT" : "SIGTERM")
+              << " after schedule episode " << session_->next_episode() << "/"
+              << session_->total_episodes() << ": checkpoint "
+              << dir_.checkpoint_path(session_->next_episode())
+              << " written; continue with: marlflow train --resume " << dir_.path() << "\n";
+    throw Exit{128 + sig};
   }
 
   void checkpoint(int64_t csv_bytes) {
@@ -697,6 +752,7 @@ void run_train(const TrainArgs& args) {
       plan_swaps(rs.pipeline, rs.swaps, PluginLoader::global());
   const std::string hash = train::pipeline_hash(rs.pipeline->canonical);
   if (!resuming) make_run_directory(args, hash, rs);
+  StopSignals signals;
   TrainRun run(args, rs, final_pipeline, wall0);
   const int64_t csv_bytes = resuming ? run.resume_from_checkpoint() : 0;
   run.train(csv_bytes);
