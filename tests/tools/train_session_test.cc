@@ -298,6 +298,73 @@ TEST(Checkpoint, RefusesNonFiniteTensorsNamingTheFileAndTheTensor) {
   EXPECT_EQ(train::describe_non_finite(Tensor(DType::kI32, Shape{4})), "");
 }
 
+// Sets element 0 of every f32 tensor of resource `res` whose name starts with `prefix` to NaN.
+void poison(TrainSession& s, const std::string& res, const std::string& prefix) {
+  Resource* r = s.runtime().resource(res);
+  ASSERT_NE(r, nullptr);
+  StateDict d;
+  ASSERT_TRUE(r->save_state(d).ok());
+  int n = 0;
+  for (auto& [name, t] : d.tensors)
+    if (name.rfind(prefix, 0) == 0 && t.dtype() == DType::kF32 && t.numel() > 0) {
+      t.f32()[0] = std::numeric_limits<float>::quiet_NaN();
+      ++n;
+    }
+  ASSERT_GT(n, 0) << res << " has no f32 tensor " << prefix;
+  ASSERT_TRUE(r->load_state(d).ok());
+}
+
+// Item 3 / row 10 of issue 13: non-finite values stop run_episode at once, naming node, port or
+// tensor and tick. NaN actor weights: the act node's output in the first step tick. A NaN in
+// the actor's optimiser state: the actor's tensors after the update by update_actor (the losses
+// of that update are still finite). Without the check both episodes "succeed".
+TEST(TrainSession, NonFiniteValuesStopTheEpisodeNamingNodeTensorAndTick) {
+  const std::vector<std::string> one_step = {"resources.actor.params.epochs=1",
+                                             "resources.actor.params.minibatches=1"};
+  {
+    auto s = session_of("mappo_smoke.json", 1, one_step);
+    ASSERT_NE(s, nullptr);
+    ASSERT_TRUE(s->run_episode().ok());
+    const int64_t ticks = s->runtime().ticks();
+    poison(*s, "actor", "params/");
+    Status st = s->run_episode();
+    ASSERT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("numerical fault: node 'act' of graph 'step' output '"),
+              std::string::npos)
+        << st.message();
+    EXPECT_NE(st.message().find("holds nan at element "), std::string::npos) << st.message();
+    // curriculum, reset, then the first step tick.
+    EXPECT_NE(st.message().find("at tick " + std::to_string(ticks + 2) +
+                                " (schedule episode 1, graph 'step' step 0)"),
+              std::string::npos)
+        << st.message();
+    EXPECT_EQ(s->next_episode(), 1);  // the faulty episode does not count
+  }
+  {
+    auto s = session_of("mappo_smoke.json", 1, one_step);
+    ASSERT_NE(s, nullptr);
+    poison(*s, "actor", "opt/m/");
+    Status st = s->run_episode();
+    ASSERT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("numerical fault: resource 'actor' tensor '"), std::string::npos)
+        << st.message();
+    EXPECT_NE(st.message().find("after an update by node 'update_actor' at tick "),
+              std::string::npos)
+        << st.message();
+    EXPECT_NE(st.message().find("graph 'update' step 0"), std::string::npos) << st.message();
+  }
+  // The same faults pass silently without the check: what it protects against.
+  LoadResult r = load_shipped("mappo_smoke.json", one_step);
+  ASSERT_TRUE(r.ok());
+  train::SessionOptions off;
+  off.threads = 1;
+  off.check_finite = false;
+  auto unchecked = TrainSession::create(r.pipeline, off);
+  ASSERT_TRUE(unchecked.ok());
+  poison(*unchecked.value(), "actor", "opt/m/");
+  EXPECT_TRUE(unchecked.value()->run_episode().ok());
+}
+
 // The graph-level swap: IPPO trains two episodes, swaps to MAPPO at the boundary (the actor's
 // weights carried bit for bit, the critic rebuilt), and trains on.
 TEST(TrainSessionSwap, IppoToMappoKeepsTheActorBitwiseAndRebuildsTheCritic) {

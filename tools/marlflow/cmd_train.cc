@@ -614,7 +614,15 @@ class TrainRun {
         progress.interrupt();
         apply_swap(rs_.swaps[next_swap_++], true);
       }
-      check(session.run_episode());
+      if (Status st = session.run_episode(); !st.ok()) {
+        // E.g. a numerical fault: nothing of this episode is written, the checkpoints stay.
+        csv.close();
+        progress.interrupt();
+        auto latest = dir_.latest_checkpoint();
+        fail(st.message() + (latest.ok()
+                                 ? "\nthe last good checkpoint, " + latest.value() + ", is kept"
+                                 : "\nno checkpoint was written yet"));
+      }
       csv.write_rows(*log_);
       progress.update(session, log_, session.done());
       log_->clear();

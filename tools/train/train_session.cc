@@ -1,6 +1,7 @@
 #include "tools/train/train_session.h"
 
 #include <chrono>
+#include <cmath>
 #include <map>
 
 #include "graph/report.h"
@@ -17,9 +18,79 @@ Result<std::unique_ptr<TrainSession>> TrainSession::create(std::shared_ptr<const
   auto rt = Runtime::create(pipeline, ro);
   if (!rt.ok()) return rt.status();
   std::unique_ptr<TrainSession> s(new TrainSession());
+  s->check_finite_ = options.check_finite;
+  const PipelineSchedule& sched = pipeline->schedule;
+  s->writes_.resize(pipeline->graphs.size());
+  for (const auto& e : sched.episode)
+    if (e.repeat == 1) s->writes_[static_cast<size_t>(e.graph)].update = true;
+  for (const auto& every : sched.every)
+    for (const auto& e : every.run) s->writes_[static_cast<size_t>(e.graph)].update = true;
+  for (size_t g = 0; g < pipeline->graphs.size(); ++g) {
+    GraphWrites& w = s->writes_[g];
+    for (const NodeSpec& n : pipeline->graphs[g].nodes)
+      for (size_t r = 0; r < n.resources.size() && r < n.contract().resources.size(); ++r) {
+        if (n.contract().resources[r].access != Access::kWrite || n.resources[r] < 0) continue;
+        bool seen = false;
+        for (const auto& [ri, node] : w.resources) seen = seen || ri == n.resources[r];
+        if (!seen) w.resources.emplace_back(n.resources[r], n.id);
+      }
+  }
   s->pipeline_ = std::move(pipeline);
   s->runtime_ = std::move(rt.value());
   return s;
+}
+
+namespace {
+
+// "nan" / "inf" / "-inf" of a non-finite value.
+std::string non_finite_name(double v) {
+  return std::isnan(v) ? "nan" : v > 0 ? "inf" : "-inf";
+}
+
+}  // namespace
+
+Status TrainSession::check_finite_after(int graph, int64_t step) const {
+  const GraphInstance& gi = runtime_->graph(graph);
+  const GraphSpec& spec = gi.spec();
+  const int64_t tick = runtime_->ticks() - 1;
+  auto where = [&]() {
+    return " at tick " + std::to_string(tick) + " (schedule episode " + std::to_string(next_) +
+           ", graph '" + spec.name + "' step " + std::to_string(step) + ")";
+  };
+  for (size_t n = 0; n < gi.size(); ++n) {
+    const std::vector<Value>& outs = gi.outputs(static_cast<int>(n));
+    for (size_t o = 0; o < outs.size(); ++o) {
+      const Value& v = outs[o];
+      std::string bad;
+      if (v.kind == ValueKind::kTensor) {
+        bad = describe_non_finite(v.tensor);
+      } else if (v.kind == ValueKind::kScalar && !std::isfinite(v.scalar)) {
+        bad = non_finite_name(v.scalar);
+      }
+      if (bad.empty()) continue;
+      const NodeSpec& node = spec.nodes[n];
+      const std::string port =
+          o < node.contract().outputs.size() ? node.contract().outputs[o].name : std::to_string(o);
+      return Status::error("numerical fault: node '" + node.id + "' of graph '" + spec.name +
+                           "' output '" + port + "' holds " + bad + where());
+    }
+  }
+  const GraphWrites& w = writes_[static_cast<size_t>(graph)];
+  if (!w.update) return Status();
+  for (const auto& [ri, node] : w.resources) {
+    const std::string& name = pipeline_->resources[static_cast<size_t>(ri)].name;
+    const Resource* r = runtime_->resource(name);
+    if (r == nullptr) continue;
+    StateDict d;
+    MF_RETURN_IF_ERROR(r->save_state(d));
+    for (const auto& [tensor, t] : d.tensors) {
+      const std::string bad = describe_non_finite(t);
+      if (bad.empty()) continue;
+      return Status::error("numerical fault: resource '" + name + "' tensor '" + tensor +
+                           "' holds " + bad + " after an update by node '" + node + "'" + where());
+    }
+  }
+  return Status();
 }
 
 int64_t TrainSession::total_episodes() const {
@@ -31,7 +102,10 @@ Status TrainSession::run_episode() {
     return Status::error("the schedule is finished (" + std::to_string(total_episodes()) +
                          " episodes)");
   const auto t0 = std::chrono::steady_clock::now();
-  Status st = runtime_->run_episode(next_);
+  Status st = check_finite_
+                  ? runtime_->run_episode(
+                        next_, [this](int g, int64_t step) { return check_finite_after(g, step); })
+                  : runtime_->run_episode(next_);
   train_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!st.ok()) return st.with_prefix("schedule episode " + std::to_string(next_));
   ++next_;

@@ -32,6 +32,12 @@ struct Counters {
 struct SessionOptions {
   std::optional<int> threads;  // overrides the pipeline's
   ExecutorKind executor = ExecutorKind::kTbb;
+  // Numerical faults stop run_episode at once: after every tick, a NaN or an infinity in any
+  // node's f32 tensor or f64 scalar output (observations, actions, losses, gradient norms ...);
+  // after every tick of an update graph (one the schedule runs once per episode or every K
+  // episodes), in the f32 state of every resource its nodes write (the parameters). The error
+  // names the graph, node and port or resource and tensor, the tick and the element. Read only.
+  bool check_finite = true;
 };
 
 class TrainSession {
@@ -63,6 +69,15 @@ class TrainSession {
 
  private:
   TrainSession() = default;
+  // The finiteness check after a tick of graph g (SessionOptions::check_finite).
+  Status check_finite_after(int graph, int64_t step) const;
+  // Per graph: whether it is an update graph, and the resources its nodes write (index, node).
+  struct GraphWrites {
+    bool update = false;
+    std::vector<std::pair<int, std::string>> resources;
+  };
+  std::vector<GraphWrites> writes_;
+  bool check_finite_ = true;
   std::shared_ptr<const Pipeline> pipeline_;
   std::unique_ptr<Runtime> runtime_;
   int64_t next_ = 0;
