@@ -7,8 +7,10 @@
 #include <unistd.h>
 #include <xxhash.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -259,6 +261,108 @@ TEST(Checkpoint, RefusesTruncationCorruptionAndAnotherVersionNamingTheFile) {
   auto s2 = session_of("mappo_smoke.json");
   ASSERT_NE(s2, nullptr);
   EXPECT_FALSE(s2->load_checkpoint((tmp.path / "flipped.ckpt").string()).ok());
+}
+
+// Row 10 of issue 13: a checkpoint whose checksums are valid but whose weights hold a NaN or an
+// infinity is refused, naming the file and the tensor; a NaN scalar (a bit pattern) still loads.
+TEST(Checkpoint, RefusesNonFiniteTensorsNamingTheFileAndTheTensor) {
+  TempDir tmp;
+  for (const float bad :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+        -std::numeric_limits<float>::infinity()}) {
+    StateDict d;
+    Tensor w(DType::kF32, Shape{2, 3});
+    for (int i = 0; i < 6; ++i) w.f32()[i] = 0.5f;
+    w.f32()[4] = bad;
+    d.tensors["resources.actor.w0"] = w;
+    d.tensors["resources.actor.b0"] = Tensor(DType::kF32, Shape{3});
+    const std::string path = (tmp.path / "nan.ckpt").string();
+    ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+    auto r = train::read_checkpoint(path);
+    ASSERT_FALSE(r.ok());
+    const std::string m = r.status().message();
+    EXPECT_NE(m.find(path), std::string::npos) << m;
+    EXPECT_NE(m.find("tensor 'resources.actor.w0' holds a non-finite value"), std::string::npos)
+        << m;
+    EXPECT_NE(m.find(" at element 4"), std::string::npos) << m;
+    // The session refuses it too.
+    auto s = session_of("mappo_smoke.json");
+    ASSERT_NE(s, nullptr);
+    EXPECT_FALSE(s->load_checkpoint(path).ok());
+  }
+  Tensor t(DType::kF32, Shape{3});
+  t.f32()[0] = 1.0f;
+  t.f32()[1] = std::numeric_limits<float>::quiet_NaN();
+  t.f32()[2] = -2.0f;
+  EXPECT_EQ(train::describe_non_finite(t), "nan at element 1");
+  EXPECT_EQ(train::describe_non_finite(Tensor(DType::kI32, Shape{4})), "");
+}
+
+// Sets element 0 of every f32 tensor of resource `res` whose name starts with `prefix` to NaN.
+void poison(TrainSession& s, const std::string& res, const std::string& prefix) {
+  Resource* r = s.runtime().resource(res);
+  ASSERT_NE(r, nullptr);
+  StateDict d;
+  ASSERT_TRUE(r->save_state(d).ok());
+  int n = 0;
+  for (auto& [name, t] : d.tensors)
+    if (name.rfind(prefix, 0) == 0 && t.dtype() == DType::kF32 && t.numel() > 0) {
+      t.f32()[0] = std::numeric_limits<float>::quiet_NaN();
+      ++n;
+    }
+  ASSERT_GT(n, 0) << res << " has no f32 tensor " << prefix;
+  ASSERT_TRUE(r->load_state(d).ok());
+}
+
+// Item 3 / row 10 of issue 13: non-finite values stop run_episode at once, naming node, port or
+// tensor and tick. NaN actor weights: the act node's output in the first step tick. A NaN in
+// the actor's optimiser state: the actor's tensors after the update by update_actor (the losses
+// of that update are still finite). Without the check both episodes "succeed".
+TEST(TrainSession, NonFiniteValuesStopTheEpisodeNamingNodeTensorAndTick) {
+  const std::vector<std::string> one_step = {"resources.actor.params.epochs=1",
+                                             "resources.actor.params.minibatches=1"};
+  {
+    auto s = session_of("mappo_smoke.json", 1, one_step);
+    ASSERT_NE(s, nullptr);
+    ASSERT_TRUE(s->run_episode().ok());
+    const int64_t ticks = s->runtime().ticks();
+    poison(*s, "actor", "params/");
+    Status st = s->run_episode();
+    ASSERT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("numerical fault: node 'act' of graph 'step' output '"),
+              std::string::npos)
+        << st.message();
+    EXPECT_NE(st.message().find("holds nan at element "), std::string::npos) << st.message();
+    // curriculum, reset, then the first step tick.
+    EXPECT_NE(st.message().find("at tick " + std::to_string(ticks + 2) +
+                                " (schedule episode 1, graph 'step' step 0)"),
+              std::string::npos)
+        << st.message();
+    EXPECT_EQ(s->next_episode(), 1);  // the faulty episode does not count
+  }
+  {
+    auto s = session_of("mappo_smoke.json", 1, one_step);
+    ASSERT_NE(s, nullptr);
+    poison(*s, "actor", "opt/m/");
+    Status st = s->run_episode();
+    ASSERT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("numerical fault: resource 'actor' tensor '"), std::string::npos)
+        << st.message();
+    EXPECT_NE(st.message().find("after an update by node 'update_actor' at tick "),
+              std::string::npos)
+        << st.message();
+    EXPECT_NE(st.message().find("graph 'update' step 0"), std::string::npos) << st.message();
+  }
+  // The same faults pass silently without the check: what it protects against.
+  LoadResult r = load_shipped("mappo_smoke.json", one_step);
+  ASSERT_TRUE(r.ok());
+  train::SessionOptions off;
+  off.threads = 1;
+  off.check_finite = false;
+  auto unchecked = TrainSession::create(r.pipeline, off);
+  ASSERT_TRUE(unchecked.ok());
+  poison(*unchecked.value(), "actor", "opt/m/");
+  EXPECT_TRUE(unchecked.value()->run_episode().ok());
 }
 
 // The graph-level swap: IPPO trains two episodes, swaps to MAPPO at the boundary (the actor's

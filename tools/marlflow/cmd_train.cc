@@ -3,14 +3,18 @@
 // marlflow train --resume RUN_DIR [--threads T]
 // Runs the schedule one schedule episode at a time through mf::train::TrainSession, writes the run
 // directory (mf::train::RunDirectory; layout in docs/cli.md) and evaluates at the end.
+#include <signal.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -57,6 +61,40 @@ using train::RunFile;
 using train::TrainSession;
 
 constexpr int kHaltExitCode = 75;  // --halt-after-episode (tests): a simulated kill
+
+// SIGINT / SIGTERM: the handler only records the signal; the schedule loop looks at it between
+// schedule episodes, checkpoints and exits with 128 + signal (130 / 143: "interrupted").
+volatile std::sig_atomic_t g_stop_signal = 0;
+
+extern "C" void record_stop_signal(int sig) {
+  g_stop_signal = sig;
+}
+
+// Installs the handler for the life of a training process. SA_RESETHAND: a second signal has
+// the default effect (the process ends at once; --resume continues from the last checkpoint).
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal = 0;
+    struct sigaction sa {};
+    sa.sa_handler = record_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESTART | SA_RESETHAND;
+    ::sigaction(SIGINT, &sa, &old_int_);
+    ::sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    ::sigaction(SIGINT, &old_int_, nullptr);
+    ::sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+  static int pending() { return static_cast<int>(g_stop_signal); }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
 
 struct TrainArgs {
   std::shared_ptr<PipelineArgs> pipeline = std::make_shared<PipelineArgs>();
@@ -433,15 +471,18 @@ class MetricsCsv {
  public:
   MetricsCsv(std::string path, int64_t bytes) : path_(std::move(path)), bytes_(bytes) {
     file_ = std::fopen(path_.c_str(), bytes_ > 0 ? "ab" : "wb");
-    if (file_ == nullptr) fail("cannot write '" + path_ + "'");
+    if (file_ == nullptr) fail("cannot write '" + path_ + "': " + std::strerror(errno));
   }
   ~MetricsCsv() { close(); }
   MetricsCsv(const MetricsCsv&) = delete;
   MetricsCsv& operator=(const MetricsCsv&) = delete;
   void write(const std::string& text) {
     if (text.empty()) return;
+    errno = 0;
     if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fflush(file_) != 0)
-      fail("failed writing '" + path_ + "'");
+      fail("failed writing '" + path_ +
+           "': " + (errno != 0 ? std::strerror(errno) : "short write") +
+           "; the run stays resumable from its last checkpoint (--resume)");
     bytes_ += static_cast<int64_t>(text.size());
   }
   // The rows of `log` (one episode's), as CSV lines.
@@ -491,35 +532,72 @@ class TrainRun {
     every_ = every <= 0 ? std::max<int64_t>(1, pipeline.schedule.episodes / 10) : every;
   }
 
-  // Resume: the swaps before the newest checkpoint, its state, metrics.csv cut to its length.
-  // Returns metrics.csv's byte count to continue from (0: write from the start).
+  // Resume: the newest usable checkpoint (falling back past a missing, corrupt or non-finite
+  // one, or one metrics.csv is shorter than), the swaps before it, its state, metrics.csv cut to
+  // its length. Orphan temp files of a killed write go first. Returns metrics.csv's byte count
+  // to continue from (0: write from the start).
   int64_t resume_from_checkpoint() {
-    auto latest = dir_.latest_checkpoint();
-    if (!latest.ok()) {
-      if (!args_.quiet)
-        std::cerr << "resuming " << dir_.path() << ": no checkpoint yet, starting from episode 0\n";
+    for (const std::string& f : dir_.remove_orphan_temp_files())
+      std::cerr << "removed " << f << " (the temp file of a write that was killed)\n";
+    const std::string csv_path = dir_.file(RunFile::kMetrics);
+    const auto latest = dir_.latest_checkpoint();
+    const std::vector<std::string> files = dir_.checkpoint_files();
+    std::vector<std::string> skipped;  // "<file>: <why>"
+    if (!latest.ok() && fs::exists(fs::path(dir_.path()) / "checkpoints" / "LATEST"))
+      skipped.push_back(latest.status().message());
+    std::string chosen;
+    StateDict state;
+    int64_t csv_bytes = 0;
+    for (const std::string& f : files) {
+      auto read = train::read_checkpoint(f);
+      if (!read.ok()) {
+        skipped.push_back(read.status().message());
+        continue;
+      }
+      const auto it = read.value().ints.find("run.metrics_csv_bytes");
+      const int64_t need = it == read.value().ints.end() ? 0 : it->second;
+      std::error_code ec;
+      const auto have = fs::file_size(csv_path, ec);
+      if (ec || static_cast<int64_t>(have) < need) {
+        skipped.push_back("checkpoint '" + f + "': " + csv_path + " is shorter than it records (" +
+                          std::to_string(need) + " bytes)");
+        continue;
+      }
+      chosen = f;
+      state = std::move(read).value();
+      csv_bytes = need;
+      break;
+    }
+    for (const std::string& why : skipped) std::cerr << "warning: " << why << "\n";
+    if (chosen.empty() && !files.empty())
+      fail("no usable checkpoint in " + dir_.path() + "/checkpoints (every one is refused " +
+           "above); start over with --force");
+    const bool had_dir = fs::is_directory(fs::path(dir_.path()) / "checkpoints");
+    check(dir_.ensure_checkpoints_dir());
+    if (chosen.empty()) {
+      if (!had_dir || !skipped.empty() || !args_.quiet)
+        std::cerr << (had_dir ? "" : "warning: ") << "resuming " << dir_.path() << ": no checkpoint"
+                  << (had_dir ? " yet" : " (checkpoints/ was missing)")
+                  << ", starting from episode 0 (metrics.csv is written again from its header)\n";
       return 0;
     }
-    auto state = train::read_checkpoint(latest.value());
-    if (!state.ok()) fail(state.status().message());
-    const auto ne = state.value().ints.find("session.next_episode");
-    const int64_t at = ne == state.value().ints.end() ? 0 : ne->second;
+    const auto ne = state.ints.find("session.next_episode");
+    const int64_t at = ne == state.ints.end() ? 0 : ne->second;
     // Swaps that happened before the checkpoint: create, swap, then load the state.
     while (next_swap_ < rs_.swaps.size() && rs_.swaps[next_swap_].episode < at)
       apply_swap(rs_.swaps[next_swap_++], false);
     StateDict extra;
-    check(session_->load_state(state.value(), &extra), "checkpoint '" + latest.value() + "'");
-    const int64_t csv_bytes =
-        extra.ints.count("metrics_csv_bytes") ? extra.ints.at("metrics_csv_bytes") : 0;
+    check(session_->load_state(state, &extra), "checkpoint '" + chosen + "'");
     wall_before_ = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
-    const std::string csv_path = dir_.file(RunFile::kMetrics);
-    if (!fs::exists(csv_path) || static_cast<int64_t>(fs::file_size(csv_path)) < csv_bytes)
-      fail(csv_path + " is shorter than checkpoint '" + latest.value() + "' records (" +
-           std::to_string(csv_bytes) + " bytes)");
+    // Only rows written after the chosen checkpoint are cut, never rows it covers.
     fs::resize_file(csv_path, static_cast<uintmax_t>(csv_bytes));
-    if (!args_.quiet)
-      std::cerr << "resuming " << dir_.path() << " from " << latest.value() << " (episode " << at
-                << "/" << rs_.pipeline->schedule.episodes << ")\n";
+    if (!skipped.empty())
+      std::cerr << "falling back to " << chosen << " (episode " << at << "), the newest valid "
+                << "checkpoint\n";
+    else if (!args_.quiet)
+      std::cerr << "resuming " << dir_.path() << " from " << chosen << " (episode " << at << "/"
+                << rs_.pipeline->schedule.episodes << ")\n";
+    if (!latest.ok() || latest.value() != chosen) check(dir_.commit_checkpoint(chosen));
     return csv_bytes;
   }
 
@@ -536,7 +614,15 @@ class TrainRun {
         progress.interrupt();
         apply_swap(rs_.swaps[next_swap_++], true);
       }
-      check(session.run_episode());
+      if (Status st = session.run_episode(); !st.ok()) {
+        // E.g. a numerical fault: nothing of this episode is written, the checkpoints stay.
+        csv.close();
+        progress.interrupt();
+        auto latest = dir_.latest_checkpoint();
+        fail(st.message() + (latest.ok()
+                                 ? "\nthe last good checkpoint, " + latest.value() + ", is kept"
+                                 : "\nno checkpoint was written yet"));
+      }
       csv.write_rows(*log_);
       progress.update(session, log_, session.done());
       log_->clear();
@@ -546,8 +632,17 @@ class TrainRun {
         std::cerr << "halted after episode " << args_.halt_after << " (--halt-after-episode)\n";
         throw Exit{kHaltExitCode};
       }
-      if (session.next_episode() % every_ == 0 || session.done()) checkpoint(csv.bytes());
+      const bool due = session.next_episode() % every_ == 0 || session.done();
+      if (due) checkpoint(csv.bytes());
+      if (StopSignals::pending() != 0) {
+        if (!due) checkpoint(csv.bytes());
+        csv.close();
+        progress.interrupt();
+        stop_interrupted();
+      }
     }
+    // A signal during the last episode: its checkpoint is written, the final evaluation is not.
+    if (StopSignals::pending() != 0) stop_interrupted();
   }
 
   // summary.json (and eval.csv through the final evaluation).
@@ -594,6 +689,16 @@ class TrainRun {
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
     // finds what ran.
     check(dir_.write_json(RunFile::kFinalPipeline, ojson(final_->canonical)));
+  }
+
+  [[noreturn]] void stop_interrupted() {
+    const int sig = StopSignals::pending();
+    std::cerr << "interrupted by " << (sig == SIGINT ? "SIGINT" : "SIGTERM")
+              << " after schedule episode " << session_->next_episode() << "/"
+              << session_->total_episodes() << ": checkpoint "
+              << dir_.checkpoint_path(session_->next_episode())
+              << " written; continue with: marlflow train --resume " << dir_.path() << "\n";
+    throw Exit{128 + sig};
   }
 
   void checkpoint(int64_t csv_bytes) {
@@ -655,6 +760,7 @@ void run_train(const TrainArgs& args) {
       plan_swaps(rs.pipeline, rs.swaps, PluginLoader::global());
   const std::string hash = train::pipeline_hash(rs.pipeline->canonical);
   if (!resuming) make_run_directory(args, hash, rs);
+  StopSignals signals;
   TrainRun run(args, rs, final_pipeline, wall0);
   const int64_t csv_bytes = resuming ? run.resume_from_checkpoint() : 0;
   run.train(csv_bytes);
