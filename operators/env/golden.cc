@@ -9,6 +9,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "base/json_read.h"
 #include "operators/env/simple_spread.h"
 
 namespace mf::env {
@@ -379,12 +380,9 @@ void replay_group(const std::vector<const GoldenCase*>& group, const ReplayToler
 }  // namespace
 
 std::string parse_golden(const std::string& text, const std::string& name, GoldenCase* out) {
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::parse_error& e) {
-    return name + ": invalid JSON: " + e.what();
-  }
+  Result<json> parsed = parse_json(text);
+  if (!parsed.ok()) return name + ": invalid JSON: " + parsed.status().message();
+  const json& root = parsed.value();
   Parser p{name, ""};
   GoldenCase c;
   c.path = name;
@@ -481,7 +479,7 @@ int run_env_check(const std::vector<std::string>& paths, bool json_out, bool bat
   for (size_t i = 0; i < paths.size(); ++i) {
     if (std::string m = load_golden(paths[i], &cases[i]); !m.empty()) {
       err << "error: " << m << "\n";
-      return 2;
+      return 1;  // docs/cli.md: 1 on any problem
     }
   }
   std::vector<ReplayResult> results;

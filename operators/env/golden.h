@@ -83,7 +83,7 @@ std::string golden_report_json(const std::vector<ReplayResult>& results);
 std::string golden_report_text(const std::vector<ReplayResult>& results);
 
 // `marlflow env check CASE.json... [--json] [--batch]`: loads, replays, prints; returns the exit
-// code (0 all pass, 1 a case failed, 2 a file could not be loaded).
+// code (0 all pass, 1 a case failed or a file could not be loaded, as docs/cli.md says).
 int run_env_check(const std::vector<std::string>& paths, bool json, bool batch, std::ostream& out,
                   std::ostream& err);
 

@@ -146,7 +146,8 @@ TEST(Golden, RunEnvCheckExitCodes) {
   EXPECT_EQ(run_env_check(golden_files(), true, true, out, err), 0) << err.str();
   EXPECT_NE(out.str().find("\"check\":\"env\""), std::string::npos);
   std::ostringstream out2, err2;
-  EXPECT_EQ(run_env_check({"/nonexistent/case.json"}, false, false, out2, err2), 2);
+  // 1, as for any problem (docs/cli.md); it was 2 (issue 13 row 16).
+  EXPECT_EQ(run_env_check({"/nonexistent/case.json"}, false, false, out2, err2), 1);
   EXPECT_NE(err2.str().find("/nonexistent/case.json: cannot open file"), std::string::npos);
 }
 
@@ -188,6 +189,12 @@ TEST_F(GoldenMalformed, GoodFileLoads) {
 TEST_F(GoldenMalformed, InvalidJson) {
   const std::string e = load_text("{\"format\": ");
   EXPECT_EQ(e.rfind(path_ + ": invalid JSON", 0), 0u) << e;
+}
+
+// Issue 13 row 1: a number outside double's range aborted the reader (uncaught out_of_range).
+TEST_F(GoldenMalformed, NumberOutOfDoubleRange) {
+  const std::string e = load_edited("\"max_cycles\": 25", "\"max_cycles\": 1e309");
+  EXPECT_EQ(e.rfind(path_ + ": invalid JSON: number overflow parsing '1e309'", 0), 0u) << e;
 }
 
 TEST_F(GoldenMalformed, WrongFormat) {
