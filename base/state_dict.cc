@@ -113,11 +113,20 @@ Result<StateDict> StateDict::from_json(const nlohmann::json& j) {
     if (j.contains("tensors")) {
       for (const auto& [k, e] : j.at("tensors").items()) {
         const std::string dt = e.at("dtype").get<std::string>();
-        Shape shape = Shape::from(e.at("shape").get<std::vector<int64_t>>());
-        Tensor t(dt == "f32" ? DType::kF32 : DType::kI32, shape);
+        const auto dims = e.at("shape").get<std::vector<int64_t>>();
+        if (dims.size() > static_cast<size_t>(Shape::kMaxRank))
+          return Status::error("state tensor '" + k + "': rank " + std::to_string(dims.size()) +
+                               " is above the maximum " + std::to_string(Shape::kMaxRank));
+        const Shape shape = Shape::from(dims);
         const auto& data = e.at("data");
-        if (static_cast<int64_t>(data.size()) != t.numel())
-          return Status::error("state tensor '" + k + "': data size does not match shape");
+        // Checked before allocating: a crafted shape ([2^40, 1] with a few values) must not
+        // reach the allocator, nor wrap around to a small count.
+        const std::optional<int64_t> numel = shape.checked_numel();
+        if (!numel || !data.is_array() || static_cast<int64_t>(data.size()) != *numel)
+          return Status::error("state tensor '" + k + "': data size " +
+                               (data.is_array() ? std::to_string(data.size()) : "(not an array)") +
+                               " does not match shape " + shape.to_string());
+        Tensor t(dt == "f32" ? DType::kF32 : DType::kI32, shape);
         for (int64_t i = 0; i < t.numel(); ++i) {
           if (t.dtype() == DType::kF32) {
             uint32_t bits = data[static_cast<size_t>(i)].get<uint32_t>();

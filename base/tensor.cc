@@ -1,7 +1,10 @@
 #include "base/tensor.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <new>
+#include <stdexcept>
 
 namespace mf {
 
@@ -30,6 +33,17 @@ void Shape::push_back(int64_t v) {
 int64_t Shape::numel() const {
   int64_t n = 1;
   for (int i = 0; i < rank_; ++i) n *= d_[static_cast<size_t>(i)];
+  return n;
+}
+
+std::optional<int64_t> Shape::checked_numel() const {
+  int64_t n = 1;
+  for (int i = 0; i < rank_; ++i) {
+    const int64_t d = d_[static_cast<size_t>(i)];
+    if (d < 0 || __builtin_mul_overflow(n, d, &n)) return std::nullopt;
+  }
+  int64_t bytes = 0;
+  if (__builtin_mul_overflow(n, int64_t{4}, &bytes)) return std::nullopt;
   return n;
 }
 
@@ -76,18 +90,26 @@ void Tensor::resize(const Shape& shape) {
 }
 
 void Tensor::resize(DType dtype, const Shape& shape) {
-  dtype_ = dtype;
-  shape_ = shape;
-  numel_ = shape.numel();
-  size_t need = bytes();
+  const std::optional<int64_t> numel = shape.checked_numel();
+  if (!numel)
+    throw std::length_error(
+        "tensor shape " + shape.to_string() +
+        (std::any_of(shape.begin(), shape.end(), [](int64_t d) { return d < 0; })
+             ? " has a negative dim"
+             : " has more bytes than fit in 64 bits"));
+  const size_t need = static_cast<size_t>(*numel) * dtype_size(dtype);
   if (need > capacity_ || !storage_) {
-    size_t cap = (need + 63) / 64 * 64;
+    size_t cap = (need + 63) / 64 * 64;  // need < 2^63: no overflow
     if (cap == 0) cap = 64;
     auto* p = static_cast<std::byte*>(std::aligned_alloc(64, cap));
+    if (p == nullptr) throw std::bad_alloc();
     std::memset(p, 0, cap);
     storage_.reset(p);
     capacity_ = cap;
   }
+  dtype_ = dtype;
+  shape_ = shape;
+  numel_ = *numel;
 }
 
 void Tensor::fill_zero() {

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -41,6 +42,9 @@ class Shape {
   const int64_t* end() const { return d_.data() + rank_; }
   void push_back(int64_t v);
   int64_t numel() const;  // 1 for rank 0
+  // The element count, or nullopt when a dim is negative or the count times the element size
+  // (4 bytes) does not fit in int64: 2^40 x 2^40 must not wrap to 0 and "succeed".
+  std::optional<int64_t> checked_numel() const;
   std::vector<int64_t> to_vector() const { return {begin(), end()}; }
   std::string to_string() const;  // "[3, 4]"
   bool operator==(const Shape& o) const;
@@ -74,6 +78,9 @@ class Tensor {
 
   // New shape (and optionally dtype); reallocates only when capacity is too small.
   // Contents are unspecified after a resize that changes the shape; newly allocated memory is zero.
+  // Throws std::length_error for a shape without a checked_numel and std::bad_alloc when the
+  // memory cannot be had (the executor and the checkpoint reader turn both into errors); the
+  // tensor is unchanged then.
   void resize(const Shape& shape);
   void resize(DType dtype, const Shape& shape);
 
