@@ -1,8 +1,40 @@
 #include "graph/json_util.h"
 
 #include <algorithm>
+#include <filesystem>
+#include <fstream>
 
 namespace mf {
+
+std::string read_regular_file(const std::string& path, size_t max_bytes, std::string* text) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec || !fs::exists(st)) return "cannot be read (no such file)";
+  if (fs::is_directory(st)) return "is a directory";
+  if (!fs::is_regular_file(st)) {
+    const char* kind = fs::is_fifo(st)             ? "a FIFO"
+                       : fs::is_character_file(st) ? "a character device"
+                       : fs::is_block_file(st)     ? "a block device"
+                       : fs::is_socket(st)         ? "a socket"
+                                                   : "not a file";
+    return std::string("is not a regular file (") + kind + ")";
+  }
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return "cannot be read";
+  // Read in chunks up to one byte past the bound, not by the size stat reports: that may be
+  // wrong (/proc) or change while reading.
+  std::string buf;
+  char chunk[65536];
+  while (f && buf.size() <= max_bytes) {
+    f.read(chunk, sizeof chunk);
+    buf.append(chunk, static_cast<size_t>(f.gcount()));
+  }
+  if (f.bad()) return "cannot be read";
+  if (buf.size() > max_bytes) return "has more than " + std::to_string(max_bytes) + " bytes";
+  *text = std::move(buf);
+  return "";
+}
 
 std::string pointer_token(std::string_view token) {
   std::string out;

@@ -7,6 +7,16 @@
 
 namespace mf {
 
+// The largest pipeline file read (pipelines are a few KiB): a bound on what a file can make the
+// loader read and hold.
+inline constexpr size_t kMaxPipelineFileBytes = size_t{16} << 20;
+
+// Reads `path` into *text when it is a regular file (after symlinks) of at most `max_bytes`;
+// else "" is not returned but the problem ("is a directory", "is not a regular file (a
+// character device)", "has more than 16777216 bytes", "cannot be read"). A FIFO or a device is
+// never opened: reading /dev/zero or a FIFO without a writer would not end.
+std::string read_regular_file(const std::string& path, size_t max_bytes, std::string* text);
+
 // Escapes one JSON-pointer token ("~" -> "~0", "/" -> "~1").
 std::string pointer_token(std::string_view token);
 // base + "/" + escaped token.

@@ -1,13 +1,13 @@
 #include "graph/pipeline.h"
 
 #include <algorithm>
+#include <charconv>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <set>
-#include <sstream>
 
+#include "base/json_read.h"
 #include "graph/json_util.h"
 #include "graph/pipeline_extends.h"
 #include "graph/validate/context.h"
@@ -74,11 +74,12 @@ std::optional<json> parse_json_text(const std::string& text, const std::string& 
                                     Diagnostics& out) {
   std::vector<Frame> st;
   Diagnostics dups;
-  auto cb = [&](int, json::parse_event_t ev, json& parsed) -> bool {
+  auto cb = [&](int depth, json::parse_event_t ev, json& parsed) -> bool {
     using E = json::parse_event_t;
     if ((ev == E::object_start || ev == E::array_start || ev == E::value) && !st.empty() &&
         st.back().array)
       ++st.back().index;
+    check_json_depth(depth, ev);  // stops the parse: `st` then points at the too-deep value
     switch (ev) {
       case E::object_start:
         st.push_back(Frame{});
@@ -114,6 +115,16 @@ std::optional<json> parse_json_text(const std::string& text, const std::string& 
     json j = json::parse(text, cb);
     for (auto& d : dups) out.push_back(std::move(d));
     return j;
+  } catch (const JsonDepthError& e) {
+    out.push_back(Diagnostic::at(file, frames_pointer(st), e.what(),
+                                 "at most " + std::to_string(kMaxJsonDepth) + " levels", "more"));
+    return std::nullopt;
+  } catch (const json::out_of_range& e) {
+    // The parser gives no position here; the value being read is the next element of the
+    // innermost array, or the value of the last key of the innermost object.
+    if (!st.empty() && st.back().array) ++st.back().index;
+    out.push_back(Diagnostic::at(file, frames_pointer(st), json_error_text(e)));
+    return std::nullopt;
   } catch (const json::parse_error& e) {
     Diagnostic d;
     d.file = file;
@@ -158,8 +169,17 @@ bool is_index(const std::string& s) {
   return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
 }
 
+std::optional<size_t> index_value(const std::string& s) {
+  size_t v = 0;
+  if (!is_index(s)) return std::nullopt;
+  auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (ec != std::errc() || end != s.data() + s.size()) return std::nullopt;
+  return v;
+}
+
 }  // namespace validate
 
+using validate::index_value;
 using validate::is_index;
 using validate::split_dots;
 
@@ -174,8 +194,9 @@ std::string apply_path(json& j, const std::string& path, const json& value, std:
     if (cur->is_array()) {
       size_t idx = 0;
       if (is_index(part)) {
-        idx = std::stoul(part);
-        if (idx >= cur->size())
+        const std::optional<size_t> v = index_value(part);  // nullopt: beyond size_t, so too big
+        if (v) idx = *v;
+        if (!v || idx >= cur->size())
           return "index " + part + " is out of range (array has " + std::to_string(cur->size()) +
                  " elements)";
       } else {
@@ -226,7 +247,8 @@ const json* find_path(const json& j, const std::string& path) {
     } else if (cur->is_array()) {
       const json* next = nullptr;
       if (is_index(part)) {
-        if (std::stoul(part) < cur->size()) next = &(*cur)[std::stoul(part)];
+        const std::optional<size_t> v = index_value(part);
+        if (v && *v < cur->size()) next = &(*cur)[*v];
       } else {
         for (const auto& e : *cur) {
           if (e.is_object() && e.contains("id") && e["id"] == part) {
@@ -252,19 +274,66 @@ std::string dotted_to_pointer(const std::string& path) {
   return p;
 }
 
-json override_value(const std::string& text) {
+// Valid UTF-8, as JSON strings must be: nlohmann's dump checks it (type_error 316), and would
+// throw later, when the pipeline is written, if a string of an override were not.
+bool is_utf8(const std::string& text, std::string* problem) {
   try {
-    return json::parse(text);
-  } catch (const std::exception&) {
-    return text;
+    (void)json(text).dump();
+    return true;
+  } catch (const json::type_error& e) {
+    *problem = json_error_text(e);
+    return false;
   }
+}
+
+// The value of an override: JSON text, else the text as a string. A JSON value nested deeper
+// than kMaxJsonDepth is refused rather than taken as a string: that is not what was meant.
+std::string override_value(const std::string& text, json* out) {
+  try {
+    *out = json::parse(text, [](int depth, json::parse_event_t ev, json&) {
+      check_json_depth(depth, ev);
+      return true;
+    });
+  } catch (const JsonDepthError& e) {
+    return "the value's " + std::string(e.what());
+  } catch (const json::exception&) {
+    *out = text;
+  }
+  return "";
 }
 
 }  // namespace
 
 std::string apply_override(json& j, const Override& o) {
-  return apply_path(j, o.path, override_value(o.value), nullptr);
+  std::string problem;
+  if (!is_utf8(o.path, &problem)) return "the path is not valid UTF-8: " + problem;
+  if (!is_utf8(o.value, &problem)) return "the value is not valid UTF-8: " + problem;
+  // Every part of the path can add a level of nesting.
+  const size_t parts = static_cast<size_t>(std::count(o.path.begin(), o.path.end(), '.')) + 1;
+  if (parts > static_cast<size_t>(kMaxJsonDepth))
+    return "the path has " + std::to_string(parts) + " parts, more than the " +
+           std::to_string(kMaxJsonDepth) + " levels a pipeline may nest";
+  json value;
+  if (std::string m = override_value(o.value, &value); !m.empty()) return m;
+  return apply_path(j, o.path, value, nullptr);
 }
+
+namespace {
+
+// An override as a message shows it: bytes that are not UTF-8 replaced by U+FFFD (a diagnostic
+// may be written as JSON), and a long one cut (a path of 65,000 parts is not worth printing).
+std::string shown(const std::string& text) {
+  constexpr size_t kShown = 160;
+  std::string s = text.size() > kShown
+                      ? text.substr(0, kShown) + "... (" + std::to_string(text.size()) + " bytes)"
+                      : text;
+  std::string problem;
+  if (is_utf8(s, &problem)) return s;
+  s = json(s).dump(-1, ' ', false, json::error_handler_t::replace);
+  return s.substr(1, s.size() - 2);  // without the quotes dump adds
+}
+
+}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 // The load: one explicit sequence of steps, each a pass in graph/validate/ (context.h).
@@ -306,15 +375,6 @@ std::shared_ptr<Pipeline> validate_pipeline(Registry& registry, const LoadOption
   return p;
 }
 
-bool read_file(const std::string& path, std::string* out) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return false;
-  std::stringstream ss;
-  ss << f.rdbuf();
-  *out = ss.str();
-  return true;
-}
-
 }  // namespace
 
 LoadResult load_pipeline_json(const json& input, Registry& registry, const LoadOptions& options,
@@ -329,9 +389,10 @@ LoadResult load_pipeline_json(const json& input, Registry& registry, const LoadO
   for (const auto& o : options.sets) {
     std::string m = apply_override(j, o);
     if (!m.empty())
-      res.diagnostics.push_back(Diagnostic{
-          "<--set>", dotted_to_pointer(o.path),
-          "cannot apply --set " + o.path + "=" + o.value + ": " + m, "", "", "", "", "", 0, 0});
+      res.diagnostics.push_back(
+          Diagnostic{"<--set>", shown(dotted_to_pointer(o.path)),
+                     "cannot apply --set " + shown(o.path + "=" + o.value) + ": " + m, "", "", "",
+                     "", "", 0, 0});
   }
   res.merged = j;
   if (!res.diagnostics.empty()) return res;
@@ -344,9 +405,11 @@ LoadResult load_pipeline_file(const std::string& path, Registry& registry,
                               const LoadOptions& options) {
   LoadResult res;
   std::string text;
-  if (!read_file(path, &text)) {
-    res.diagnostics.push_back(Diagnostic{path, "", "cannot read pipeline file", "a readable file",
-                                         path, "", "", "", 0, 0});
+  if (std::string why = read_regular_file(path, kMaxPipelineFileBytes, &text); !why.empty()) {
+    res.diagnostics.push_back(Diagnostic{
+        path, "", "cannot read pipeline file: it " + why,
+        "a readable regular file of at most " + std::to_string(kMaxPipelineFileBytes) + " bytes",
+        path, "", "", "", 0, 0});
     return res;
   }
   auto j = parse_json_text(text, path, res.diagnostics);

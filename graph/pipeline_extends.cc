@@ -6,9 +6,7 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include "graph/json_util.h"
 #include "graph/pipeline.h"
@@ -139,15 +137,6 @@ bool merge_node_list(json& base, const json& derived, const std::string& graph, 
   return ok;
 }
 
-bool read_text(const std::string& path, std::string* out) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return false;
-  std::stringstream ss;
-  ss << f.rdbuf();
-  *out = ss.str();
-  return true;
-}
-
 bool resolve_extends_chain(json& j, const std::string& file, const std::string& dir,
                            Diagnostics& out, std::vector<std::string>& chain) {
   if (!j.is_object() || !j.contains("extends")) return true;
@@ -168,14 +157,23 @@ bool resolve_extends_chain(json& j, const std::string& file, const std::string& 
     return false;
   }
   std::string text;
-  if (!read_text(base_file, &text)) {
-    out.push_back(Diagnostic{file, "/extends", "cannot read base pipeline '" + base_file + "'",
-                             "a readable file", "'" + ext.get<std::string>() + "'", "", "", "", 0,
-                             0});
+  if (std::string why = read_regular_file(base_file, kMaxPipelineFileBytes, &text); !why.empty()) {
+    out.push_back(Diagnostic{
+        file, "/extends", "cannot read base pipeline '" + base_file + "': it " + why,
+        "a readable regular file of at most " + std::to_string(kMaxPipelineFileBytes) + " bytes",
+        "'" + ext.get<std::string>() + "'", "", "", "", 0, 0});
     return false;
   }
   auto base = parse_json_text(text, base_file, out);
   if (!base) return false;
+  // A base that is not an object would replace the derived file's content or be dropped by the
+  // merge, silently.
+  if (!base->is_object()) {
+    out.push_back(Diagnostic{file, "/extends",
+                             "base pipeline '" + base_file + "' is not a JSON object", "object",
+                             std::string(base->type_name()), "", "", "", 0, 0});
+    return false;
+  }
   chain.push_back(base_file);
   if (!resolve_extends_chain(*base, base_file, base_path.parent_path().string(), out, chain))
     return false;

@@ -102,8 +102,8 @@ std::optional<int64_t> resolve_ref(const json& root, const std::string& ref) {
         auto it = cur->find(p);
         if (it == cur->end()) return nullptr;
         cur = &*it;
-      } else if (cur->is_array() && is_index(p) && std::stoul(p) < cur->size()) {
-        cur = &(*cur)[std::stoul(p)];
+      } else if (auto i = index_value(p); cur->is_array() && i && *i < cur->size()) {
+        cur = &(*cur)[*i];
       } else {
         return nullptr;
       }

@@ -49,6 +49,9 @@ std::optional<int64_t> resolve_ref(const json& root, const std::string& ref);
 // one: apply_path, find_path in graph/pipeline.h).
 std::vector<std::string> split_dots(const std::string& path);
 bool is_index(const std::string& s);
+// The value of an index part ("12"); nullopt when `s` is not an index or does not fit in size_t
+// (no index that large can be in range, and std::stoul would throw).
+std::optional<size_t> index_value(const std::string& s);
 
 // ---- the passes, in the order validate_pipeline runs them ----------------------------------
 // top_level.cc: the top-level keys and settings (name, schema, seed, threads, block_rows).

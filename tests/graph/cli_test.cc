@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -142,6 +143,28 @@ TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
   EXPECT_EQ(last_line_keys(nn.text),
             (std::vector<std::string>{"bench", "mlp_step_us_b192", "mlp_step_us_b1200",
                                       "mlp_forward_us_b96"}));
+}
+
+}  // namespace
+
+namespace {
+
+// Issue 13 row 3: `train` aborted on a --set value that is not UTF-8 (plain `validate` said ok);
+// it is refused like any bad override, before the run directory is made.
+TEST(Cli, TrainRefusesASetValueThatIsNotUtf8BeforeMakingTheRunDirectory) {
+  const std::string out = ::testing::TempDir() + "mf_cli_utf8_run";
+  std::filesystem::remove_all(out);
+  // printf writes the byte 0xff: the test's own source stays UTF-8.
+  Out o = run("train " MF_SOURCE_DIR "/pipelines/mappo_smoke.json --quiet --no-eval --out " + out +
+              " --set \"$(printf 'description=caf\\377')\"");
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("cannot apply --set description=caf\xef\xbf\xbd: the value is not valid "
+                        "UTF-8"),
+            std::string::npos)
+      << o.text;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  o = run("validate " + kDemo + " --set \"$(printf 'description=caf\\377')\"");
+  EXPECT_EQ(o.code, 1) << o.text;
 }
 
 }  // namespace

@@ -1,12 +1,14 @@
 // "extends": node lists merge by node id (override, add, remove, delete a key), diagnostics for
 // ids the base lacks, chains, and --set applied after the merge.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
 
+#include "graph/json_util.h"
 #include "graph/pipeline.h"
 #include "graph/pipeline_extends.h"
 #include "graph/testing/harness.h"
@@ -219,6 +221,50 @@ TEST_F(Extends, SetAppliesAfterTheMerge) {
   EXPECT_EQ(r.pipeline->graphs[0].nodes[0].params["value"], 5.0);
   EXPECT_EQ(r.merged["graphs"]["main"][4]["id"], "late");  // index 4: the appended node
   EXPECT_EQ(r.merged["graphs"]["main"][4]["in"]["x"], "src.out");
+}
+
+// Issue 13 row 7: "extends" of /dev/zero or of a FIFO read without end (a hang, memory without
+// bound); only regular files up to a size bound are read, and a FIFO is never opened.
+TEST_F(Extends, BaseThatIsNotARegularFileIsRefusedWithoutReadingIt) {
+  ASSERT_EQ(::mkfifo((dir_ / "fifo.json").c_str(), 0600), 0);
+  for (const std::string& base : {std::string("/dev/zero"), std::string("fifo.json")}) {
+    write("child.json", {{"extends", base}});
+    auto r = load("child.json");
+    ASSERT_EQ(r.diagnostics.size(), 1u) << base;
+    EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/extends", "is not a regular file"));
+    EXPECT_NE(
+        r.diagnostics[0].message.find(base == "fifo.json" ? "(a FIFO)" : "(a character device)"),
+        std::string::npos)
+        << r.diagnostics[0].message;
+  }
+  std::ofstream(dir_ / "huge.json") << std::string(kMaxPipelineFileBytes + 1, ' ');
+  write("child.json", {{"extends", "huge.json"}});
+  EXPECT_TRUE(HasDiagnostic(load("child.json").diagnostics, "/extends",
+                            "has more than " + std::to_string(kMaxPipelineFileBytes) + " bytes"));
+  // The pipeline file itself is read the same way.
+  auto r = load_pipeline_file("/dev/zero", testing::test_registry());
+  EXPECT_TRUE(
+      HasDiagnostic(r.diagnostics, "", "cannot read pipeline file: it is not a regular file"));
+}
+
+// Issue 13 row 16: a directory was reported as "malformed JSON", and a base that is not an object
+// was silently dropped by the merge.
+TEST_F(Extends, DirectoryOrNonObjectBaseIsRefusedByName) {
+  fs::create_directories(dir_ / "sub");
+  write("child.json", {{"extends", "sub"}});
+  auto r = load("child.json");
+  ASSERT_EQ(r.diagnostics.size(), 1u) << format_diagnostics(r.diagnostics);
+  EXPECT_TRUE(HasDiagnostic(
+      r.diagnostics, "/extends",
+      "cannot read base pipeline '" + (dir_ / "sub").string() + "': it is a directory"));
+  write("list.json", json::array({1, 2}));
+  write("child.json", {{"extends", "list.json"}, {"graphs", kBase["graphs"]}});
+  r = load("child.json");
+  ASSERT_EQ(r.diagnostics.size(), 1u) << format_diagnostics(r.diagnostics);
+  EXPECT_TRUE(
+      HasDiagnostic(r.diagnostics, "/extends",
+                    "base pipeline '" + (dir_ / "list.json").string() + "' is not a JSON object"));
+  EXPECT_EQ(r.diagnostics[0].found, "array");
 }
 
 }  // namespace

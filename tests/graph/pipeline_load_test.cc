@@ -1,6 +1,7 @@
 // Loading: extends, --set/--seed/--threads overrides, canonical output.
 #include <gtest/gtest.h>
 
+#include "base/json_read.h"
 #include "graph/pipeline.h"
 #include "graph/testing/harness.h"
 #include "graph/testing/matchers.h"
@@ -57,6 +58,88 @@ TEST(PipelineLoad, UnapplicableOverrideNamesThePath) {
   ASSERT_EQ(r.diagnostics.size(), 1u);
   EXPECT_EQ(r.diagnostics[0].file, "<--set>");
   EXPECT_EQ(r.diagnostics[0].pointer, "/seed/x");
+}
+
+// Issue 13 row 1: a number outside the range of a double used to escape the parser as an
+// exception and abort; it is a diagnostic naming the file and the value's pointer.
+TEST(PipelineLoad, NumberOutOfDoubleRangeNamesFileAndPointer) {
+  Diagnostics ds;
+  EXPECT_FALSE(parse_json_text(R"({"pipeline": "p", "seed": 1e309})", "p.json", ds));
+  ASSERT_EQ(ds.size(), 1u);
+  EXPECT_EQ(ds[0].file, "p.json");
+  EXPECT_TRUE(HasDiagnostic(ds, "/seed", "number overflow parsing '1e309'"));
+  EXPECT_NE(ds[0].message.find("range of a double"), std::string::npos) << ds[0].message;
+  ds.clear();
+  EXPECT_FALSE(parse_json_text(R"({"a": [{"b": 1}, [2, -1e400]]})", "p.json", ds));
+  EXPECT_TRUE(HasDiagnostic(ds, "/a/1/1", "number overflow parsing '-1e400'"));
+}
+
+// Issue 13 row 2: an index part beyond size_t made std::stoul throw, and the load abort.
+TEST(PipelineLoad, SetIndexBeyondSizeTIsOutOfRange) {
+  LoadOptions opt;
+  opt.sets = {{"graphs.main.99999999999999999999.params.x", "1"}};
+  auto r = load_pipeline_file(kData + "base.json", testing::test_registry(), opt);
+  ASSERT_EQ(r.diagnostics.size(), 1u) << format_diagnostics(r.diagnostics);
+  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/graphs/main/99999999999999999999/params/x",
+                            "--set graphs.main.99999999999999999999.params.x=1: index "
+                            "99999999999999999999 is out of range (array has 2 elements)"));
+  const json j = {{"a", {1, 2}}};
+  EXPECT_EQ(find_path(j, "a.99999999999999999999"), nullptr);
+  // A repeat reference walks the pipeline the same way.
+  json p = {
+      {"graphs", {{"main", {{{"id", "c"}, {"op", "core.constant"}}}}}},
+      {"schedule",
+       {{"episode",
+         {{{"graph", "main"}, {"repeat", "graphs.main.99999999999999999999.params.rows"}}}}}}};
+  auto rp = load_pipeline_json(p, testing::test_registry());
+  EXPECT_TRUE(HasDiagnostic(rp.diagnostics, "/schedule/episode/0/repeat", "does not name"));
+}
+
+// Issue 13 row 3: a --set value that is not UTF-8 was taken as a string; validation passed and
+// writing the pipeline later threw (train aborted). It is refused, and the message shows the
+// bad byte as U+FFFD so that the diagnostic itself is valid UTF-8.
+TEST(PipelineLoad, SetValueOrPathThatIsNotUtf8IsRefused) {
+  LoadOptions opt;
+  opt.sets = {{"description", "caf\xff"}, {"meta.\xfe", "1"}};
+  auto r = load_pipeline_file(kData + "base.json", testing::test_registry(), opt);
+  ASSERT_EQ(r.diagnostics.size(), 2u) << format_diagnostics(r.diagnostics);
+  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/description",
+                            "cannot apply --set description=caf\xef\xbf\xbd: the value is not "
+                            "valid UTF-8: invalid UTF-8 byte at index 3: 0xFF"));
+  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/meta/\xef\xbf\xbd", "the path is not valid UTF-8"));
+  EXPECT_NO_THROW((void)json(format_diagnostics(r.diagnostics)).dump());
+}
+
+// Issue 13 row 4: nesting without bound overflowed the stack of the recursive walks over the
+// value (dump, copy, validation). Files, --set values and --set paths are bounded.
+TEST(PipelineLoad, NestingDeeperThanTheBoundIsRefused) {
+  const std::string deep = std::string(100000, '[') + std::string(100000, ']');
+  Diagnostics ds;
+  EXPECT_FALSE(parse_json_text(R"({"meta": {"x": )" + deep + "}}", "p.json", ds));
+  ASSERT_EQ(ds.size(), 1u);
+  EXPECT_EQ(ds[0].file, "p.json");
+  std::string at = "/meta/x";
+  for (int i = 2; i < kMaxJsonDepth; ++i) at += "/0";
+  EXPECT_TRUE(HasDiagnostic(ds, at, "nest deeper than " + std::to_string(kMaxJsonDepth)));
+  // The bound itself is accepted.
+  const int ok_depth = kMaxJsonDepth;
+  ds.clear();
+  EXPECT_TRUE(
+      parse_json_text(std::string(ok_depth, '[') + std::string(ok_depth, ']'), "p.json", ds));
+  EXPECT_TRUE(ds.empty()) << format_diagnostics(ds);
+
+  LoadOptions opt;
+  std::string path = "meta";
+  for (int i = 0; i < 65000; ++i) path += ".a";
+  opt.sets = {{"description", deep}, {path, "1"}};
+  auto r = load_pipeline_file(kData + "base.json", testing::test_registry(), opt);
+  ASSERT_EQ(r.diagnostics.size(), 2u) << format_diagnostics(r.diagnostics);
+  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/description", "the value's arrays and objects nest"));
+  EXPECT_NE(r.diagnostics[1].message.find("the path has 65001 parts, more than the " +
+                                          std::to_string(kMaxJsonDepth) + " levels"),
+            std::string::npos)
+      << r.diagnostics[1].message;
+  EXPECT_LT(r.diagnostics[1].to_string().size(), 1000u);  // the path is cut in the message
 }
 
 TEST(PipelineLoad, SeedAndThreadsOverride) {
