@@ -1,6 +1,7 @@
 #include "graph/contract.h"
 
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <set>
 
@@ -99,19 +100,29 @@ std::vector<std::string> dim_symbols(std::string_view dim) {
   return out;
 }
 
-std::optional<int64_t> eval_dim(std::string_view dim, const SymbolTable& symbols) {
+std::optional<int64_t> eval_dim(std::string_view dim, const SymbolTable& symbols, bool* overflow) {
+  if (overflow != nullptr) *overflow = false;
   if (dim == "?") return std::nullopt;
   auto fs = factors(dim);
   if (fs.empty()) return std::nullopt;
   int64_t v = 1;
+  bool wrapped = false;
   for (auto f : fs) {
+    int64_t x = 0;
     if (is_literal(f)) {
-      v *= std::stoll(std::string(f));
+      // from_chars, not stoll: a literal beyond int64 is an overflow, not an exception.
+      auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), x);
+      wrapped = wrapped || ec != std::errc() || end != f.data() + f.size();
     } else {
       auto s = symbols.find(f);
       if (!s) return std::nullopt;
-      v *= *s;
+      x = *s;
     }
+    wrapped = wrapped || __builtin_mul_overflow(v, x, &v);
+  }
+  if (wrapped) {
+    if (overflow != nullptr) *overflow = true;
+    return std::nullopt;
   }
   return v;
 }

@@ -69,8 +69,10 @@ class SymbolTable {
   std::vector<std::pair<std::string, int64_t>> entries_;
 };
 
-// Evaluates one symbolic dim; nullopt when a symbol is unbound or the dim is "?".
-std::optional<int64_t> eval_dim(std::string_view dim, const SymbolTable& symbols);
+// Evaluates one symbolic dim; nullopt when a symbol is unbound, the dim is "?" or the product
+// does not fit in int64 (then *overflow, when given, is set: a size, not an unknown).
+std::optional<int64_t> eval_dim(std::string_view dim, const SymbolTable& symbols,
+                                bool* overflow = nullptr);
 // Whether the dim text is well formed (literal, symbol, product, "?").
 bool dim_is_well_formed(std::string_view dim);
 // Symbols mentioned by a dim ("6*N*N" -> {"N"}).

@@ -6,6 +6,8 @@
 #include <tbb/task_arena.h>
 
 #include <exception>
+#include <new>
+#include <stdexcept>
 
 namespace mf {
 
@@ -37,14 +39,28 @@ void prepare_value(Value& v, const PortSpec& p) {
 
 // Outputs whose shape was not static at validation (inputs of unknown shape) are sized from the
 // actual input shapes, now that every upstream node is open.
-void resolve_runtime_shapes(const NodeSpec& ns, NodeBinding& b, std::vector<Value>& outs) {
+// Sizes an output tensor once in open(); a shape too large for memory is an error naming it
+// (Tensor::resize throws: the allocation's failure must not go unnoticed).
+Status allocate_output(Tensor& t, DType dt, const Shape& shape) {
+  try {
+    t.resize(dt, shape);
+  } catch (const std::bad_alloc&) {
+    return Status::error("cannot allocate " + shape.to_string() + " (" +
+                         std::to_string(shape.numel()) + " elements of 4 bytes): out of memory");
+  } catch (const std::length_error& e) {
+    return Status::error(e.what());
+  }
+  return Status();
+}
+
+Status resolve_runtime_shapes(const NodeSpec& ns, NodeBinding& b, std::vector<Value>& outs) {
   const OperatorContract& oc = ns.contract();
   bool missing = false;
   for (size_t o = 0; o < oc.outputs.size(); ++o)
     missing = missing || (!b.static_output_known[o] &&
                           value_kind_of(oc.outputs[o].type_key) == ValueKind::kTensor &&
                           !oc.outputs[o].shape.empty());
-  if (!missing) return;
+  if (!missing) return Status();
   for (size_t k = 0; k < oc.inputs.size(); ++k) {
     const Value* v = b.inputs[k];
     const auto& dims = oc.inputs[k].shape;
@@ -73,8 +89,10 @@ void resolve_runtime_shapes(const NodeSpec& ns, NodeBinding& b, std::vector<Valu
     if (!known) continue;
     b.static_output_known[o] = true;
     b.static_output_shapes[o] = s;
-    outs[o].tensor.resize(dt, s);
+    MF_RETURN_IF_ERROR(
+        allocate_output(outs[o].tensor, dt, s).with_prefix("output '" + oc.outputs[o].name + "'"));
   }
+  return Status();
 }
 
 }  // namespace
@@ -95,8 +113,11 @@ Status GraphInstance::open(const std::vector<Resource*>& resources,
     for (size_t o = 0; o < oc.outputs.size(); ++o) {
       prepare_value(outputs_[i][o], oc.outputs[o]);
       DType dt;
-      if (ns.out_known[o] && dtype_of(oc.outputs[o].type_key, &dt))
-        outputs_[i][o].tensor.resize(dt, ns.out_shapes[o]);
+      if (ns.out_known[o] && dtype_of(oc.outputs[o].type_key, &dt)) {
+        if (Status st = allocate_output(outputs_[i][o].tensor, dt, ns.out_shapes[o]); !st.ok())
+          return st.with_prefix("opening graph '" + spec_.name + "': node '" + ns.id +
+                                "': output '" + oc.outputs[o].name + "'");
+      }
     }
   }
   // Bindings, with delay buffers for delayed inputs.
@@ -152,7 +173,8 @@ Status GraphInstance::open(const std::vector<Resource*>& resources,
     if (!made.value()) return Status::error("factory returned null").with_prefix(prefix);
     ops_[i] = std::move(made.value());
     NodeBinding& b = bindings_[i];
-    resolve_runtime_shapes(ns, b, outputs_[i]);
+    if (Status st = resolve_runtime_shapes(ns, b, outputs_[i]); !st.ok())
+      return st.with_prefix(prefix);
     // Resource types are checked once here.
     for (size_t s = 0; s < b.resources.size(); ++s)
       if (b.resources[s] == nullptr)

@@ -187,13 +187,30 @@ void shapes(Context& cx, Pipeline& p, GraphSpec& g) {
       if (value_kind_of(op.type_key) != ValueKind::kTensor || op.shape.empty()) continue;
       Shape s;
       bool known = static_cast<int>(op.shape.size()) <= Shape::kMaxRank;
+      bool overflow = false;
       for (const auto& dim : op.shape) {
-        auto v = eval_dim(dim, ns.symbols);
+        bool dim_overflow = false;
+        auto v = eval_dim(dim, ns.symbols, &dim_overflow);
+        overflow = overflow || dim_overflow;
         if (!v) {
           known = false;
           break;
         }
         s.push_back(*v);
+      }
+      // A size product that wraps would allocate a wrong (even empty) tensor and "succeed".
+      if (overflow || (known && !s.checked_numel())) {
+        std::string values;
+        for (const auto& [sym, v] : ns.symbols.entries())
+          values += (values.empty() ? "" : ", ") + sym + " = " + std::to_string(v);
+        cx.add(ns.pointer,
+               "output '" + op.name + "' of shape " + shape_text(op.shape) +
+                   " is too large: its size in bytes does not fit in 64 bits (from the node's "
+                   "parameters or its resource's: " +
+                   values + ")",
+               "a shape of at most 2^63 bytes", known ? s.to_string() : shape_text(op.shape), ns.id,
+               op.name);
+        known = false;
       }
       ns.out_known[o] = known;
       if (known) ns.out_shapes[o] = s;

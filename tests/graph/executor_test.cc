@@ -161,6 +161,24 @@ TEST(Executor, FailureInOpenNamesTheNode) {
   EXPECT_NE(rt.status().message().find("node 'bad' (testing.fail): boom"), std::string::npos);
 }
 
+// Issue 13 row 5: an output too large for memory segfaulted (the aligned allocation's failure
+// was never checked); opening fails naming graph, node and output.
+TEST(Executor, OutputThatCannotBeAllocatedFailsTheOpenNamingTheNode) {
+  json j = {{"graphs",
+             {{"main",
+               {{{"id", "c"},
+                 {"op", "core.constant"},
+                 {"params", {{"rows", int64_t{1} << 58}, {"width", 1}}}}}}}}};  // 1 EiB
+  auto r = load_pipeline_json(j, testing::test_registry());  // no memory limit set
+  ASSERT_TRUE(r.ok()) << format_diagnostics(r.diagnostics);
+  auto rt = Runtime::create(r.pipeline);
+  ASSERT_FALSE(rt.ok());
+  EXPECT_NE(rt.status().message().find("opening graph 'main': node 'c': output 'out': cannot "
+                                       "allocate [288230376151711744, 1]"),
+            std::string::npos)
+      << rt.status().message();
+}
+
 TEST(Executor, DelayedEdgeReadsPreviousTickStartingFromZeros) {
   json j = {{"graphs",
              {{"main",

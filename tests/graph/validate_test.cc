@@ -45,6 +45,19 @@ TEST(Validate, ReportsMalformedFileWithFileName) {
   EXPECT_NE(r.diagnostics[0].file.find("malformed.json"), std::string::npos);
 }
 
+// Issue 13 row 6: rows = width = 2^40 made the element count wrap to 0, and the run
+// "succeeded"; validation refuses the shape, naming the node, the output and the values.
+TEST(Validate, ReportsAnOutputWhoseSizeOverflows) {
+  const int64_t big = int64_t{1} << 40;
+  Diagnostics d = validate(one_graph(
+      {{{"id", "c"}, {"op", "core.constant"}, {"params", {{"rows", big}, {"width", big}}}},
+       {{"id", "s"}, {"op", "core.scale"}, {"in", {{"x", "c.out"}}}}}));
+  EXPECT_TRUE(HasDiagnostic(d, "/graphs/main/0",
+                            "output 'out' of shape [R, W] is too large: its size in bytes does "
+                            "not fit in 64 bits (from the node's parameters or its resource's: "
+                            "R = 1099511627776, W = 1099511627776)"));
+}
+
 TEST(Validate, ReportsUnknownTopLevelKeyWithNearestName) {
   json j = one_graph({{{"id", "c"}, {"op", "core.constant"}}});
   j["shedule"] = json::object();
