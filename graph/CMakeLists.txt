@@ -21,6 +21,7 @@ add_library(mf_graph SHARED
   validate/edges.cc
   validate/races.cc
   validate/evaluation.cc
+  validate/memory.cc
   schema.cc
   trace.cc
   executor.cc

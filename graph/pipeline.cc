@@ -360,6 +360,7 @@ std::shared_ptr<Pipeline> validate_pipeline(Registry& registry, const LoadOption
   validate::graphs(cx, j, *p);
   validate::schedule(cx, j, *p);
   validate::evaluation(cx, j, *p);
+  validate::memory(cx, *p);
   if (j.contains("description")) cx.canon["description"] = j["description"];
   if (j.contains("meta")) cx.canon["meta"] = j["meta"];
   p->canonical = cx.canon;

@@ -130,6 +130,10 @@ struct LoadOptions {
   std::optional<uint64_t> seed;
   std::optional<int> threads;
   std::vector<Override> sets;
+  // Bytes the pipeline may need (validation's estimate, graph/validate/memory.cc); a pipeline
+  // estimated above it is refused before anything is allocated. Unset: no limit (the marlflow
+  // commands set the machine's available memory, or --max-memory).
+  std::optional<int64_t> max_memory;
   // Called for each name in "plugins" before operators are looked up (the plugin loader's call
   // point). Unset: any listed plugin is reported as not loadable.
   std::function<Status(const std::string& name, Registry& registry)> load_plugin;

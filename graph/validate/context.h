@@ -89,6 +89,10 @@ void shapes(Context& cx, Pipeline& p, GraphSpec& g);
 void races(Context& cx, Pipeline& p, GraphSpec& g, const std::vector<std::vector<int>>& succ);
 // top_level.cc: the schedule (episode list, every-K entries, dotted repeat references).
 void schedule(Context& cx, const json& j, Pipeline& p);
+// memory.cc: the estimate of the memory the graphs' tensors need (every statically shaped
+// output, and each copy a delayed input keeps) against LoadOptions::max_memory, before anything
+// is allocated; over it, one problem naming the largest outputs and the symbols that size them.
+void memory(Context& cx, const Pipeline& p);
 // evaluation.cc: the "evaluation" section's own keys (the derived evaluation pipeline is the
 // training tools' pass, train::check_evaluation, which callers add through LoadOptions::passes).
 void evaluation(Context& cx, const json& j, Pipeline& p);

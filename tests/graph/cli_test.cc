@@ -149,6 +149,29 @@ TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
 
 namespace {
 
+// Issue 13 row 15: envs = 2^20 with 64 agents passed validation and failed only at open, after
+// the run directory was made; the memory estimate refuses it, naming the largest tensors and
+// the sizes (E = envs, N = agents) that make them large.
+TEST(Cli, ValidateRefusesAPipelineAboveTheMemoryLimit) {
+  const std::string big = "validate " MF_SOURCE_DIR
+                          "/pipelines/mappo.json --set resources.env.params.envs=1048576 --set "
+                          "resources.env.params.agents=64";
+  Out o = run(big + " --max-memory 64GB");
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("the pipeline's tensors need an estimated"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("more than the memory limit of 64.0 GiB"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("E = 1048576"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("N = 64"), std::string::npos) << o.text;
+  // The default limit is the machine's available memory: far below what this needs.
+  o = run(big);
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("the pipeline's tensors need an estimated"), std::string::npos) << o.text;
+  // A small limit refuses even the demo; a bad value is a command-line problem.
+  EXPECT_EQ(run("validate " + kDemo + " --max-memory 1kB").code, 1);
+  EXPECT_EQ(run("validate " + kDemo + " --max-memory lots").code, 1);
+  EXPECT_EQ(run("validate " + kDemo + " --max-memory 1GB").code, 0);
+}
+
 // Issue 13 row 3: `train` aborted on a --set value that is not UTF-8 (plain `validate` said ok);
 // it is refused like any bad override, before the run directory is made.
 TEST(Cli, TrainRefusesASetValueThatIsNotUtf8BeforeMakingTheRunDirectory) {

@@ -58,6 +58,34 @@ TEST(Validate, ReportsAnOutputWhoseSizeOverflows) {
                             "R = 1099511627776, W = 1099511627776)"));
 }
 
+// Issue 13 rows 5 and 15: the memory estimate refuses a pipeline whose tensors exceed the limit
+// before anything is allocated, at the largest output's node, naming it and its sizes.
+TEST(Validate, RefusesAPipelineEstimatedAboveTheMemoryLimit) {
+  const json j = one_graph({{{"id", "c"},
+                             {"op", "core.constant"},
+                             {"params", {{"rows", int64_t{1000000000000}}, {"width", 1}}}},
+                            {{"id", "s"}, {"op", "core.scale"}, {"in", {{"x", "c.out"}}}}});
+  LoadOptions opt;
+  opt.max_memory = int64_t{1} << 30;
+  auto r = load_pipeline_json(j, testing::test_registry(), opt);
+  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/graphs/main/0",
+                            "the pipeline's tensors need an estimated 7.3 TiB, more than the "
+                            "memory limit of 1.0 GiB (--max-memory; default: the machine's "
+                            "available memory); the largest: graph 'main' node 'c' output "
+                            "'out' [1000000000000, 1] (R = 1000000000000, W = 1): 3.6 TiB; graph "
+                            "'main' node 's' output 'y' [1000000000000, 1] (R = 1000000000000, W "
+                            "= 1): 3.6 TiB"));
+  EXPECT_EQ(r.diagnostics.size(), 1u);
+  // The same pipeline with a small enough size, or no limit, validates.
+  opt.max_memory = 8000;  // 1000 rows x 2 outputs x 4 bytes
+  json small = j;
+  small["graphs"]["main"][0]["params"]["rows"] = 1000;
+  EXPECT_TRUE(load_pipeline_json(small, testing::test_registry(), opt).ok());
+  opt.max_memory = 7999;
+  EXPECT_FALSE(load_pipeline_json(small, testing::test_registry(), opt).ok());
+  EXPECT_TRUE(load_pipeline_json(j, testing::test_registry()).ok());
+}
+
 TEST(Validate, ReportsUnknownTopLevelKeyWithNearestName) {
   json j = one_graph({{{"id", "c"}, {"op", "core.constant"}}});
   j["shedule"] = json::object();

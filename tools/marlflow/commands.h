@@ -22,16 +22,18 @@ Registry& registry();
 // here. Unset: pipelines naming plugins fail validation with a clear message.
 std::function<Status(const std::string&, Registry&)>& plugin_loader();
 
-// How every command loads a pipeline: plugins through plugin_loader(), and the training tools'
-// check of the derived evaluation pipeline (train::check_evaluation) as an extra pass.
+// How every command loads a pipeline: plugins through plugin_loader(), the training tools'
+// check of the derived evaluation pipeline (train::check_evaluation) as an extra pass, and the
+// machine's available memory as the limit of the memory estimate.
 LoadOptions load_options();
 
-// FILE, --seed, --threads, --set: the options of every command that loads a pipeline.
+// FILE, --seed, --threads, --set, --max-memory: the options of every command that loads a pipeline.
 struct PipelineArgs {
   std::string file;
   std::optional<uint64_t> seed;
   std::optional<int> threads;
   std::vector<std::string> sets;
+  std::optional<int64_t> max_memory;  // --max-memory (bytes); unset: the machine's available
 };
 void add_pipeline_args(CLI::App* cmd, const std::shared_ptr<PipelineArgs>& args);
 // Loads and validates with load_options(); prints diagnostics to stderr on failure.

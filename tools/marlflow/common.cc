@@ -1,4 +1,6 @@
+#include <fstream>
 #include <iostream>
+#include <string>
 
 #include "tools/marlflow/builtins.h"
 #include "tools/marlflow/commands.h"
@@ -27,10 +29,29 @@ void add_pipeline_args(CLI::App* cmd, const std::shared_ptr<PipelineArgs>& args)
   cmd->add_option("--threads", args->threads, "override the executor threads");
   cmd->add_option("--set", args->sets,
                   "override a value: dotted.path=value (JSON, else string); repeatable");
+  cmd->add_option("--max-memory", args->max_memory,
+                  "refuse a pipeline whose tensors are estimated to need more (bytes, or with a "
+                  "unit: 512MB, 8GB; default: the machine's available memory)")
+      ->transform(CLI::AsSizeValue(false));
 }
+
+namespace {
+
+// MemAvailable of /proc/meminfo: what the kernel says can be had without swapping. Unknown
+// (not Linux, unreadable): no limit.
+std::optional<int64_t> available_memory() {
+  std::ifstream f("/proc/meminfo");
+  const std::string key = "MemAvailable:";
+  for (std::string line; std::getline(f, line);)
+    if (line.rfind(key, 0) == 0) return std::stoll(line.substr(key.size())) * 1024;  // in kB
+  return std::nullopt;
+}
+
+}  // namespace
 
 LoadOptions load_options() {
   LoadOptions opt;
+  opt.max_memory = available_memory();
   opt.load_plugin = plugin_loader();
   opt.passes = {train::check_evaluation};
   return opt;
@@ -40,6 +61,7 @@ LoadResult load_pipeline(const PipelineArgs& args) {
   LoadOptions opt = load_options();
   opt.seed = args.seed;
   opt.threads = args.threads;
+  if (args.max_memory) opt.max_memory = args.max_memory;
   LoadResult bad;
   for (const auto& s : args.sets) {
     Override o;
