@@ -149,6 +149,20 @@ TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
 
 namespace {
 
+// Issue 13 row 16: CLI11's own exit codes (105 a failed check, 106 a missing argument, 109 an
+// extra one) and env check's 2 contradicted docs/cli.md's "1 on any problem".
+TEST(Cli, EveryCommandLineProblemExitsWithOne) {
+  for (const std::string& args :
+       {std::string("validate"), "validate " + kDemo + " --bogus",
+        "validate " + kDemo + " --seed abc", std::string("nosuch"),
+        std::string("env check /nonexistent.json"), "train " + kDemo + " --checkpoint-every -1"}) {
+    Out o = run(args);
+    EXPECT_EQ(o.code, 1) << args << "\n" << o.text;
+  }
+  EXPECT_EQ(run("--help").code, 0);
+  EXPECT_EQ(run("validate --help").code, 0);
+}
+
 // Issue 13 row 15: envs = 2^20 with 64 agents passed validation and failed only at open, after
 // the run directory was made; the memory estimate refuses it, naming the largest tensors and
 // the sizes (E = envs, N = agents) that make them large.

@@ -15,7 +15,10 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // app.exit prints the message; its code is CLI11's own (105 a failed check, 106 a missing
+    // argument, 109 an extra one, ...), but docs/cli.md promises 1 on any problem. --help and
+    // --version arrive here too, with 0.
+    return app.exit(e) == 0 ? 0 : 1;
   } catch (const mf::cli::Exit& e) {
     return e.code;
   }
