@@ -49,6 +49,9 @@ std::optional<int64_t> resolve_ref(const json& root, const std::string& ref);
 // one: apply_path, find_path in graph/pipeline.h).
 std::vector<std::string> split_dots(const std::string& path);
 bool is_index(const std::string& s);
+// The value of an index part ("12"); nullopt when `s` is not an index or does not fit in size_t
+// (no index that large can be in range, and std::stoul would throw).
+std::optional<size_t> index_value(const std::string& s);
 
 // ---- the passes, in the order validate_pipeline runs them ----------------------------------
 // top_level.cc: the top-level keys and settings (name, schema, seed, threads, block_rows).
@@ -86,6 +89,10 @@ void shapes(Context& cx, Pipeline& p, GraphSpec& g);
 void races(Context& cx, Pipeline& p, GraphSpec& g, const std::vector<std::vector<int>>& succ);
 // top_level.cc: the schedule (episode list, every-K entries, dotted repeat references).
 void schedule(Context& cx, const json& j, Pipeline& p);
+// memory.cc: the estimate of the memory the graphs' tensors need (every statically shaped
+// output, and each copy a delayed input keeps) against LoadOptions::max_memory, before anything
+// is allocated; over it, one problem naming the largest outputs and the symbols that size them.
+void memory(Context& cx, const Pipeline& p);
 // evaluation.cc: the "evaluation" section's own keys (the derived evaluation pipeline is the
 // training tools' pass, train::check_evaluation, which callers add through LoadOptions::passes).
 void evaluation(Context& cx, const json& j, Pipeline& p);

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -142,6 +143,65 @@ TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
   EXPECT_EQ(last_line_keys(nn.text),
             (std::vector<std::string>{"bench", "mlp_step_us_b192", "mlp_step_us_b1200",
                                       "mlp_forward_us_b96"}));
+}
+
+}  // namespace
+
+namespace {
+
+// Issue 13 row 16: CLI11's own exit codes (105 a failed check, 106 a missing argument, 109 an
+// extra one) and env check's 2 contradicted docs/cli.md's "1 on any problem".
+TEST(Cli, EveryCommandLineProblemExitsWithOne) {
+  for (const std::string& args :
+       {std::string("validate"), "validate " + kDemo + " --bogus",
+        "validate " + kDemo + " --seed abc", std::string("nosuch"),
+        std::string("env check /nonexistent.json"), "train " + kDemo + " --checkpoint-every -1"}) {
+    Out o = run(args);
+    EXPECT_EQ(o.code, 1) << args << "\n" << o.text;
+  }
+  EXPECT_EQ(run("--help").code, 0);
+  EXPECT_EQ(run("validate --help").code, 0);
+}
+
+// Issue 13 row 15: envs = 2^20 with 64 agents passed validation and failed only at open, after
+// the run directory was made; the memory estimate refuses it, naming the largest tensors and
+// the sizes (E = envs, N = agents) that make them large.
+TEST(Cli, ValidateRefusesAPipelineAboveTheMemoryLimit) {
+  const std::string big = "validate " MF_SOURCE_DIR
+                          "/pipelines/mappo.json --set resources.env.params.envs=1048576 --set "
+                          "resources.env.params.agents=64";
+  Out o = run(big + " --max-memory 64GB");
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("the pipeline's tensors need an estimated"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("more than the memory limit of 64.0 GiB"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("E = 1048576"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("N = 64"), std::string::npos) << o.text;
+  // The default limit is the machine's available memory: far below what this needs.
+  o = run(big);
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("the pipeline's tensors need an estimated"), std::string::npos) << o.text;
+  // A small limit refuses even the demo; a bad value is a command-line problem.
+  EXPECT_EQ(run("validate " + kDemo + " --max-memory 1kB").code, 1);
+  EXPECT_EQ(run("validate " + kDemo + " --max-memory lots").code, 1);
+  EXPECT_EQ(run("validate " + kDemo + " --max-memory 1GB").code, 0);
+}
+
+// Issue 13 row 3: `train` aborted on a --set value that is not UTF-8 (plain `validate` said ok);
+// it is refused like any bad override, before the run directory is made.
+TEST(Cli, TrainRefusesASetValueThatIsNotUtf8BeforeMakingTheRunDirectory) {
+  const std::string out = ::testing::TempDir() + "mf_cli_utf8_run";
+  std::filesystem::remove_all(out);
+  // printf writes the byte 0xff: the test's own source stays UTF-8.
+  Out o = run("train " MF_SOURCE_DIR "/pipelines/mappo_smoke.json --quiet --no-eval --out " + out +
+              " --set \"$(printf 'description=caf\\377')\"");
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("cannot apply --set description=caf\xef\xbf\xbd: the value is not valid "
+                        "UTF-8"),
+            std::string::npos)
+      << o.text;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  o = run("validate " + kDemo + " --set \"$(printf 'description=caf\\377')\"");
+  EXPECT_EQ(o.code, 1) << o.text;
 }
 
 }  // namespace
