@@ -8,8 +8,10 @@
 #include <xxhash.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <sstream>
@@ -296,6 +298,51 @@ TEST(Checkpoint, RefusesNonFiniteTensorsNamingTheFileAndTheTensor) {
   t.f32()[2] = -2.0f;
   EXPECT_EQ(train::describe_non_finite(t), "nan at element 1");
   EXPECT_EQ(train::describe_non_finite(Tensor(DType::kI32, Shape{4})), "");
+}
+
+// Rewrites the JSON header of checkpoint `path`, replacing `from` by `to`, with a valid
+// length and checksum: what a crafted file looks like to the reader.
+void rewrite_header(const std::string& path, const std::string& from, const std::string& to) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  uint64_t hlen = 0;
+  std::memcpy(&hlen, all.data() + 8, 8);
+  std::string header = all.substr(16, hlen);
+  const size_t at = header.find(from);
+  ASSERT_NE(at, std::string::npos) << header;
+  header.replace(at, from.size(), to);
+  const uint64_t new_len = header.size(), sum = XXH64(header.data(), header.size(), 0);
+  std::string out = all.substr(0, 8);
+  out.append(reinterpret_cast<const char*>(&new_len), 8);
+  out += header;
+  out.append(reinterpret_cast<const char*>(&sum), 8);
+  out += all.substr(16 + hlen + 8);
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << out;
+}
+
+TEST(Checkpoint, RefusesACraftedShapeBeforeAllocatingIt) {
+  TempDir tmp;
+  StateDict d;
+  d.tensors["resources.actor.w0"] = Tensor(DType::kF32, Shape{1, 1});
+  const std::string path = (tmp.path / "crafted.ckpt").string();
+  // [2^40, 1] (4 TiB) over the 4 stored bytes: refused by name, not allocated.
+  ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+  rewrite_header(path, "\"shape\":[1,1]", "\"shape\":[1099511627776,1]");
+  auto r = train::read_checkpoint(path);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find(path), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("tensor 'resources.actor.w0' of shape [1099511627776, 1] "
+                                      "does not match its 4 stored bytes"),
+            std::string::npos)
+      << r.status().message();
+  // Rank 7 (Shape holds at most 6 dims) must not load as a silently shortened shape.
+  ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+  rewrite_header(path, "\"shape\":[1,1]", "\"shape\":[1,1,1,1,1,1,1]");
+  r = train::read_checkpoint(path);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("tensor 'resources.actor.w0' has rank 7, more than 6"),
+            std::string::npos)
+      << r.status().message();
 }
 
 // Sets element 0 of every f32 tensor of resource `res` whose name starts with `prefix` to NaN.

@@ -13,6 +13,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "base/json_read.h"
+
 namespace mf::train {
 
 namespace {
@@ -170,12 +172,9 @@ Result<StateDict> read_checkpoint(const std::string& path) {
   const std::string header = all.substr(16, hlen);
   if (get_u64(all.data() + 16 + hlen) != XXH64(header.data(), header.size(), 0))
     return bad("header checksum mismatch (corrupted file)");
-  nlohmann::json h;
-  try {
-    h = nlohmann::json::parse(header);
-  } catch (const std::exception& e) {
-    return bad(std::string("header is not JSON: ") + e.what());
-  }
+  auto parsed = parse_json(header);  // bounded: a crafted header cannot nest without limit
+  if (!parsed.ok()) return bad("header is not JSON: " + parsed.status().message());
+  const nlohmann::json h = std::move(parsed).value();
   try {
     if (h.value("format", "") != "marlflow-checkpoint")
       return bad("header format is not marlflow-checkpoint");
@@ -195,10 +194,21 @@ Result<StateDict> read_checkpoint(const std::string& path) {
       const std::string name = t.at("name").get<std::string>();
       const std::string dt = t.at("dtype").get<std::string>();
       if (dt != "f32" && dt != "i32") return bad("tensor '" + name + "' has dtype " + dt);
-      const Shape shape = Shape::from(t.at("shape").get<std::vector<int64_t>>());
-      Tensor x(dt == "f32" ? DType::kF32 : DType::kI32, shape);
+      const auto dims = t.at("shape").get<std::vector<int64_t>>();
+      if (dims.size() > static_cast<size_t>(Shape::kMaxRank))
+        return bad("tensor '" + name + "' has rank " + std::to_string(dims.size()) +
+                   ", more than " + std::to_string(Shape::kMaxRank));
+      const Shape shape = Shape::from(dims);
       const uint64_t off = t.at("offset").get<uint64_t>(), n = t.at("bytes").get<uint64_t>();
-      if (n != x.bytes() || off + n > dbytes) return bad("tensor '" + name + "' is out of bounds");
+      // The shape is checked against the stored bytes before anything is allocated: a crafted
+      // shape of [2^40, 1] must be refused by name, not attempted.
+      const std::optional<int64_t> count = shape.checked_numel();
+      if (!count || static_cast<uint64_t>(*count) * sizeof(float) != n || off > dbytes ||
+          n > dbytes - off)
+        return bad("tensor '" + name + "' of shape " + shape.to_string() + " does not match its " +
+                   std::to_string(n) + " stored bytes at offset " + std::to_string(off) +
+                   " (data section of " + std::to_string(dbytes) + " bytes)");
+      Tensor x(dt == "f32" ? DType::kF32 : DType::kI32, shape);
       if (n) std::memcpy(x.data<std::byte>(), all.data() + data0 + off, n);
       if (hex64(XXH64(x.data<std::byte>(), n, 0)) != t.at("xxh64").get<std::string>())
         return bad("checksum mismatch in tensor '" + name + "' (corrupted file)");
