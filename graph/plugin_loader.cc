@@ -1,12 +1,18 @@
 #include "graph/plugin_loader.h"
 
 #include <dlfcn.h>
+#include <elf.h>
+#include <fcntl.h>
 #include <stdlib.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cstddef>
 #include <cstdlib>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <system_error>
@@ -77,6 +83,76 @@ std::string host_abi_text() {
 
 std::string describe(const LoadedPlugin& p) {
   return "plugin '" + p.name + "' version '" + p.version + "' (file '" + p.path + "')";
+}
+
+// Reads `size` bytes at `offset` of `fd`; false on a short read.
+bool read_at(int fd, void* out, size_t size, uint64_t offset) {
+  auto* p = static_cast<char*>(out);
+  while (size > 0) {
+    const ssize_t n = ::pread(fd, p, size, static_cast<off_t>(offset));
+    if (n <= 0) return false;
+    p += n;
+    size -= static_cast<size_t>(n);
+    offset += static_cast<uint64_t>(n);
+  }
+  return true;
+}
+
+// The dynamic loader maps a shared object's segments straight from the file: a segment whose
+// file range runs past the end of a truncated file faults with SIGBUS when it is touched, long
+// after dlopen's own header check. So before dlopen: `path` must be a 64-bit ELF shared object of
+// this host's class and byte order whose program header table and every program header's file range
+// (and the section header table, when it has one) lie inside the file. `shown` names the file in
+// errors.
+Status check_elf_file(const std::string& path, const std::string& shown) {
+  auto refuse = [&shown](const std::string& why) {
+    return Status::error("cannot load plugin file '" + shown + "': " + why);
+  };
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return refuse(std::string("cannot open it: ") + std::strerror(errno));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) return refuse(std::string("cannot stat it: ") + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) return refuse("not a regular file");
+  const auto size = static_cast<uint64_t>(st.st_size);
+  const std::string of_size = " (the file has " + std::to_string(size) + " bytes)";
+  Elf64_Ehdr eh{};
+  if (size < sizeof eh || !read_at(fd, &eh, sizeof eh, 0))
+    return refuse("not a shared library: shorter than an ELF header" + of_size);
+  if (std::memcmp(eh.e_ident, ELFMAG, SELFMAG) != 0)
+    return refuse("not a shared library (no ELF magic)");
+  // The host's own class and byte order (the loader refuses another machine itself).
+  if (eh.e_ident[EI_CLASS] != ELFCLASS64 ||
+      eh.e_ident[EI_DATA] !=
+          (std::endian::native == std::endian::little ? ELFDATA2LSB : ELFDATA2MSB))
+    return refuse("not a 64-bit ELF file of this host's byte order");
+  if (eh.e_type != ET_DYN) return refuse("an ELF file, but not a shared library");
+  if (eh.e_phentsize != sizeof(Elf64_Phdr) || eh.e_phnum == 0)
+    return refuse("malformed ELF program header table");
+  // Offsets and sizes are 64-bit file values: compared without adding them (no overflow).
+  auto inside = [size](uint64_t offset, uint64_t bytes) {
+    return offset <= size && bytes <= size - offset;
+  };
+  const uint64_t ph_bytes = uint64_t{eh.e_phnum} * sizeof(Elf64_Phdr);
+  if (!inside(eh.e_phoff, ph_bytes))
+    return refuse("truncated: the ELF program header table (" + std::to_string(ph_bytes) +
+                  " bytes at offset " + std::to_string(eh.e_phoff) + ") ends past the end" +
+                  of_size);
+  std::vector<Elf64_Phdr> ph(eh.e_phnum);
+  if (!read_at(fd, ph.data(), ph_bytes, eh.e_phoff))
+    return refuse("cannot read its ELF program headers");
+  for (size_t i = 0; i < ph.size(); ++i) {
+    if (!inside(ph[i].p_offset, ph[i].p_filesz))
+      return refuse("truncated: ELF program header " + std::to_string(i) + " (" +
+                    std::to_string(ph[i].p_filesz) + " bytes at offset " +
+                    std::to_string(ph[i].p_offset) + ") ends past the end" + of_size);
+  }
+  if (eh.e_shnum > 0 && !inside(eh.e_shoff, uint64_t{eh.e_shnum} * eh.e_shentsize))
+    return refuse("truncated: the ELF section header table ends past the end" + of_size);
+  return Status::success();
 }
 
 // Copies `path` to a fresh file the dynamic loader has never seen.
@@ -209,6 +285,7 @@ Result<std::unique_ptr<PluginLoader::Staged>> PluginLoader::stage(const std::str
                                                                   const std::string& requested,
                                                                   const LoadedPlugin* replacing) {
   const std::string host = "host plugin ABI " + host_abi_text();
+  MF_RETURN_IF_ERROR(check_elf_file(path, requested));
   // Never closed: unloading is where crashes live.
   void* handle = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
   if (handle == nullptr) {

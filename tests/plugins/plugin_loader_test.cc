@@ -4,6 +4,7 @@
 #include <dlfcn.h>
 #include <gtest/gtest.h>
 #include <stdlib.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -121,6 +122,34 @@ TEST_F(PluginLoaderTest, RefusesFileThatIsNotALibrary) {
   EXPECT_TRUE(contains(r.status().message(), "cannot load plugin file '" + path + "'"))
       << r.status().message();
   std::filesystem::remove(path);
+}
+
+// Issue 13 row 11: a truncated library used to be mapped by dlopen and fault (SIGBUS) when a
+// segment past the end of the file was touched; now it is refused before dlopen, naming the file.
+TEST_F(PluginLoaderTest, RefusesTruncatedLibraryNamingFile) {
+  namespace fs = std::filesystem;
+  const std::string whole = plugin_path("test_alpha");
+  const auto size = fs::file_size(whole);
+  const fs::path dir =
+      fs::temp_directory_path() / ("mf_truncated_plugin_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // Cut inside the header, the program headers, the segments and the section headers.
+  int k = 0;
+  for (uintmax_t cut : {uintmax_t{40}, uintmax_t{100}, size / 4, size / 2, size - 1}) {
+    const std::string path = (dir / ("libmf_plugin_cut" + std::to_string(k++) + ".so")).string();
+    fs::copy_file(whole, path, fs::copy_options::overwrite_existing);
+    fs::resize_file(path, cut);
+    auto r = loader_.load_file(path);
+    ASSERT_FALSE(r.ok()) << "a copy cut to " << cut << " of " << size << " bytes loaded";
+    const std::string m = r.status().message();
+    EXPECT_TRUE(contains(m, "cannot load plugin file '" + path + "'")) << m;
+    if (cut > 64) {
+      EXPECT_TRUE(contains(m, "truncated")) << m;
+    }
+  }
+  EXPECT_TRUE(loader_.loaded().empty());
+  EXPECT_TRUE(registry_.operator_names().empty());
+  fs::remove_all(dir);
 }
 
 TEST_F(PluginLoaderTest, RefusesNameCollisionNamingBothFilesAndVersions) {
