@@ -1,9 +1,11 @@
 #include "tools/report/run_results.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
 
+#include "operators/metrics/statistics.h"
 #include "tools/train/run_dir.h"
 
 namespace mf::report {
@@ -81,6 +83,64 @@ Result<Csv> read_csv(const std::string& file) {
   return csv;
 }
 
+// The evaluation eval[-TAG].csv was written with: eval[-TAG].json (`marlflow eval` writes it
+// right after the csv), else for the untagged file summary.json's "eval" (`marlflow train`).
+// `source` receives the file it came from.
+Result<nlohmann::ordered_json> expected_evaluation(const train::RunDirectory& run_dir,
+                                                   const std::string& tag,
+                                                   const nlohmann::ordered_json& summary,
+                                                   std::string* source) {
+  *source = run_dir.eval_file(RunFile::kEvalJson, tag);
+  auto j = read_json_file(*source, false);
+  if (!j.ok()) return j.status();
+  if (!j.value().is_null()) return j;
+  if (tag.empty() && summary.is_object() && summary.contains("eval") &&
+      !summary["eval"].is_null()) {
+    *source = run_dir.file(RunFile::kSummary) + " (\"eval\")";
+    return summary["eval"];
+  }
+  return Status::error(run_dir.eval_file(RunFile::kEvalCsv, tag) + ": no " +
+                       run_dir.eval_file(RunFile::kEvalJson, tag) +
+                       (tag.empty() ? std::string(" and no \"eval\" in summary.json") : "") +
+                       " to check it against");
+}
+
+// eval[-TAG].csv (its episodes parsed as `episodes`) against the evaluation it was written with:
+// the same episode count and, per metric, the same mean (summarize of the parsed cells, which
+// %.17g round-trips: equal up to rounding).
+Status check_evaluation(const std::string& csv_file, size_t data_rows,
+                        const std::vector<metrics::EpisodeMetrics>& episodes,
+                        const nlohmann::ordered_json& expected, const std::string& source) {
+  int64_t want = -1;
+  try {
+    want = expected.at("episodes").get<int64_t>();
+  } catch (const std::exception& e) {
+    return Status::error(source + ": expected \"episodes\" (an integer): " + e.what());
+  }
+  if (static_cast<int64_t>(data_rows) != want)
+    return Status::error(
+        csv_file + ": " + std::to_string(data_rows) + " evaluation episodes (the last row is row " +
+        std::to_string(data_rows + 1) + "), but " + source + " says " + std::to_string(want) +
+        (static_cast<int64_t>(data_rows) < want ? " (the file was cut)" : ""));
+  if (!expected.contains("metrics") || !expected["metrics"].is_object())
+    return Status::error(source + ": expected \"metrics\" (an object)");
+  for (metrics::Metric m : metrics::all_metrics()) {
+    const std::string name(metrics::metric_name(m));
+    const auto it = expected["metrics"].find(name);
+    if (it == expected["metrics"].end()) continue;  // a metric added after the run was written
+    const auto& mean = it->find("mean");
+    if (mean == it->end() || !mean->is_number())
+      return Status::error(source + ": metric '" + name + "' has no finite mean");
+    const double want_mean = mean->get<double>();
+    const double got = metrics::summarize(metrics::metric_values(episodes, m)).mean;
+    if (!(std::fabs(got - want_mean) <= 1e-12 * std::max(1.0, std::fabs(want_mean))))
+      return Status::error(csv_file + ": the mean of column '" + name + "' is " +
+                           std::to_string(got) + ", but " + source + " says " +
+                           std::to_string(want_mean) + " (the file was changed)");
+  }
+  return Status::success();
+}
+
 }  // namespace
 
 Result<RunRecord> read_run(const std::string& dir, const std::string& tag) {
@@ -126,19 +186,51 @@ Result<RunRecord> read_run(const std::string& dir, const std::string& tag) {
       return Status::error(csv_file + ": header lacks column '" +
                            std::string(metrics::metric_name(m)) + "'");
   }
+  int episode_column = -1;
+  for (size_t c = 0; c < csv.value().header.size(); ++c)
+    if (csv.value().header[c] == "episode") episode_column = static_cast<int>(c);
   int row = 1;
   for (const auto& cells : csv.value().rows) {
     ++row;
+    // Every cell is a finite number (episode and env_steps too, which no table shows).
+    std::vector<double> values(cells.size());
+    for (size_t c = 0; c < cells.size(); ++c)
+      MF_RETURN_IF_ERROR(parse_cell(csv_file, row, cells[c], &values[c]));
+    if (episode_column >= 0 && values[static_cast<size_t>(episode_column)] != row - 2)
+      return Status::error(csv_file + ":" + std::to_string(row) + ": episode " +
+                           cells[static_cast<size_t>(episode_column)] + ", expected " +
+                           std::to_string(row - 2) + " (rows out of order or missing)");
     metrics::EpisodeMetrics e;
-    for (metrics::Metric m : metrics::all_metrics()) {
-      Status st = parse_cell(csv_file, row, cells[static_cast<size_t>(column[static_cast<int>(m)])],
-                             &(e.*metrics::metric_member(m)));
-      if (!st.ok()) return st;
-    }
+    for (metrics::Metric m : metrics::all_metrics())
+      e.*metrics::metric_member(m) = values[static_cast<size_t>(column[static_cast<int>(m)])];
     run.eval.push_back(e);
   }
   if (run.eval.empty()) return Status::error(csv_file + ": no evaluation episodes");
+  std::string source;
+  auto expected = expected_evaluation(run_dir, tag, run.summary, &source);
+  if (!expected.ok()) return expected.status();
+  MF_RETURN_IF_ERROR(
+      check_evaluation(csv_file, csv.value().rows.size(), run.eval, expected.value(), source));
+
+  run.setting = setting_json(run.pipeline, run.run,
+                             tag.empty() ? nlohmann::ordered_json() : expected.value());
+  run.setting_hash = train::pipeline_hash(run.setting);
   return run;
+}
+
+nlohmann::ordered_json setting_json(const nlohmann::ordered_json& pipeline,
+                                    const nlohmann::ordered_json& run,
+                                    const nlohmann::ordered_json& tagged_eval) {
+  nlohmann::ordered_json p = pipeline;
+  if (p.is_object())
+    for (const char* key : {"seed", "threads", "description"}) p.erase(key);
+  nlohmann::ordered_json s = {{"pipeline", std::move(p)}};
+  s["swap_at"] =
+      run.is_object() && run.contains("swap_at") ? run["swap_at"] : nlohmann::ordered_json::array();
+  if (tagged_eval.is_object())
+    s["eval_set"] =
+        tagged_eval.contains("set") ? tagged_eval["set"] : nlohmann::ordered_json::array();
+  return s;
 }
 
 const std::vector<double>* TrainingLog::column(std::string_view name) const {

@@ -25,10 +25,24 @@ struct RunRecord {
   nlohmann::ordered_json pipeline;  // the pipeline the run trained (pipeline_final.json, else
                                     // pipeline.json)
   std::vector<metrics::EpisodeMetrics> eval;  // eval[-TAG].csv, one per evaluation episode
+  // What was trained and evaluated, seed aside (setting_json): runs of one setting differ only
+  // in their seed, and only they may be pooled as seeds of one row.
+  nlohmann::ordered_json setting;
+  std::string setting_hash;  // train::pipeline_hash of `setting`
 };
 
+// The setting of a run: {"pipeline": the trained pipeline without "seed", "threads" (the numbers
+// do not depend on it) and "description", "swap_at": run.json's, and for a tagged evaluation
+// "eval_set": eval-TAG.json's "set" list}.
+nlohmann::ordered_json setting_json(const nlohmann::ordered_json& pipeline,
+                                    const nlohmann::ordered_json& run,
+                                    const nlohmann::ordered_json& tagged_eval);
+
 // Reads `dir` (label = the pipeline name; the caller may relabel). `tag` selects eval-TAG.csv.
-// Errors: not a run directory, no summary.json (not finished), no eval csv, a malformed file.
+// Errors: not a run directory, no summary.json (not finished), no eval csv, a malformed file,
+// an eval csv that disagrees with the evaluation it was written with (eval[-TAG].json from
+// `marlflow eval`, else summary.json's "eval" from `marlflow train`): another row count (a
+// file cut at a row boundary), episode numbers out of order, a non-finite cell, other means.
 Result<RunRecord> read_run(const std::string& dir, const std::string& tag = "");
 
 // metrics.csv by column: one value per single-env training episode, rows in file order
