@@ -11,7 +11,9 @@ void add_graph_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("graph", "print a pipeline's graphs");
   add_pipeline_args(cmd, args);
   cmd->add_flag("--dot", *dot, "Graphviz DOT (the default and only format)");
-  cmd->callback([args] {
+  // The callback owns `dot` with `args`: CLI11 writes the flag through the reference above while
+  // parsing, after this function returned (issue 13 row 18: a heap-use-after-free before).
+  cmd->callback([args, dot] {
     LoadResult r = load_pipeline(*args);
     if (!r.ok()) throw Exit{1};
     const Pipeline& p = *r.pipeline;
