@@ -10,6 +10,16 @@
 #include "operators/nn/kernels.h"
 
 namespace mf::nn {
+namespace {
+
+// memcpy of `n` values; an empty tensor's buffer may be null, which memcpy must never be given,
+// even for zero bytes (issue 13 row 19: UBSan's nonnull-attribute report).
+template <class T>
+void copy_values(T* dst, const T* src, size_t n) {
+  if (n > 0) std::memcpy(dst, src, n * sizeof(T));
+}
+
+}  // namespace
 
 template <class T>
 struct Tape<T>::Node {
@@ -290,7 +300,7 @@ Var Tape<T>::add_bias(Var x, Var bias) {
   const Node& B = node(bias);
   MF_NN_CHECK(B.rows == 1 && B.cols == X.cols, "add_bias: bias must be 1 x cols");
   Node& n = push(Op::kAddBias, X.rows, X.cols, {x, bias});
-  std::memcpy(n.val, X.val, n.size() * sizeof(T));
+  copy_values(n.val, X.val, n.size());
   bias_act(n.val, n.rows, n.cols, node(bias).val, Act::kNone, T(1));
   return var_of(n);
 }
@@ -385,7 +395,7 @@ Var Tape<T>::activation(Var x, Act act, T alpha) {
   Node& n = push(Op::kAct, X.rows, X.cols, {x});
   n.act = act;
   n.s0 = alpha;
-  std::memcpy(n.val, node(x).val, n.size() * sizeof(T));
+  copy_values(n.val, node(x).val, n.size());
   apply_act(n.val, n.size(), act, alpha);
   return var_of(n);
 }
@@ -464,8 +474,8 @@ Var Tape<T>::gather_rows(Var x, std::span<const int32_t> rows) {
   n.idx.assign(rows.begin(), rows.end());
   const T* xv = node(x).val;
   for (int i = 0; i < n.rows; ++i)
-    std::memcpy(n.val + static_cast<size_t>(i) * n.cols,
-                xv + static_cast<size_t>(n.idx[i]) * n.cols, n.cols * sizeof(T));
+    copy_values(n.val + static_cast<size_t>(i) * n.cols,
+                xv + static_cast<size_t>(n.idx[i]) * n.cols, static_cast<size_t>(n.cols));
   return var_of(n);
 }
 

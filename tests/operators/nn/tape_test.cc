@@ -425,6 +425,24 @@ TEST(Tape, ResetReusesTheSameBuffers) {
   }
 }
 
+// Issue 13 row 19: an empty batch (0 rows) through a fresh tape, whose buffers for it are
+// null: add_bias, activation and gather_rows copied 0 bytes from / to a null pointer (undefined
+// behaviour that UBSan reports; the debug preset runs this under it).
+TEST(Tape, EmptyBatchThroughAddBiasActivationAndGather) {
+  for (int cols : {0, 3}) {
+    Tape<float> t;
+    Mat<float> x(0, cols), b = Mat<float>::Ones(1, cols);
+    Var h = t.activation(t.add_bias(t.leaf(x), t.leaf(b)), Act::kTanh, 1.0f);
+    Var g = t.gather_rows(h, std::vector<int32_t>{});
+    Var l = t.mean(g);
+    t.backward(l);
+    EXPECT_EQ(t.value(g).rows(), 0);
+    EXPECT_EQ(t.value(g).cols(), cols);
+    EXPECT_EQ(t.value(l)(0, 0), 0.0f);
+    EXPECT_EQ(t.grad(h).rows(), 0);
+  }
+}
+
 TEST(Tape, ParamGradientsAccumulateIntoTheStoreOrAGradBuffer) {
   ParamStore<double> store;
   Param<double> w = store.add("w", 3, 2);
