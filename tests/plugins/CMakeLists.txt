@@ -56,3 +56,7 @@ add_test(NAME PluginInstall.OutOfTreeExampleBuildsAndLoads
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -DCHECK=$<TARGET_FILE:plugin_example_check>
     -P ${CMAKE_CURRENT_SOURCE_DIR}/plugin_install_test.cmake)
 set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES TIMEOUT 300)
+if(MF_TEST_ENVIRONMENT)
+  set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES
+    ENVIRONMENT "${MF_TEST_ENVIRONMENT}")
+endif()
