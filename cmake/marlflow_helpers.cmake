@@ -1,12 +1,9 @@
 # The environment of every test: under the sanitizers (MF_SANITIZE), UBSan's suppressions of
-# third-party code (tools/sanitizers/ubsan.supp, each entry with its reason) and stack traces;
-# and ASan's allocator returning null for an impossible request instead of stopping the process,
-# since tests ask for exbibytes on purpose to check that a failed allocation is an error.
+# third-party code (tools/sanitizers/ubsan.supp, each entry with its reason) and stack traces.
 set(MF_TEST_ENVIRONMENT "")
 if(MF_SANITIZE)
   set(MF_TEST_ENVIRONMENT
-    "UBSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tools/sanitizers/ubsan.supp:print_stacktrace=1"
-    "ASAN_OPTIONS=allocator_may_return_null=1")
+    "UBSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tools/sanitizers/ubsan.supp:print_stacktrace=1")
 endif()
 
 # mf_add_test(NAME SOURCES ... LIBS ...): one GoogleTest binary, its tests discovered by CTest.
