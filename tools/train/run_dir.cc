@@ -34,8 +34,8 @@ using ojson = nlohmann::ordered_json;
 constexpr const char* kCheckpoints = "checkpoints";
 constexpr const char* kLatest = "LATEST";
 constexpr RunFile kAllFiles[] = {RunFile::kPipeline, RunFile::kFinalPipeline, RunFile::kRun,
-                                 RunFile::kManifest, RunFile::kMetrics,       RunFile::kSummary,
-                                 RunFile::kEvalCsv,  RunFile::kEvalJson};
+                                 RunFile::kManifest, RunFile::kMetrics,       RunFile::kLosses,
+                                 RunFile::kSummary,  RunFile::kEvalCsv,       RunFile::kEvalJson};
 
 std::string read_text(const fs::path& path) {
   std::ifstream f(path, std::ios::binary);
@@ -92,6 +92,8 @@ const char* RunDirectory::name(RunFile f) {
       return "manifest.json";
     case RunFile::kMetrics:
       return "metrics.csv";
+    case RunFile::kLosses:
+      return "losses.csv";
     case RunFile::kSummary:
       return "summary.json";
     case RunFile::kEvalCsv:

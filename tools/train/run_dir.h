@@ -5,6 +5,7 @@
 //   run.json              how the run was started (format version kRunFormatVersion)
 //   manifest.json         build and machine facts
 //   metrics.csv           one row per single-env training episode
+//   losses.csv            one row per schedule episode that runs an update graph (its metrics)
 //   checkpoints/episode-NNNNNN.ckpt, checkpoints/LATEST (names the newest)
 //   summary.json          written at the end of training
 //   eval.csv, eval.json   the final evaluation (train) / the latest `marlflow eval`
@@ -29,6 +30,7 @@ enum class RunFile {
   kRun,            // run.json
   kManifest,       // manifest.json
   kMetrics,        // metrics.csv
+  kLosses,         // losses.csv
   kSummary,        // summary.json
   kEvalCsv,        // eval.csv
   kEvalJson,       // eval.json

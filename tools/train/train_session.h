@@ -53,6 +53,9 @@ class TrainSession {
   Status run_episode();  // schedule episode next_episode() incl. its every-K graphs
   Counters counters() const;
   double train_seconds() const { return train_seconds_; }  // wall seconds inside run_episode
+  // Whether graph g is an update graph: one the schedule runs once per episode (repeat 1) or in
+  // an every-K entry (what the finiteness check and losses.csv, update_log.h, go by).
+  bool update_graph(int g) const { return writes_.at(static_cast<size_t>(g)).update; }
 
   // The whole state: runtime state ("resources.*", "nodes.*") plus "session.*" (next episode,
   // ticks, train seconds) and, when given, `extra` under "run.*" (e.g. the metrics.csv length).
