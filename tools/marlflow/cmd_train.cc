@@ -33,6 +33,7 @@
 #include "tools/train/evaluator.h"
 #include "tools/train/run_dir.h"
 #include "tools/train/train_session.h"
+#include "tools/train/update_log.h"
 
 #ifndef MF_GIT_REVISION
 #define MF_GIT_REVISION "unknown"
@@ -59,6 +60,7 @@ using ojson = nlohmann::ordered_json;
 using train::RunDirectory;
 using train::RunFile;
 using train::TrainSession;
+using train::UpdateLog;
 
 constexpr int kHaltExitCode = 75;  // --halt-after-episode (tests): a simulated kill
 
@@ -465,8 +467,8 @@ void make_run_directory(const TrainArgs& args, const std::string& hash, RunStart
   check(dir.write_json(RunFile::kRun, run));
 }
 
-// metrics.csv, appended to and flushed after every episode; its byte count goes into each
-// checkpoint so that a resumed run cuts off the rows written after that checkpoint.
+// metrics.csv (and losses.csv), appended to and flushed after every episode; its byte count goes
+// into each checkpoint so that a resumed run cuts off the rows written after that checkpoint.
 class MetricsCsv {
  public:
   MetricsCsv(std::string path, int64_t bytes) : path_(std::move(path)), bytes_(bytes) {
@@ -511,6 +513,80 @@ class MetricsCsv {
   std::string text_;  // reused across episodes
 };
 
+std::string losses_header(const UpdateLog& log) {
+  std::string h = "episode";
+  for (const std::string& c : log.columns()) h += "," + c;
+  return h + "\n";
+}
+
+// losses.csv: `episode`, then the columns of the update graphs' metrics (UpdateLog); one row
+// after each schedule episode that runs an update graph, numbers as in metrics.csv, an empty
+// field for a column whose graph did not run in that episode. Appended, flushed and cut back
+// on resume like metrics.csv.
+class LossesCsv {
+ public:
+  LossesCsv(std::string path, int64_t bytes, const UpdateLog& log)
+      : csv_(std::move(path), bytes), log_(log) {
+    if (csv_.bytes() == 0) csv_.write(losses_header(log_));
+  }
+  // After schedule episode `episode` ran (the session's next_episode() - 1).
+  void write_row(const TrainSession& session, int64_t episode) {
+    if (!log_.has_row(episode)) return;
+    log_.read(session, episode, values_, present_);
+    text_.clear();
+    append_number(text_, static_cast<double>(episode));
+    for (size_t c = 0; c < values_.size(); ++c) {
+      text_ += ',';
+      if (present_[c]) append_number(text_, values_[c]);
+    }
+    text_ += '\n';
+    csv_.write(text_);
+  }
+  void close() { csv_.close(); }
+  int64_t bytes() const { return csv_.bytes(); }
+
+ private:
+  MetricsCsv csv_;
+  const UpdateLog& log_;
+  std::vector<double> values_;  // reused across episodes
+  std::vector<uint8_t> present_;
+  std::string text_;
+};
+
+// Resume of a run whose checkpoint predates losses.csv (no run.losses_csv_bytes): losses.csv is
+// cut to its header and the rows of episodes before `episode`; returns its length. A missing
+// file, or one with another header, is written again from its header (the earlier rows are then
+// missing, with a warning).
+int64_t cut_losses_before(const std::string& path, const std::string& header, int64_t episode) {
+  std::ifstream f(path, std::ios::binary);
+  std::string line;
+  const bool same = f && std::getline(f, line) && !f.eof() && line + "\n" == header;
+  if (!same) {
+    if (episode > 0)
+      std::cerr << "warning: " << path << (f ? " has another header" : " is missing")
+                << "; it is written again from its header and holds the rows from episode "
+                << episode << " on\n";
+    return 0;
+  }
+  int64_t keep = static_cast<int64_t>(header.size());
+  while (std::getline(f, line) && !f.eof()) {  // complete lines only
+    char* end = nullptr;
+    const long long ep = std::strtoll(line.c_str(), &end, 10);
+    if (end == line.c_str() || *end != ',' || ep >= episode) break;
+    keep += static_cast<int64_t>(line.size()) + 1;
+  }
+  f.close();
+  fs::resize_file(path, static_cast<uintmax_t>(keep));
+  return keep;
+}
+
+// Where a resumed run continues: the lengths of metrics.csv and losses.csv it keeps (0: written
+// again from the header).
+struct ResumePoint {
+  int64_t metrics_bytes = 0;
+  int64_t losses_bytes = 0;
+};
+
 // One training process of a run: the session, the swaps still to come, the episode log.
 class TrainRun {
  public:
@@ -526,6 +602,7 @@ class TrainRun {
     check(dir_.write_json(RunFile::kManifest, manifest_json(session_->runtime().threads())));
     log_ = find_reporter(session_->runtime());
     if (log_ == nullptr) fail("pipeline '" + pipeline.name + "' has no episode log resource");
+    update_log_.emplace(*session_);
     current_ = pipeline.plugins.size() == 1 ? pipeline.plugins.front() : "";
     int64_t every = rs.run.value("checkpoint_every", int64_t{0});
     if (!args.resume.empty() && args.checkpoint_every > 0) every = args.checkpoint_every;
@@ -533,13 +610,15 @@ class TrainRun {
   }
 
   // Resume: the newest usable checkpoint (falling back past a missing, corrupt or non-finite
-  // one, or one metrics.csv is shorter than), the swaps before it, its state, metrics.csv cut to
-  // its length. Orphan temp files of a killed write go first. Returns metrics.csv's byte count
-  // to continue from (0: write from the start).
-  int64_t resume_from_checkpoint() {
+  // one, or one metrics.csv or losses.csv is shorter than), the swaps before it, its state,
+  // metrics.csv and losses.csv cut to its lengths. Orphan temp files of a killed write go first.
+  // Returns the byte counts to continue from (0: write from the start).
+  ResumePoint resume_from_checkpoint() {
     for (const std::string& f : dir_.remove_orphan_temp_files())
       std::cerr << "removed " << f << " (the temp file of a write that was killed)\n";
     const std::string csv_path = dir_.file(RunFile::kMetrics);
+    const std::string losses_path = dir_.file(RunFile::kLosses);
+    const bool losses = !update_log_->empty();
     const auto latest = dir_.latest_checkpoint();
     const std::vector<std::string> files = dir_.checkpoint_files();
     std::vector<std::string> skipped;  // "<file>: <why>"
@@ -547,25 +626,36 @@ class TrainRun {
       skipped.push_back(latest.status().message());
     std::string chosen;
     StateDict state;
-    int64_t csv_bytes = 0;
+    ResumePoint at_bytes;
+    std::optional<int64_t> losses_bytes;  // unset: a checkpoint from before losses.csv
+    auto shorter = [](const std::string& path, int64_t need) {
+      std::error_code ec;
+      const auto have = fs::file_size(path, ec);
+      return ec || static_cast<int64_t>(have) < need;
+    };
     for (const std::string& f : files) {
       auto read = train::read_checkpoint(f);
       if (!read.ok()) {
         skipped.push_back(read.status().message());
         continue;
       }
-      const auto it = read.value().ints.find("run.metrics_csv_bytes");
-      const int64_t need = it == read.value().ints.end() ? 0 : it->second;
-      std::error_code ec;
-      const auto have = fs::file_size(csv_path, ec);
-      if (ec || static_cast<int64_t>(have) < need) {
-        skipped.push_back("checkpoint '" + f + "': " + csv_path + " is shorter than it records (" +
-                          std::to_string(need) + " bytes)");
+      const auto& ints = read.value().ints;
+      const auto it = ints.find("run.metrics_csv_bytes");
+      const int64_t need = it == ints.end() ? 0 : it->second;
+      const auto lt = ints.find("run.losses_csv_bytes");
+      std::string short_file;
+      if (shorter(csv_path, need)) short_file = csv_path;
+      if (losses && lt != ints.end() && shorter(losses_path, lt->second)) short_file = losses_path;
+      if (!short_file.empty()) {
+        const int64_t n = short_file == csv_path ? need : lt->second;
+        skipped.push_back("checkpoint '" + f + "': " + short_file +
+                          " is shorter than it records (" + std::to_string(n) + " bytes)");
         continue;
       }
       chosen = f;
+      at_bytes.metrics_bytes = need;
+      if (lt != ints.end()) losses_bytes = lt->second;
       state = std::move(read).value();
-      csv_bytes = need;
       break;
     }
     for (const std::string& why : skipped) std::cerr << "warning: " << why << "\n";
@@ -579,7 +669,7 @@ class TrainRun {
         std::cerr << (had_dir ? "" : "warning: ") << "resuming " << dir_.path() << ": no checkpoint"
                   << (had_dir ? " yet" : " (checkpoints/ was missing)")
                   << ", starting from episode 0 (metrics.csv is written again from its header)\n";
-      return 0;
+      return ResumePoint{};
     }
     const auto ne = state.ints.find("session.next_episode");
     const int64_t at = ne == state.ints.end() ? 0 : ne->second;
@@ -590,7 +680,13 @@ class TrainRun {
     check(session_->load_state(state, &extra), "checkpoint '" + chosen + "'");
     wall_before_ = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
     // Only rows written after the chosen checkpoint are cut, never rows it covers.
-    fs::resize_file(csv_path, static_cast<uintmax_t>(csv_bytes));
+    fs::resize_file(csv_path, static_cast<uintmax_t>(at_bytes.metrics_bytes));
+    if (losses && losses_bytes) {
+      if (*losses_bytes > 0) fs::resize_file(losses_path, static_cast<uintmax_t>(*losses_bytes));
+      at_bytes.losses_bytes = *losses_bytes;
+    } else if (losses) {
+      at_bytes.losses_bytes = cut_losses_before(losses_path, losses_header(*update_log_), at);
+    }
     if (!skipped.empty())
       std::cerr << "falling back to " << chosen << " (episode " << at << "), the newest valid "
                 << "checkpoint\n";
@@ -598,13 +694,24 @@ class TrainRun {
       std::cerr << "resuming " << dir_.path() << " from " << chosen << " (episode " << at << "/"
                 << rs_.pipeline->schedule.episodes << ")\n";
     if (!latest.ok() || latest.value() != chosen) check(dir_.commit_checkpoint(chosen));
-    return csv_bytes;
+    return at_bytes;
   }
 
-  // The episodes left: swaps at their episodes, metrics.csv rows, progress, checkpoints.
-  void train(int64_t csv_bytes) {
-    MetricsCsv csv(dir_.file(RunFile::kMetrics), csv_bytes);
+  // The episodes left: swaps at their episodes, metrics.csv and losses.csv rows, progress,
+  // checkpoints.
+  void train(const ResumePoint& from) {
+    MetricsCsv csv(dir_.file(RunFile::kMetrics), from.metrics_bytes);
     if (csv.bytes() == 0) csv.write(csv_header(*log_));
+    std::optional<LossesCsv> losses;
+    if (!update_log_->empty())
+      losses.emplace(dir_.file(RunFile::kLosses), from.losses_bytes, *update_log_);
+    auto close = [&] {
+      csv.close();
+      if (losses) losses->close();
+    };
+    auto checkpoint_now = [&] {
+      checkpoint(csv.bytes(), losses ? std::optional<int64_t>(losses->bytes()) : std::nullopt);
+    };
     log_->clear();
     TrainSession& session = *session_;
     Progress progress(args_.quiet, session);
@@ -616,7 +723,7 @@ class TrainRun {
       }
       if (Status st = session.run_episode(); !st.ok()) {
         // E.g. a numerical fault: nothing of this episode is written, the checkpoints stay.
-        csv.close();
+        close();
         progress.interrupt();
         auto latest = dir_.latest_checkpoint();
         fail(st.message() + (latest.ok()
@@ -624,19 +731,20 @@ class TrainRun {
                                  : "\nno checkpoint was written yet"));
       }
       csv.write_rows(*log_);
+      if (losses) losses->write_row(session, session.next_episode() - 1);
       progress.update(session, log_, session.done());
       log_->clear();
       if (args_.halt_after >= 0 && session.next_episode() == args_.halt_after) {
-        csv.close();
+        close();
         progress.interrupt();
         std::cerr << "halted after episode " << args_.halt_after << " (--halt-after-episode)\n";
         throw Exit{kHaltExitCode};
       }
       const bool due = session.next_episode() % every_ == 0 || session.done();
-      if (due) checkpoint(csv.bytes());
+      if (due) checkpoint_now();
       if (StopSignals::pending() != 0) {
-        if (!due) checkpoint(csv.bytes());
-        csv.close();
+        if (!due) checkpoint_now();
+        close();
         progress.interrupt();
         stop_interrupted();
       }
@@ -684,6 +792,7 @@ class TrainRun {
       for (const auto& l : lines.value()) std::cerr << "  " << l.text() << "\n";
     }
     current_ = s.plugin;
+    update_log_->rebind(*session_);             // losses.csv keeps its columns
     log_ = find_reporter(session_->runtime());  // the log is not a plugin's, but look again
     if (log_ == nullptr) fail("the episode log is gone after the swap to " + s.plugin);
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
@@ -701,9 +810,11 @@ class TrainRun {
     throw Exit{128 + sig};
   }
 
-  void checkpoint(int64_t csv_bytes) {
+  // `losses_bytes`: losses.csv's length, when the run writes one.
+  void checkpoint(int64_t csv_bytes, std::optional<int64_t> losses_bytes) {
     StateDict extra;
     extra.ints["metrics_csv_bytes"] = csv_bytes;
+    if (losses_bytes) extra.ints["losses_csv_bytes"] = *losses_bytes;
     extra.scalars["wall_seconds"] = wall_seconds();
     const std::string path = dir_.checkpoint_path(session_->next_episode());
     check(session_->save_checkpoint(path, &extra));
@@ -745,6 +856,7 @@ class TrainRun {
   std::chrono::steady_clock::time_point wall0_;
   std::unique_ptr<TrainSession> session_;
   EpisodeReporter* log_ = nullptr;
+  std::optional<UpdateLog> update_log_;  // losses.csv's columns
   std::string current_;  // the plugin running now ("" unless the pipeline lists exactly one)
   size_t next_swap_ = 0;
   int64_t every_ = 1;
@@ -762,8 +874,8 @@ void run_train(const TrainArgs& args) {
   if (!resuming) make_run_directory(args, hash, rs);
   StopSignals signals;
   TrainRun run(args, rs, final_pipeline, wall0);
-  const int64_t csv_bytes = resuming ? run.resume_from_checkpoint() : 0;
-  run.train(csv_bytes);
+  const ResumePoint from = resuming ? run.resume_from_checkpoint() : ResumePoint{};
+  run.train(from);
   run.write_summary(hash);
   if (!args.quiet) std::cerr << "run directory: " << rs.dir->path() << "\n";
 }
@@ -772,10 +884,10 @@ void run_train(const TrainArgs& args) {
 
 void add_train_command(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "train",
-      "train a pipeline: run directory with metrics.csv, checkpoints, summary.json; resume and "
-      "hot swap");
+  CLI::App* cmd = app.add_subcommand("train",
+                                     "train a pipeline: run directory with metrics.csv, "
+                                     "losses.csv, checkpoints, summary.json; resume and "
+                                     "hot swap");
   add_pipeline_args(cmd, args->pipeline);
   if (CLI::Option* f = cmd->get_option("file")) f->required(false);
   cmd->add_option("--out", args->out,
