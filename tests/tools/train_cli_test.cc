@@ -1,13 +1,16 @@
 // `marlflow train` as the real binary on the smoke pipelines, in temporary directories:
 // metrics.csv identical with 1 and 2 threads, halt/SIGKILL and resume end with the numbers of an
-// uninterrupted run, the run directory's contents, --swap-at (IPPO -> MAPPO), and refusals.
+// uninterrupted run (metrics.csv and losses.csv), the run directory's contents, losses.csv's
+// columns and rows, --swap-at (IPPO -> MAPPO), and refusals.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +23,7 @@
 #include <vector>
 
 #include "operators/metrics/episode_metrics.h"
+#include "tools/train/checkpoint.h"
 
 namespace {
 
@@ -133,6 +137,11 @@ TEST_F(TrainCli, HaltAndResumeEndWithTheNumbersOfAnUninterruptedRun) {
   Outcome res = train({"--resume", cut, "--threads", "1", "--quiet"});
   ASSERT_EQ(res.code, 0) << res.err;
   EXPECT_EQ(read_all(fs::path(full) / "metrics.csv"), read_all(fs::path(cut) / "metrics.csv"));
+  // losses.csv: the row of episode 3 written before the halt is cut back to the checkpoint's
+  // length, and written again.
+  const std::string losses = read_all(fs::path(full) / "losses.csv");
+  EXPECT_NE(losses.find("\n3,"), std::string::npos) << losses;
+  EXPECT_EQ(losses, read_all(fs::path(cut) / "losses.csv"));
   const json a = read_json(fs::path(full) / "summary.json");
   const json b = read_json(fs::path(cut) / "summary.json");
   EXPECT_EQ(a["eval"]["metrics"], b["eval"]["metrics"]);
@@ -169,6 +178,9 @@ void TrainCli::expect_kill_then_resume_exact(const std::string& file, const std:
   Outcome res = train({"--resume", killed, "--quiet"});
   ASSERT_EQ(res.code, 0) << res.err;
   EXPECT_EQ(read_all(fs::path(full) / "metrics.csv"), read_all(fs::path(killed) / "metrics.csv"));
+  const std::string losses = read_all(fs::path(full) / "losses.csv");
+  EXPECT_EQ(std::count(losses.begin(), losses.end(), '\n'), 1 + std::stoll(episodes));
+  EXPECT_EQ(losses, read_all(fs::path(killed) / "losses.csv"));
   const json sa = read_json(fs::path(full) / "summary.json");
   const json sb = read_json(fs::path(killed) / "summary.json");
   for (const char* k : {"env_steps", "agent_steps", "gradient_steps", "episodes"})
@@ -203,8 +215,8 @@ TEST_F(TrainCli, RunDirectoryHoldsEveryFileColumnAndCounter) {
   Outcome r = train({pipeline("mappo_smoke.json"), "--out", out, "--quiet"});
   ASSERT_EQ(r.code, 0) << r.err;
   const fs::path d(out);
-  for (const char* f : {"pipeline.json", "run.json", "manifest.json", "metrics.csv", "summary.json",
-                        "eval.csv", "checkpoints/LATEST"})
+  for (const char* f : {"pipeline.json", "run.json", "manifest.json", "metrics.csv", "losses.csv",
+                        "summary.json", "eval.csv", "checkpoints/LATEST"})
     EXPECT_TRUE(fs::exists(d / f)) << f;
   EXPECT_FALSE(fs::exists(d / "pipeline_final.json"));
   // Always a checkpoint after the last episode.
@@ -299,6 +311,11 @@ TEST_F(TrainCli, SwapAtKeepsTheActorRebuildsTheCriticAndResumesAcrossTheSwap) {
   ASSERT_EQ(res.code, 0) << res.err;
   EXPECT_EQ(read_all(fs::path(full) / "metrics.csv"), read_all(fs::path(cut) / "metrics.csv"));
   EXPECT_EQ(read_all(fs::path(full) / "eval.csv"), read_all(fs::path(cut) / "eval.csv"));
+  // losses.csv keeps its columns across the swap (IPPO's and MAPPO's updates report the same).
+  const std::string losses = read_all(fs::path(full) / "losses.csv");
+  EXPECT_EQ(std::count(losses.begin(), losses.end(), '\n'), 5) << losses;
+  EXPECT_EQ(losses.find(",,"), std::string::npos) << losses;
+  EXPECT_EQ(losses, read_all(fs::path(cut) / "losses.csv"));
 
   // A checkpoint after the swap: the resume re-applies it (create, swap, load state).
   const std::string cut2 = dir("cut2");
@@ -312,6 +329,111 @@ TEST_F(TrainCli, SwapAtKeepsTheActorRebuildsTheCriticAndResumesAcrossTheSwap) {
       train({pipeline("ippo_smoke.json"), "--out", full2, "--swap-at", "1=mappo", "--quiet"});
   ASSERT_EQ(r2.code, 0) << r2.err;
   EXPECT_EQ(read_all(fs::path(full2) / "metrics.csv"), read_all(fs::path(cut2) / "metrics.csv"));
+  EXPECT_EQ(read_all(fs::path(full2) / "losses.csv"), read_all(fs::path(cut2) / "losses.csv"));
+}
+
+// losses.csv: `episode`, then `<node id>.<field>` for every value of the update graph's metrics
+// outputs in node order; one row per schedule episode (each runs the update graph), finite.
+TEST_F(TrainCli, LossesCsvHoldsTheUpdateStatisticsOneFiniteRowPerUpdate) {
+  struct Case {
+    const char* file;
+    int episodes;
+    std::vector<std::string> columns;  // the whole header after `episode`
+  };
+  const std::vector<Case> cases = {
+      {"mappo_smoke.json",
+       4,
+       {"update_actor.policy_loss", "update_actor.entropy", "update_actor.approx_kl",
+        "update_actor.clip_fraction", "update_actor.grad_norm", "update_critic.value_loss",
+        "update_critic.grad_norm", "update_critic.clip_fraction"}},
+      {"qmix_smoke.json",
+       5,
+       {"update.td_loss", "update.q_taken", "update.td_target", "update.grad_norm",
+        "update.replay_transitions"}},
+      {"gacrl_smoke.json",
+       3,
+       {"adapt.performance", "adapt.performance_average", "adapt.performance_baseline",
+        "adapt.entropy_coef", "update_actor.policy_loss", "update_actor.entropy",
+        "update_actor.vae_loss", "update_actor.approx_kl", "update_actor.grad_norm",
+        "update_critic.value_loss", "update_critic.grad_norm"}},
+  };
+  for (const Case& c : cases) {
+    const std::string out = dir(c.file);
+    Outcome r = train({pipeline(c.file), "--set", "schedule.episodes=" + std::to_string(c.episodes),
+                       "--out", out, "--quiet", "--no-eval"});
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::ifstream csv(fs::path(out) / "losses.csv");
+    ASSERT_TRUE(csv.good()) << c.file << ": no losses.csv";
+    std::string header, line;
+    std::getline(csv, header);
+    std::vector<std::string> expected = {"episode"};
+    expected.insert(expected.end(), c.columns.begin(), c.columns.end());
+    EXPECT_EQ(split(header, ','), expected) << c.file << ": " << header;
+    int rows = 0;
+    bool learned = false;  // some loss is not 0
+    while (std::getline(csv, line)) {
+      const std::vector<std::string> f = split(line, ',');
+      ASSERT_EQ(f.size(), expected.size()) << c.file << ": " << line;
+      EXPECT_EQ(f[0], std::to_string(rows)) << c.file;
+      for (size_t i = 1; i < f.size(); ++i) {
+        size_t used = 0;
+        const double v = std::stod(f[i], &used);
+        EXPECT_EQ(used, f[i].size()) << c.file << " " << expected[i] << ": " << f[i];
+        EXPECT_TRUE(std::isfinite(v)) << c.file << " " << expected[i] << ": " << f[i];
+        learned = learned || (expected[i].find("loss") != std::string::npos && v != 0.0);
+      }
+      ++rows;
+    }
+    EXPECT_EQ(rows, c.episodes) << c.file;
+    EXPECT_TRUE(learned) << c.file;
+  }
+  // The reference policies have no update graph: no losses.csv.
+  const std::string rnd = dir("random");
+  Outcome r = train({pipeline("random.json"), "--out", rnd, "--quiet", "--no-eval"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(fs::path(rnd) / "metrics.csv"));
+  EXPECT_FALSE(fs::exists(fs::path(rnd) / "losses.csv"));
+}
+
+// A checkpoint from before losses.csv (no run.losses_csv_bytes): resuming cuts losses.csv to the
+// rows of the episodes before the checkpoint's and ends with the uninterrupted run's file; a
+// losses.csv that is missing then starts again from its header, with a warning.
+TEST_F(TrainCli, ResumeFromACheckpointWithoutTheLossesLengthCutsLossesCsvByEpisode) {
+  const std::vector<std::string> common = {pipeline("mappo_smoke.json"), "--checkpoint-every", "2",
+                                           "--quiet", "--no-eval"};
+  const std::string full = dir("full");
+  std::vector<std::string> a = common;
+  a.insert(a.end(), {"--out", full});
+  Outcome r = train(a);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string want = read_all(fs::path(full) / "losses.csv");
+  ASSERT_GT(want.size(), 100u);
+
+  auto halted_with_old_checkpoint = [&](const std::string& out) {
+    std::vector<std::string> b = common;
+    b.insert(b.end(), {"--out", out, "--halt-after-episode", "3"});
+    Outcome h = train(b);
+    EXPECT_EQ(h.code, 75) << h.err;
+    const std::string ckpt = (fs::path(out) / "checkpoints" / "episode-000002.ckpt").string();
+    auto state = mf::train::read_checkpoint(ckpt);
+    ASSERT_TRUE(state.ok()) << state.status().message();
+    EXPECT_EQ(state.value().ints.erase("run.losses_csv_bytes"), 1u);
+    ASSERT_TRUE(mf::train::write_checkpoint(ckpt, state.value()).ok());
+  };
+  const std::string cut = dir("cut");
+  halted_with_old_checkpoint(cut);
+  Outcome res = train({"--resume", cut, "--quiet"});
+  ASSERT_EQ(res.code, 0) << res.err;
+  EXPECT_EQ(read_all(fs::path(cut) / "losses.csv"), want);
+
+  const std::string gone = dir("gone");
+  halted_with_old_checkpoint(gone);
+  fs::remove(fs::path(gone) / "losses.csv");
+  Outcome res2 = train({"--resume", gone, "--quiet"});
+  ASSERT_EQ(res2.code, 0) << res2.err;
+  EXPECT_NE(res2.err.find("losses.csv is missing"), std::string::npos) << res2.err;
+  const std::string header = want.substr(0, want.find('\n') + 1);
+  EXPECT_EQ(read_all(fs::path(gone) / "losses.csv"), header + want.substr(want.find("\n2,") + 1));
 }
 
 TEST_F(TrainCli, RefusesBadSwapsForeignDirectoriesAndCorruptedCheckpoints) {
