@@ -93,6 +93,7 @@ TEST_F(RunDirTest, EveryFileOfTheLayoutHasItsName) {
                                 {RunFile::kRun, "run.json"},
                                 {RunFile::kManifest, "manifest.json"},
                                 {RunFile::kMetrics, "metrics.csv"},
+                                {RunFile::kLosses, "losses.csv"},
                                 {RunFile::kSummary, "summary.json"},
                                 {RunFile::kEvalCsv, "eval.csv"},
                                 {RunFile::kEvalJson, "eval.json"}}) {
@@ -125,6 +126,7 @@ TEST_F(RunDirTest, CreateRefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFil
   const fs::path run = dir("run");
   write(run / "pipeline.json", "{}");
   write(run / "eval.json", "{}");
+  write(run / "losses.csv", "episode\n");
   write(run / "checkpoints" / "episode-000001.ckpt", "x");
   write(run / "notes.txt", "mine");
   expect_error(RunDirectory::create(run.string(), false, "h1").status(),
@@ -142,7 +144,7 @@ TEST_F(RunDirTest, CreateRefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFil
   ASSERT_TRUE(forced.ok()) << forced.status().message();
   EXPECT_EQ(read(run / "notes.txt"), "mine");  // only the layout's entries are removed
   for (const char* gone :
-       {"pipeline.json", "run.json", "eval.json", "checkpoints/episode-000001.ckpt"})
+       {"pipeline.json", "run.json", "eval.json", "losses.csv", "checkpoints/episode-000001.ckpt"})
     EXPECT_FALSE(fs::exists(run / gone)) << gone;
   EXPECT_TRUE(fs::is_directory(run / "checkpoints"));
 }
