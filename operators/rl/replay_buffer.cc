@@ -256,6 +256,20 @@ Status ReplayBuffer::load(const StateDict& dict, const std::string& p) {
                                    sizeof(float) * S * T * N));
     MF_RETURN_IF_ERROR(read_tensor(dict, p + ".terminated", DType::kI32, Shape({S, T}), term.data(),
                                    sizeof(int32_t) * S * T));
+    // The learner indexes Q values by the stored actions: a checkpoint whose checksums hold but
+    // whose actions do not fit the env is refused here, not found out of range mid-update.
+    const int64_t A = config_.actions;
+    for (size_t i = 0; A > 0 && i < static_cast<size_t>(S * T * N); ++i)
+      if (act[i] < 0 || act[i] >= A)
+        return Status::error("replay state: tensor '" + p + ".actions' holds action " +
+                             std::to_string(act[i]) + " at element " + std::to_string(i) +
+                             "; the env has " + std::to_string(A) + " actions (0 .. " +
+                             std::to_string(A - 1) + ")");
+    for (size_t i = 0; i < static_cast<size_t>(S * T); ++i)
+      if (term[i] != 0 && term[i] != 1)
+        return Status::error("replay state: tensor '" + p + ".terminated' holds " +
+                             std::to_string(term[i]) + " at element " + std::to_string(i) +
+                             "; termination flags are 0 or 1");
     obs_ = std::move(obs);
     rewards_ = std::move(rew);
     actions_ = std::move(act);

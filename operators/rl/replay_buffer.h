@@ -32,6 +32,7 @@ struct ReplayConfig {
   int envs = 1;            // E, episodes written together
   int agents = 0;          // N
   int obs_dim = 0;
+  int actions = 0;  // discrete actions per agent, checked when a state is loaded; 0: unchecked
   std::string check() const;  // empty when valid
   // Empty when E episodes fit at once (writing needs it; a buffer that is only loaded or sampled,
   // e.g. in an evaluation with more envs, does not).

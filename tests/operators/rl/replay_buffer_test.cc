@@ -245,5 +245,39 @@ TEST(ReplayBuffer, LoadRefusesAnotherShape) {
       << cap.message();
 }
 
+// A checkpoint whose checksums hold can still carry actions the env does not have (written by
+// another build, or by hand); the learner would index Q values with them. Load refuses them.
+TEST(ReplayBuffer, LoadRefusesActionsOutsideTheEnvAndBadTerminationFlags) {
+  ReplayConfig c = config(10, 2);
+  c.actions = 64;  // write_tagged's actions are below 64
+  ReplayBuffer a(c);
+  write_tagged(a, 0);
+  write_tagged(a, 2);
+  StateDict dict;
+  a.save(dict, "replay");
+  ReplayBuffer ok(c);
+  ASSERT_TRUE(ok.load(dict, "replay").ok());
+
+  for (int32_t bad : {64, -1, 1 << 30}) {
+    StateDict d = dict;
+    d.tensors.at("replay.actions").data<int32_t>()[5] = bad;
+    ReplayBuffer b(c);
+    const Status s = b.load(d, "replay");
+    ASSERT_FALSE(s.ok()) << bad;
+    EXPECT_NE(s.message().find("'replay.actions' holds action " + std::to_string(bad) +
+                               " at element 5; the env has 64 actions (0 .. 63)"),
+              std::string::npos)
+        << s.message();
+    EXPECT_EQ(b.size(), 0);
+  }
+  StateDict d = dict;
+  d.tensors.at("replay.terminated").data<int32_t>()[3] = 2;
+  ReplayBuffer b(c);
+  const Status s = b.load(d, "replay");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("'replay.terminated' holds 2 at element 3"), std::string::npos)
+      << s.message();
+}
+
 }  // namespace
 }  // namespace mf::rl
