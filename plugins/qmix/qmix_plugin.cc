@@ -149,6 +149,7 @@ class ReplayResource : public Resource {
     c.envs = s.envs;
     c.agents = s.agents;
     c.obs_dim = s.obs_width;
+    c.actions = s.action.kind == ActionKind::kDiscrete ? s.action.actions : 0;
     const int64_t cap = ctx.param_int("capacity");
     c.capacity = static_cast<int>(
         ctx.param_string("capacity_unit") == "episodes" ? cap : cap / s.episode_length);
@@ -363,7 +364,8 @@ class UpdateOp : public Operator {
       MF_RETURN_IF_ERROR(node_status(ctx, r.commit()));
     }
     Qmix& q = learner_->qmix();
-    std::array<double, kMetrics.size()> sum{};
+    // Means over the updates of the first four values; the fifth is the replay's size.
+    std::array<double, kMetrics.size() - 1> sum{};
     int64_t done = 0;
     if (r.transitions() >= warmup_) {
       q.set_lr(learner_->lr_at(ctx.tick().episode));
@@ -374,7 +376,8 @@ class UpdateOp : public Operator {
         q.begin_batch(sample(r, key));
         kit::for_each_block(q.blocks(), [&q](int k) { q.compute_block(k); });
         const TrainStats s = q.apply();
-        const std::array<double, kMetrics.size()> v = {s.loss, s.q_taken, s.target, s.grad_norm};
+        const std::array<double, kMetrics.size() - 1> v = {s.loss, s.q_taken, s.target,
+                                                           s.grad_norm};
         for (size_t k = 0; k < v.size(); ++k) sum[k] += v[k];
         ++done;
       }

@@ -381,6 +381,11 @@ TEST_F(TrainCli, LossesCsvHoldsTheUpdateStatisticsOneFiniteRowPerUpdate) {
         EXPECT_EQ(used, f[i].size()) << c.file << " " << expected[i] << ": " << f[i];
         EXPECT_TRUE(std::isfinite(v)) << c.file << " " << expected[i] << ": " << f[i];
         learned = learned || (expected[i].find("loss") != std::string::npos && v != 0.0);
+        // QMIX's replay holds 8 envs x 25 steps more after each episode (it once logged 0 here
+        // while writing one value past the end of its metrics record).
+        if (expected[i] == "update.replay_transitions") {
+          EXPECT_EQ(v, 200.0 * (rows + 1)) << line;
+        }
       }
       ++rows;
     }
