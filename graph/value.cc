@@ -1,6 +1,8 @@
 #include "graph/value.h"
 
 #include <cstring>
+#include <stdexcept>
+#include <string>
 
 namespace mf {
 
@@ -13,6 +15,13 @@ int MetricRecord::index_of(std::string_view name) const {
   for (size_t i = 0; i < entries_.size(); ++i)
     if (entries_[i].first == name) return static_cast<int>(i);
   return -1;
+}
+
+void MetricRecord::throw_out_of_range(int index) const {
+  std::string names;
+  for (const auto& [name, value] : entries_) names += (names.empty() ? "" : ", ") + name;
+  throw std::out_of_range("metric record: index " + std::to_string(index) + " of a record of " +
+                          std::to_string(entries_.size()) + " values (" + names + ")");
 }
 
 bool MetricRecord::set(std::string_view name, double v) {

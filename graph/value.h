@@ -20,14 +20,22 @@ class MetricRecord {
  public:
   int add(std::string name, double initial = 0.0);  // returns the index
   int index_of(std::string_view name) const;        // -1 when absent
-  void set(int index, double v) { entries_[static_cast<size_t>(index)].second = v; }
-  double get(int index) const { return entries_[static_cast<size_t>(index)].second; }
+  // An index outside the record throws std::out_of_range (the executor reports it as the node's
+  // error): an operator that fills more values than it declared is a bug to name, not a write
+  // past the end.
+  void set(int index, double v) { entries_[checked(index)].second = v; }
+  double get(int index) const { return entries_[checked(index)].second; }
   bool set(std::string_view name, double v);  // false when absent
   size_t size() const { return entries_.size(); }
   void clear() { entries_.clear(); }
   const std::vector<std::pair<std::string, double>>& entries() const { return entries_; }
 
  private:
+  size_t checked(int index) const {
+    if (index < 0 || static_cast<size_t>(index) >= entries_.size()) throw_out_of_range(index);
+    return static_cast<size_t>(index);
+  }
+  [[noreturn]] void throw_out_of_range(int index) const;
   std::vector<std::pair<std::string, double>> entries_;
 };
 
