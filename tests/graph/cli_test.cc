@@ -204,4 +204,26 @@ TEST(Cli, TrainRefusesASetValueThatIsNotUtf8BeforeMakingTheRunDirectory) {
   EXPECT_EQ(o.code, 1) << o.text;
 }
 
+// Issue 13 row 15: a discrete policy on a continuous env passed validation and failed only when
+// `train` opened it, after making the run directory. Validation now opens the pipeline (resources
+// and graphs, nothing run), so `validate` refuses it at the resource, and `train` makes nothing.
+TEST(Cli, ADiscretePolicyOnAContinuousEnvIsRefusedByValidationAtTheResource) {
+  const std::string smoke = MF_SOURCE_DIR "/pipelines/mappo_smoke.json";
+  const std::string set = " --set resources.env.params.continuous=true";
+  Out o = run("validate " + smoke + set);
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("mappo_smoke.json:/resources/actor: opening the pipeline failed: "
+                        "resource 'actor' (mappo.actor): actor: parameter env names 'env', whose "
+                        "action space is continuous; this resource needs discrete actions"),
+            std::string::npos)
+      << o.text;
+  const std::string out = ::testing::TempDir() + "mf_cli_continuous_run";
+  std::filesystem::remove_all(out);
+  o = run("train " + smoke + set + " --quiet --out " + out);
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_FALSE(std::filesystem::exists(out))
+      << "train made a run directory for a pipeline that cannot open";
+  EXPECT_EQ(run("validate " + smoke).code, 0);
+}
+
 }  // namespace

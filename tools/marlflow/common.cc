@@ -5,6 +5,7 @@
 #include "tools/marlflow/builtins.h"
 #include "tools/marlflow/commands.h"
 #include "tools/train/evaluation_pipeline.h"
+#include "tools/train/open_check.h"
 
 namespace mf::cli {
 
@@ -53,7 +54,9 @@ LoadOptions load_options() {
   LoadOptions opt;
   opt.max_memory = available_memory();
   opt.load_plugin = plugin_loader();
-  opt.passes = {train::check_evaluation};
+  // The evaluation section, then an open of the whole pipeline (after the memory check): a
+  // problem only an open finds is reported before any run directory is made.
+  opt.passes = {train::check_evaluation, train::check_opens};
   return opt;
 }
 
