@@ -27,7 +27,9 @@ template <class T>
 class Buffer {
  public:
   T* ensure(size_t n) {
-    if (n > data_.size()) data_.resize(n);
+    // At least one element, so that an empty request still gets a real pointer: a block of an
+    // Eigen map over nullptr offsets a null pointer (undefined; Clang's UBSan reports it).
+    if (n > data_.size() || data_.empty()) data_.resize(n > 0 ? n : 1);
     return data_.data();
   }
   T* data() { return data_.data(); }
