@@ -1,8 +1,9 @@
-# cmake -DBUILD_DIR=<marlflow build> -DSOURCE_DIR=<repo> -DWORK_DIR=<scratch> -DCHECK=<exe> -P ...
+# cmake -DBUILD_DIR=<marlflow build> -DSOURCE_DIR=<repo> -DWORK_DIR=<scratch> -DCHECK=<exe>
+#   -DCXX_COMPILER=<the build's C++ compiler> -P ...
 # Installs the marlflow SDK from BUILD_DIR into a scratch prefix, builds examples/plugin out of
 # tree against it with find_package(marlflow), installs the plugin there, and runs CHECK, which
 # loads the plugin with the PluginLoader (by file and by name from the installed plugin dir).
-foreach(v BUILD_DIR SOURCE_DIR WORK_DIR CHECK)
+foreach(v BUILD_DIR SOURCE_DIR WORK_DIR CHECK CXX_COMPILER)
   if(NOT DEFINED ${v})
     message(FATAL_ERROR "plugin_install_test: ${v} is not set")
   endif()
@@ -26,8 +27,11 @@ foreach(f lib/cmake/marlflow/marlflowConfig.cmake lib/cmake/marlflow/marlflowCon
     message(FATAL_ERROR "plugin_install_test: ${f} was not installed")
   endif()
 endforeach()
+# The host's compiler: the loader refuses a plugin built by another toolchain (the debug preset
+# builds marlflow with Clang).
 run("configuring examples/plugin" ${CMAKE_COMMAND} -S "${SOURCE_DIR}/examples/plugin"
   -B "${WORK_DIR}/build" -G Ninja -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${prefix}"
+  "-DCMAKE_CXX_COMPILER=${CXX_COMPILER}"
   "-DCMAKE_CXX_FLAGS=-Wall -Wextra -Wpedantic -Werror")
 run("building examples/plugin" ${CMAKE_COMMAND} --build "${WORK_DIR}/build")
 run("installing examples/plugin" ${CMAKE_COMMAND} --install "${WORK_DIR}/build" --prefix "${prefix}")

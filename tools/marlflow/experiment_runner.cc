@@ -399,14 +399,12 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
   ordered_json log = {{"experiment", ex.name}, {"file", ex.file},
                       {"jobs", jobs},          {"threads_per_job", threads},
                       {"wall_s", wall},        {"runs", ordered_json::array()}};
-  double train_wall = 0.0;
   for (const PlannedRun& p : runs) {
     log["runs"].push_back({{"label", p.entry->label},
                            {"seed", p.seed},
                            {"dir", p.dir},
                            {"action", action_name(p.action)},
                            {"seconds", p.seconds}});
-    train_wall += p.seconds;
   }
   write_or_fail((out / "compare.json").string(), log.dump(2) + "\n");
 

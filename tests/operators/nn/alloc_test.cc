@@ -23,7 +23,16 @@ void note() {
 }
 }  // namespace
 
-#if !defined(__SANITIZE_ADDRESS__) && defined(__GLIBC__)
+// A sanitizer's runtime owns malloc (GCC says so with __SANITIZE_ADDRESS__, Clang through
+// __has_feature): replacing it there breaks the runtime, so only operator new is counted.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define MF_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define MF_SANITIZED 1
+#endif
+#endif
+#if !defined(MF_SANITIZED) && defined(__GLIBC__)
 #define MF_COUNT_MALLOC 1
 extern "C" {
 void* __libc_malloc(size_t);

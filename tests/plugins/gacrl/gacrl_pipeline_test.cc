@@ -182,7 +182,7 @@ TEST(GacrlEvaluation, RecordsPositionsActionsEdgesAndSymbols) {
   const nlohmann::ordered_json& rec = r.value().record;
   ASSERT_EQ(rec.at("episodes").size(), 2u);
   EXPECT_EQ(rec.at("agents"), 3);
-  int edges = 0, far_pairs = 0;
+  int edges = 0;
   for (const auto& ep : rec.at("episodes")) {
     EXPECT_EQ(ep.at("landmarks").size(), 3u);
     ASSERT_EQ(ep.at("frames").size(), 25u);
@@ -196,7 +196,6 @@ TEST(GacrlEvaluation, RecordsPositionsActionsEdgesAndSymbols) {
           const double d = std::hypot(a[j][0].get<double>() - a[i][0].get<double>(),
                                       a[j][1].get<double>() - a[i][1].get<double>());
           EXPECT_EQ(heard.count({j, i}) == 1, d < 1.5) << d;
-          far_pairs += d >= 1.5;
         }
       edges += static_cast<int>(heard.size());
       for (const auto& sym : f.at("symbols")) {
