@@ -152,14 +152,17 @@ Status write_checkpoint(const std::string& path, const StateDict& state) {
 }
 
 Result<StateDict> read_checkpoint(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return Status::error("checkpoint '" + path + "': cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return parse_checkpoint(ss.str(), path);
+}
+
+Result<StateDict> parse_checkpoint(const std::string& all, const std::string& path) {
   auto bad = [&](const std::string& why) -> Status {
     return Status::error("checkpoint '" + path + "': " + why);
   };
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return bad("cannot open");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const std::string all = ss.str();
   if (all.size() < 16) return bad("truncated (" + std::to_string(all.size()) + " bytes)");
   if (std::memcmp(all.data(), kMagic, 6) != 0) return bad("not a marlflow checkpoint (bad magic)");
   if (std::memcmp(all.data(), kMagic, 8) != 0)

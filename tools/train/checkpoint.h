@@ -27,6 +27,8 @@ Status write_checkpoint(const std::string& path, const StateDict& state);
 // Reads a checkpoint file and verifies its checksums; errors name the file. A tensor holding a
 // NaN or an infinity is refused too, naming it: no run or evaluation starts from such weights.
 Result<StateDict> read_checkpoint(const std::string& path);
+// The same on a checkpoint file's bytes; `path` only names it in errors.
+Result<StateDict> parse_checkpoint(const std::string& bytes, const std::string& path);
 // "" when every element of `t` (f32; other dtypes always pass) is finite, else the first
 // offending value and its flat index, e.g. "nan at element 17".
 std::string describe_non_finite(const Tensor& t);
