@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian packages marlflow builds with. Idempotent: installs only what is missing.
+# Installs the Debian packages marlflow builds with (for preset $1, default ci). Idempotent:
+# installs only what is missing.
 set -euo pipefail
 packages=(build-essential cmake ninja-build git pkg-config
   libeigen3-dev libtbb-dev nlohmann-json3-dev libcli11-dev libxxhash-dev
@@ -7,6 +8,11 @@ packages=(build-essential cmake ninja-build git pkg-config
   gnuplot-nox chromium libpng-dev)
 # gnuplot-nox draws the comparison's figures (SVG and cairo PNG terminals); chromium renders
 # report.html headless in its test; libpng-dev lets tests decode PNG figures and screenshots.
+# The sanitizer and fuzzing builds (`setup.sh debug` or `setup.sh tsan`, as tools/test.sh passes
+# its preset) use Clang: libFuzzer and Clang's sanitizer runtimes are in libclang-rt-14-dev.
+case "${1:-}" in
+  debug | tsan) packages+=(clang libclang-rt-14-dev) ;;
+esac
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")

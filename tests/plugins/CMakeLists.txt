@@ -39,24 +39,33 @@ foreach(t plugin_loader_test plugin_swap_test plugin_pipeline_test runtime_swap_
   target_compile_definitions(${t} PRIVATE MF_TEST_PLUGIN_DIR="${MF_TEST_PLUGIN_DIR}")
 endforeach()
 
-# Algorithm plugins' own tests.
+# Algorithm plugins' own tests. Under ThreadSanitizer only the plugin kit's (its parallel blocks
+# are what every algorithm's update shares); the algorithms' are learning runs that need every
+# library, and their threads are the kit's and the executor's.
 file(GLOB mf_plugin_test_dirs LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*")
 foreach(d IN LISTS mf_plugin_test_dirs)
+  if(MF_TSAN AND NOT d STREQUAL "${CMAKE_CURRENT_SOURCE_DIR}/kit")
+    continue()
+  endif()
   if(IS_DIRECTORY "${d}" AND EXISTS "${d}/CMakeLists.txt")
     add_subdirectory("${d}")
   endif()
 endforeach()
 
 # Out-of-tree plugin against an installed marlflow: install to a scratch prefix, build
-# examples/plugin with find_package(marlflow), load the result.
-add_executable(plugin_example_check plugin_example_check.cc)
-target_link_libraries(plugin_example_check PRIVATE mf_graph GTest::gtest GTest::gtest_main)
-add_test(NAME PluginInstall.OutOfTreeExampleBuildsAndLoads
-  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
-    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -DCHECK=$<TARGET_FILE:plugin_example_check>
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/plugin_install_test.cmake)
-set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES TIMEOUT 300)
-if(MF_TEST_ENVIRONMENT)
-  set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES
-    ENVIRONMENT "${MF_TEST_ENVIRONMENT}")
+# examples/plugin with find_package(marlflow), load the result. Not under ThreadSanitizer (it
+# installs and builds a project, which says nothing about threads).
+if(NOT MF_TSAN)
+  add_executable(plugin_example_check plugin_example_check.cc)
+  target_link_libraries(plugin_example_check PRIVATE mf_graph GTest::gtest GTest::gtest_main)
+  add_test(NAME PluginInstall.OutOfTreeExampleBuildsAndLoads
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -DCHECK=$<TARGET_FILE:plugin_example_check>
+      -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/plugin_install_test.cmake)
+  set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES TIMEOUT 300)
+  if(MF_TEST_ENVIRONMENT)
+    set_tests_properties(PluginInstall.OutOfTreeExampleBuildsAndLoads PROPERTIES
+      ENVIRONMENT "${MF_TEST_ENVIRONMENT}")
+  endif()
 endif()
