@@ -1,12 +1,14 @@
 # The environment of every test: under the sanitizers (MF_SANITIZE, MF_TSAN), their suppressions
-# of third-party code (tools/sanitizers/*.supp, each entry with its reason) and stack traces.
+# of third-party code (tools/sanitizers/*.supp, each entry with its reason) and stack traces. Under
+# TSan allocator_may_return_null=1, as the debug preset sets for ASan: tests ask for exbibytes on
+# purpose, to check that a failed allocation is an error, and the runtime would stop the process.
 set(MF_TEST_ENVIRONMENT "")
 if(MF_SANITIZE)
   set(MF_TEST_ENVIRONMENT
     "UBSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tools/sanitizers/ubsan.supp:print_stacktrace=1")
 elseif(MF_TSAN)
   set(MF_TEST_ENVIRONMENT
-    "TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tools/sanitizers/tsan.supp:halt_on_error=1:second_deadlock_stack=1")
+    "TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tools/sanitizers/tsan.supp:halt_on_error=1:second_deadlock_stack=1:allocator_may_return_null=1")
 endif()
 
 # mf_add_test(NAME SOURCES ... LIBS ... [LABELS ...]): one GoogleTest binary, its tests

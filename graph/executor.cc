@@ -9,6 +9,8 @@
 #include <new>
 #include <stdexcept>
 
+#include "base/happens_before.h"
+
 namespace mf {
 
 Executor::~Executor() = default;
@@ -269,26 +271,37 @@ Status GraphInstance::run_node(int n, const TickInfo& tick, bool parallel_blocks
         Status first_err;
         int64_t first_k = -1;
         std::mutex mu;
+        const char to_join = 0;
+        auto blocks = [&](int64_t begin, int64_t end) {
+          for (int64_t k = begin; k < end; ++k) {
+            Status s;
+            try {
+              s = block(k);
+            } catch (const std::exception& e) {
+              s = Status::error(std::string("process threw: ") + e.what());
+            }
+            if (!s.ok()) {
+              std::lock_guard<std::mutex> lock(mu);
+              if (first_k < 0 || k < first_k) {
+                first_k = k;
+                first_err = s.with_prefix("block " + std::to_string(k));
+              }
+            }
+          }
+          tsan_release(&to_join);
+        };
+        // Hand-offs inside TBB, for ThreadSanitizer (base/happens_before.h): this thread to each
+        // block (through `blocks` itself, the one thing TBB copies into every split task) and
+        // each block to the join (`to_join`: another object, so that blocks stay unordered).
+        tsan_release(&blocks);
         tbb::parallel_for(
             tbb::blocked_range<int64_t>(0, nb, 1),
-            [&](const tbb::blocked_range<int64_t>& r) {
-              for (int64_t k = r.begin(); k < r.end(); ++k) {
-                Status s;
-                try {
-                  s = block(k);
-                } catch (const std::exception& e) {
-                  s = Status::error(std::string("process threw: ") + e.what());
-                }
-                if (!s.ok()) {
-                  std::lock_guard<std::mutex> lock(mu);
-                  if (first_k < 0 || k < first_k) {
-                    first_k = k;
-                    first_err = s.with_prefix("block " + std::to_string(k));
-                  }
-                }
-              }
+            [&blocks](const tbb::blocked_range<int64_t>& r) {
+              tsan_acquire(&blocks);
+              blocks(r.begin(), r.end());
             },
             tbb::simple_partitioner());
+        tsan_acquire(&to_join);
         if (first_k >= 0) st = first_err;
       } else {
         for (int64_t k = 0; k < nb && st.ok(); ++k) {
@@ -371,6 +384,12 @@ int tbb_arena_threads(const TbbArena& arena) {
 
 namespace {
 
+// For ThreadSanitizer (base/happens_before.h): the graph's nodes, with their captured state,
+// built by one thread, run on TBB's workers, which may have started long before. A node has to
+// acquire before it can read anything of its own, so this sync object is static: one for every
+// TbbExecutor (it orders any executor's build before any node's run, nothing more).
+const char kTsanBuilt = 0;
+
 class TbbExecutor final : public Executor {
  public:
   TbbExecutor(GraphInstance& g, std::shared_ptr<TbbArena> arena, TraceRecorder* trace)
@@ -390,10 +409,12 @@ class TbbExecutor final : public Executor {
   Status run(const TickInfo& tick) override {
     tick_ = tick;
     failed_.store(false, std::memory_order_relaxed);
+    tsan_release(&to_nodes_);
     arena_->arena().execute([&] {
       start_->try_put(tbb::flow::continue_msg());
       graph_->wait_for_all();
     });
+    for (const char& done : node_done_) tsan_acquire(&done);
     if (failed_.load(std::memory_order_acquire)) {
       arena_->arena().execute([&] { graph_->reset(); });
       return error_;
@@ -412,9 +433,18 @@ class TbbExecutor final : public Executor {
     start_ = std::make_unique<tbb::flow::broadcast_node<continue_msg>>(*graph_);
     const auto& spec = g_.spec();
     nodes_.resize(spec.nodes.size());
+    node_done_ = std::vector<char>(spec.nodes.size(), 0);
     for (int n : spec.topo) {
       nodes_[static_cast<size_t>(n)] =
           std::make_unique<continue_node<continue_msg>>(*graph_, [this, n](const continue_msg&) {
+            tsan_acquire(&kTsanBuilt);  // before reading this lambda's captures
+            const size_t i = static_cast<size_t>(n);
+            tsan_acquire(&to_nodes_);
+            for (int p : g_.spec().preds[i]) tsan_acquire(&node_done_[static_cast<size_t>(p)]);
+            struct Done {  // also when run_node throws past us
+              const char* sync;
+              ~Done() { tsan_release(sync); }
+            } done{&node_done_[i]};
             if (failed_.load(std::memory_order_acquire)) return continue_msg();
             Status st = g_.run_node(n, tick_, true, trace_);
             if (!st.ok()) {
@@ -436,6 +466,7 @@ class TbbExecutor final : public Executor {
         for (int p : preds) tbb::flow::make_edge(*nodes_[static_cast<size_t>(p)], node);
       }
     }
+    tsan_release(&kTsanBuilt);
   }
 
   GraphInstance& g_;
@@ -446,6 +477,10 @@ class TbbExecutor final : public Executor {
   std::unique_ptr<tbb::flow::broadcast_node<tbb::flow::continue_msg>> start_;
   std::vector<std::unique_ptr<tbb::flow::continue_node<tbb::flow::continue_msg>>> nodes_;
   std::atomic<bool> failed_{false};
+  // ThreadSanitizer's view of the flow graph's hand-offs (base/happens_before.h): run() to every
+  // node, and each node to its successors and back to run(). Nothing outside a TSan build.
+  char to_nodes_ = 0;
+  std::vector<char> node_done_;
   std::mutex mu_;
   Status error_;
 };

@@ -26,6 +26,7 @@
 #include <utility>
 #include <vector>
 
+#include "base/happens_before.h"
 #include "base/schedule.h"
 #include "graph/contract_builder.h"
 #include "graph/env_shape.h"
@@ -259,12 +260,23 @@ class ShardedGradients {
 // split over fixed row blocks inside an update node.
 template <class Fn>
 void for_each_block(int n, Fn&& fn) {
+  const char to_join = 0;
+  auto blocks = [&](int begin, int end) {
+    for (int k = begin; k < end; ++k) fn(k);
+    tsan_release(&to_join);
+  };
+  // For ThreadSanitizer, the hand-offs inside TBB (base/happens_before.h): this thread to each
+  // block (through `blocks` itself, the one thing TBB copies into every split task) and each block
+  // to the join (`to_join`: another object, so that the blocks stay unordered among themselves).
+  tsan_release(&blocks);
   tbb::parallel_for(
       tbb::blocked_range<int>(0, n, 1),
-      [&fn](const tbb::blocked_range<int>& r) {
-        for (int k = r.begin(); k < r.end(); ++k) fn(k);
+      [&blocks](const tbb::blocked_range<int>& r) {
+        tsan_acquire(&blocks);
+        blocks(r.begin(), r.end());
       },
       tbb::simple_partitioner());
+  tsan_acquire(&to_join);
 }
 
 }  // namespace mf::kit

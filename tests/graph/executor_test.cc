@@ -1,8 +1,13 @@
 // Executors: determinism across thread counts, real concurrency, failure, delayed edges, traces.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <thread>
 
+#include "base/happens_before.h"
+#include "graph/contract_builder.h"
 #include "graph/runtime.h"
 #include "graph/testing/harness.h"
 
@@ -243,6 +248,59 @@ TEST(Executor, StateDictRoundTripsResourcesAndOperators) {
   StateDict d2;
   ASSERT_TRUE(fresh->save_state(d2).ok());
   EXPECT_EQ(d2.ints.at("resources.acc.count"), 2);
+}
+
+// Wrong on purpose: it says it is shardable, yet every block writes the same member. Under
+// ThreadSanitizer the executor's happens-before annotations (base/happens_before.h) order this
+// thread before the blocks and the blocks before the join, but never one block before another, so
+// this race must be reported. Outside a TSan build the test is skipped.
+class RacyBlocksOp : public Operator {
+ public:
+  static constexpr In kX = In::f32(0, "x", "R, W", "input");
+  static constexpr Out kY = Out::f32(0, "y", "R, W", "copy of x");
+
+  static OperatorContract contract() {
+    return ContractBuilder("testing.racy_blocks", "Copies x; every block also writes one member.")
+        .inputs({kX})
+        .outputs({kY})
+        .shardable();
+  }
+  Status open(OpenContext&) override { return Status(); }
+  Status process(ProcessContext& ctx) override {
+    const int64_t w = ctx.out(kY).row_size();
+    for (int64_t i = ctx.rows().begin * w; i < ctx.rows().end * w; ++i)
+      ctx.out(kY).f32()[i] = ctx.in(kX).f32()[i];
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));  // so that both threads take blocks
+    last_block_ = ctx.rows().block;                             // the race
+    return Status();
+  }
+
+ private:
+  int64_t last_block_ = -1;
+};
+
+TEST(ExecutorUnderTsan, TwoBlocksWritingTheSameBytesAreReported) {
+#ifndef MF_UNDER_TSAN
+  GTEST_SKIP() << "only under ThreadSanitizer (the tsan preset)";
+#else
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  const json racy = {
+      {"block_rows", 64},
+      {"graphs",
+       {{"step",
+         {{{"id", "noise"}, {"op", "core.noise"}, {"params", {{"rows", 1000}, {"width", 3}}}},
+          {{"id", "racy"}, {"op", "testing.racy_blocks"}, {"in", {{"x", "noise.out"}}}}}}}},
+      {"schedule", {{"episodes", 1}, {"episode", {{{"graph", "step"}, {"repeat", 2}}}}}}};
+  // TSan's exit code (66) and its report; without the race the child would exit with 0.
+  EXPECT_EXIT(
+      {
+        if (!testing::test_registry().add_operator<RacyBlocksOp>().ok()) std::exit(3);
+        auto rt = make_runtime(racy, ExecutorKind::kTbb, 2);
+        if (!rt || !rt->run_ticks("step", 2).ok()) std::exit(4);
+        std::exit(0);
+      },
+      ::testing::ExitedWithCode(66), "ThreadSanitizer: data race");
+#endif
 }
 
 }  // namespace

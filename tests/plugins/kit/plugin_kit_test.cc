@@ -1,12 +1,15 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "base/happens_before.h"
 #include "graph/core/core_ops.h"
 #include "graph/testing/harness.h"
 #include "graph/testing/testing_ops.h"
@@ -447,6 +450,30 @@ TEST(PluginKit, ForEachBlockRunsEveryBlockOnceOnTheArenasThreads) {
     for (int k = 0; k < 37; ++k) EXPECT_EQ(runs[static_cast<size_t>(k)], 1) << k;
     for (int t : thread_of) EXPECT_LT(t, threads);
   }
+}
+
+// The kit's happens-before annotations (base/happens_before.h) order the caller before the blocks
+// and the blocks before the join, never one block before another: blocks that write the same
+// bytes are a race ThreadSanitizer must report. Outside a TSan build the test is skipped.
+TEST(PluginKitUnderTsan, BlocksWritingTheSameBytesAreReported) {
+#ifndef MF_UNDER_TSAN
+  GTEST_SKIP() << "only under ThreadSanitizer (the tsan preset)";
+#else
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(
+      {
+        int last = -1;
+        tbb::task_arena arena(2);
+        arena.execute([&] {
+          for_each_block(16, [&](int k) {
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));  // both threads take blocks
+            last = k;                                                   // the race
+          });
+        });
+        std::exit(last >= 0 ? 0 : 3);
+      },
+      ::testing::ExitedWithCode(66), "ThreadSanitizer: data race");
+#endif
 }
 
 }  // namespace
