@@ -300,4 +300,70 @@ TEST_F(TrainFaultCli, SigintAndSigtermCheckpointTheEpisodeAndResumeExactly) {
   }
 }
 
+// A signal during the final evaluation stops it at its next schedule episode (it used to run to
+// the end and exit 0): exit 128 + signal naming the evaluation, no eval.csv or summary.json, no
+// temp file, the final checkpoint kept; --resume then trains nothing more and finishes the run.
+TEST_F(TrainFaultCli, SigintDuringTheFinalEvaluationStopsItAndResumeFinishesTheRun) {
+  const fs::path run = dir("sig_eval");
+  // 10^6 single-env evaluation episodes: minutes, unless the signal stops them.
+  const std::vector<std::string> b = {
+      "train",  pipeline("mappo_smoke.json"), "--set", "evaluation.episodes=1000000",
+      "--set",  "evaluation.max_envs=1",      "--out", run.string(),
+      "--quiet"};
+  const fs::path err_file = tmp_ / "sig_eval_err";
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) ::dup2(fd, 2);
+    std::vector<char*> argv;
+    const std::string bin = MF_MARLFLOW_BIN;
+    argv.push_back(const_cast<char*>(bin.c_str()));
+    for (const auto& x : b) argv.push_back(const_cast<char*>(x.c_str()));
+    argv.push_back(nullptr);
+    ::setenv("MARLFLOW_PLUGIN_PATH", MF_ALGO_PLUGIN_DIR, 1);
+    ::execv(bin.c_str(), argv.data());
+    ::_exit(127);
+  }
+  // Training is over once metrics.csv has all 4 x 8 rows and the last checkpoint is committed;
+  // then the evaluation runtime is built and runs.
+  const fs::path csv = run / "metrics.csv";
+  const fs::path last = run / "checkpoints" / "LATEST";
+  const auto t0 = std::chrono::steady_clock::now();
+  auto trained = [&] {
+    return lines(read_file(csv)) == 33u && fs::exists(last) &&
+           has(read_file(last), "episode-000004.ckpt");
+  };
+  while (!trained() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  ASSERT_TRUE(trained()) << read_file(last);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // into the evaluation
+  ::kill(pid, SIGINT);
+  // Bounded: a signal the evaluation ignores would keep it running for minutes.
+  int status = 0;
+  const auto t1 = std::chrono::steady_clock::now();
+  while (::waitpid(pid, &status, WNOHANG) == 0) {
+    if (std::chrono::steady_clock::now() - t1 > std::chrono::seconds(60)) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      FAIL() << "the evaluation went on 60 s after SIGINT";
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const std::string err = read_file(err_file);
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status) << ": " << err;
+  EXPECT_EQ(WEXITSTATUS(status), 128 + SIGINT) << err;
+  EXPECT_TRUE(has(err, "interrupted by SIGINT during the final evaluation")) << err;
+  EXPECT_TRUE(has(err, "marlflow train --resume " + run.string())) << err;
+  EXPECT_FALSE(fs::exists(run / "summary.json"));
+  EXPECT_FALSE(fs::exists(run / "eval.csv"));
+  EXPECT_TRUE(temp_files(run).empty());
+  const std::string rows = read_file(csv);
+
+  // Resume: nothing left to train; the run is finished (here without the long evaluation).
+  CliOutcome r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(read_file(csv), rows);
+  EXPECT_TRUE(fs::exists(run / "summary.json"));
+}
+
 }  // namespace

@@ -65,7 +65,8 @@ using train::UpdateLog;
 constexpr int kHaltExitCode = 75;  // --halt-after-episode (tests): a simulated kill
 
 // SIGINT / SIGTERM: the handler only records the signal; the schedule loop looks at it between
-// schedule episodes, checkpoints and exits with 128 + signal (130 / 143: "interrupted").
+// schedule episodes, checkpoints and exits with 128 + signal (130 / 143: "interrupted"); the
+// final evaluation looks at it between its schedule episodes and exits the same way.
 volatile std::sig_atomic_t g_stop_signal = 0;
 
 extern "C" void record_stop_signal(int sig) {
@@ -810,6 +811,19 @@ class TrainRun {
     throw Exit{128 + sig};
   }
 
+  // Training is complete and checkpointed; eval.csv and summary.json are not written, so that
+  // --resume (which trains nothing more) runs the whole evaluation again.
+  [[noreturn]] void stop_interrupted_in_evaluation() {
+    const int sig = StopSignals::pending();
+    std::cerr << "interrupted by " << (sig == SIGINT ? "SIGINT" : "SIGTERM")
+              << " during the final evaluation: training is complete (checkpoint "
+              << dir_.checkpoint_path(session_->next_episode())
+              << "), no eval.csv or summary.json was written; evaluate with: marlflow train "
+                 "--resume "
+              << dir_.path() << "\n";
+    throw Exit{128 + sig};
+  }
+
   // `losses_bytes`: losses.csv's length, when the run writes one.
   void checkpoint(int64_t csv_bytes, std::optional<int64_t> losses_bytes) {
     StateDict extra;
@@ -831,11 +845,13 @@ class TrainRun {
     train::EvalOptions eo;
     eo.threads = session_->runtime().threads();
     eo.load_plugin = plugin_loader();
+    eo.stop = [] { return StopSignals::pending() != 0; };
     auto ev = train::Evaluator::create(*final_, registry(), eo);
     if (!ev.ok()) fail(ev.status().message(), 1);
     StateDict trained;
     check(session_->runtime().save_state(trained));
     auto res = ev.value()->evaluate(trained);
+    if (StopSignals::pending() != 0) stop_interrupted_in_evaluation();
     if (!res.ok()) fail(res.status().message());
     check(dir_.write(RunFile::kEvalCsv, train::eval_csv(res.value())));
     if (!args_.quiet)

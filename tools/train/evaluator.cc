@@ -65,6 +65,7 @@ Result<std::unique_ptr<Evaluator>> Evaluator::create(const Pipeline& trained, Re
     if (!rec.ok()) return rec.status();
     ev->record_ = options.record;
   }
+  ev->stop_ = options.stop;
   MF_RETURN_IF_ERROR(ev->runtime_->save_state(ev->initial_).with_prefix("evaluation snapshot"));
   return ev;
 }
@@ -109,6 +110,9 @@ Result<EvalResult> Evaluator::run(const StateDict& carried, const std::string& s
     recorder.emplace(std::move(rec).value());
   }
   for (int64_t ep = 0; ep < pipeline_->schedule.episodes && log_->num_rows() < want; ++ep) {
+    if (stop_ && stop_())
+      return Status::error("evaluation stopped before schedule episode " + std::to_string(ep) +
+                           " of " + std::to_string(pipeline_->schedule.episodes));
     const int64_t before = log_->num_rows();
     Runtime::TickHook hook;
     if (recorder && ep == 0)  // the first schedule episode holds the first `record_` episodes

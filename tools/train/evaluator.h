@@ -47,6 +47,11 @@ struct EvalOptions {
   std::function<Status(const std::string&, Registry&)> load_plugin;  // for "plugins"
   // Record the first `record` evaluation episodes step by step (episode_recorder.h); 0 = none.
   int record = 0;
+  // Asked before every evaluation schedule episode; when it returns true, evaluate() stops there
+  // with an error ("evaluation stopped before schedule episode K of M") and returns nothing.
+  // marlflow train passes "a SIGINT / SIGTERM is pending", so that a signal during the final
+  // evaluation does not wait for all of it.
+  std::function<bool()> stop;
 };
 
 // Seed of the evaluation pipeline: mix64(run_seed ^ stream_id("evaluation")) with the top bit
@@ -78,6 +83,7 @@ class Evaluator {
   EpisodeReporter* log_ = nullptr;
   StateDict initial_;  // the evaluation runtime's state right after it was built
   int record_ = 0;
+  std::function<bool()> stop_;
 };
 
 // "| metric | <title> (n = N) |" with mean ± sample std per metric (metrics.md order).
