@@ -20,10 +20,10 @@ struct CliOutcome {
   std::string err;  // stderr
 };
 
-// Runs `marlflow args...` in the current directory; the captured output goes through files
-// `scratch`.out / .err.
-inline CliOutcome run_marlflow(const std::vector<std::string>& args,
-                               const std::filesystem::path& scratch) {
+// Starts `marlflow args...` in the current directory, its stdout and stderr going to files
+// `scratch`.out / .err; returns the child's pid (for tests that signal or kill it).
+inline pid_t spawn_marlflow(const std::vector<std::string>& args,
+                            const std::filesystem::path& scratch) {
   const std::string bin = MF_MARLFLOW_BIN;
   const std::string out_file = scratch.string() + ".out", err_file = scratch.string() + ".err";
   const pid_t pid = ::fork();
@@ -40,12 +40,20 @@ inline CliOutcome run_marlflow(const std::vector<std::string>& args,
     ::execv(bin.c_str(), argv.data());
     ::_exit(127);
   }
+  return pid;
+}
+
+// Runs `marlflow args...` in the current directory; the captured output goes through files
+// `scratch`.out / .err.
+inline CliOutcome run_marlflow(const std::vector<std::string>& args,
+                               const std::filesystem::path& scratch) {
+  const pid_t pid = spawn_marlflow(args, scratch);
   int status = 0;
   ::waitpid(pid, &status, 0);
   CliOutcome r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  r.out = read_file(out_file);
-  r.err = read_file(err_file);
+  r.out = read_file(scratch.string() + ".out");
+  r.err = read_file(scratch.string() + ".err");
   return r;
 }
 

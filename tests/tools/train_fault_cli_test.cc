@@ -26,6 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using mf::testing::CliOutcome;
 using mf::testing::read_file;
+using mf::testing::spawn_marlflow;
 
 std::string pipeline(const std::string& name) {
   return std::string(MF_SOURCE_DIR) + "/pipelines/" + name;
@@ -251,20 +252,8 @@ TEST_F(TrainFaultCli, SigintAndSigtermCheckpointTheEpisodeAndResumeExactly) {
     const fs::path run = dir(std::string("sig") + std::to_string(sig));
     std::vector<std::string> b = common;
     b.insert(b.end(), {"--out", run.string()});
-    const fs::path err_file = tmp_ / ("sig_err_" + std::to_string(sig));
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      const int fd = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (fd >= 0) ::dup2(fd, 2);
-      std::vector<char*> argv;
-      const std::string bin = MF_MARLFLOW_BIN;
-      argv.push_back(const_cast<char*>(bin.c_str()));
-      for (const auto& x : b) argv.push_back(const_cast<char*>(x.c_str()));
-      argv.push_back(nullptr);
-      ::setenv("MARLFLOW_PLUGIN_PATH", MF_ALGO_PLUGIN_DIR, 1);
-      ::execv(bin.c_str(), argv.data());
-      ::_exit(127);
-    }
+    const fs::path scratch = tmp_ / ("sig_" + std::to_string(sig));
+    const pid_t pid = spawn_marlflow(b, scratch);
     // Signalled once the first episode's rows are in metrics.csv (the handler is set by then).
     const fs::path csv = run / "metrics.csv";
     const auto t0 = std::chrono::steady_clock::now();
@@ -275,7 +264,7 @@ TEST_F(TrainFaultCli, SigintAndSigtermCheckpointTheEpisodeAndResumeExactly) {
     ::kill(pid, sig);
     int status = 0;
     ::waitpid(pid, &status, 0);
-    const std::string err = read_file(err_file);
+    const std::string err = read_file(scratch.string() + ".err");
     ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status) << ": " << err;
     EXPECT_EQ(WEXITSTATUS(status), 128 + sig) << err;
     EXPECT_TRUE(has(err, std::string("interrupted by ") + (sig == SIGINT ? "SIGINT" : "SIGTERM")))
@@ -310,20 +299,8 @@ TEST_F(TrainFaultCli, SigintDuringTheFinalEvaluationStopsItAndResumeFinishesTheR
       "train",  pipeline("mappo_smoke.json"), "--set", "evaluation.episodes=1000000",
       "--set",  "evaluation.max_envs=1",      "--out", run.string(),
       "--quiet"};
-  const fs::path err_file = tmp_ / "sig_eval_err";
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const int fd = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd >= 0) ::dup2(fd, 2);
-    std::vector<char*> argv;
-    const std::string bin = MF_MARLFLOW_BIN;
-    argv.push_back(const_cast<char*>(bin.c_str()));
-    for (const auto& x : b) argv.push_back(const_cast<char*>(x.c_str()));
-    argv.push_back(nullptr);
-    ::setenv("MARLFLOW_PLUGIN_PATH", MF_ALGO_PLUGIN_DIR, 1);
-    ::execv(bin.c_str(), argv.data());
-    ::_exit(127);
-  }
+  const fs::path scratch = tmp_ / "sig_eval";
+  const pid_t pid = spawn_marlflow(b, scratch);
   // Training is over once metrics.csv has all 4 x 8 rows and the last checkpoint is committed;
   // then the evaluation runtime is built and runs.
   const fs::path csv = run / "metrics.csv";
@@ -349,7 +326,7 @@ TEST_F(TrainFaultCli, SigintDuringTheFinalEvaluationStopsItAndResumeFinishesTheR
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  const std::string err = read_file(err_file);
+  const std::string err = read_file(scratch.string() + ".err");
   ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status) << ": " << err;
   EXPECT_EQ(WEXITSTATUS(status), 128 + SIGINT) << err;
   EXPECT_TRUE(has(err, "interrupted by SIGINT during the final evaluation")) << err;
