@@ -150,6 +150,27 @@ struct LoadResult {
   bool ok() const { return pipeline != nullptr && diagnostics.empty(); }
 };
 
+// The memory a pipeline needs once its runtime opens, as validation estimates it (graph/validate/
+// memory.cc): every graph output (with the copies delayed inputs keep) and what each resource
+// contract's `memory` reports (env state, rollout and replay buffers). Networks and operator
+// workspaces are not counted yet. Bytes saturate at INT64_MAX.
+struct MemoryItem {
+  int64_t bytes = 0;
+  std::string what;     // "graph 'step' node 'obs' output 'obs' [8, 3, 18] (E = 8, N = 3)"
+  std::string pointer;  // the node's or the resource's JSON pointer: where to lower it
+  std::string node;     // the node's id ("" for a resource)
+};
+struct MemoryEstimate {
+  int64_t total = 0;
+  std::vector<MemoryItem> items;        // largest first
+  std::string largest(size_t k) const;  // the k largest, "what: 1.5 GiB; ..."
+};
+// kTrain: everything. kEvaluate: an evaluation runtime, which only acts, so the parts allocated
+// at their first write (MemoryPart::on_first_write: a replay) are not counted.
+enum class MemoryUse { kTrain, kEvaluate };
+MemoryEstimate estimate_memory(const Pipeline& pipeline, MemoryUse use = MemoryUse::kTrain);
+std::string bytes_text(int64_t bytes);  // "7.3 TiB"
+
 // Reads a file (following "extends"), applies overrides, validates.
 LoadResult load_pipeline_file(const std::string& path, Registry& registry,
                               const LoadOptions& options = {});

@@ -1,6 +1,7 @@
 #include "graph/resource.h"
 
 #include <cctype>
+#include <limits>
 #include <set>
 #include <stdexcept>
 
@@ -37,6 +38,18 @@ const BoundDependency* ResourceContext::find_dependency(std::string_view param) 
   for (const auto& d : dependencies)
     if (d.param == param) return &d;
   return nullptr;
+}
+
+int64_t saturating_product(std::initializer_list<int64_t> factors) {
+  int64_t p = 1;
+  for (int64_t f : factors)
+    if (__builtin_mul_overflow(p, f, &p)) return std::numeric_limits<int64_t>::max();
+  return p;
+}
+
+int64_t saturating_sum(int64_t a, int64_t b) {
+  int64_t s = 0;
+  return __builtin_add_overflow(a, b, &s) ? std::numeric_limits<int64_t>::max() : s;
 }
 
 const ParamSpec* ResourceContract::find_param(std::string_view n) const {

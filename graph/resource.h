@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <initializer_list>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -21,6 +22,7 @@
 #include "base/state_dict.h"
 #include "base/status.h"
 #include "graph/contract.h"
+#include "graph/env_shape.h"
 
 namespace mf {
 
@@ -117,12 +119,42 @@ struct ResourceDependency {
   std::string doc;
 };
 
+// What a resource's memory estimate sees (ResourceContract::memory): its resolved parameters and,
+// when it depends on an env (a dependency on EnvShape::kInterfaceId) whose contract has
+// `static_env_shape`, that env's shape.
+struct ResourceSizing {
+  const nlohmann::json* params = nullptr;
+  const EnvShape* env =
+      nullptr;  // nullptr: no env dependency, or its shape is not known statically
+};
+
+// One part of a resource's memory: bytes and what they are ("rollout buffer [T=75, E=8, N=3]").
+struct MemoryPart {
+  int64_t bytes = 0;
+  std::string what;
+  bool on_first_write = false;  // allocated when first written, not at open (a replay)
+};
+
+// The product of non-negative factors, INT64_MAX when it overflows (for MemoryPart::bytes).
+int64_t saturating_product(std::initializer_list<int64_t> factors);
+// a + b of non-negative values, INT64_MAX when it overflows.
+int64_t saturating_sum(int64_t a, int64_t b);
+
 struct ResourceContract {
   std::string type_key;  // "domain.snake_name"
   std::string doc;
   std::vector<ParamSpec> params;
   std::vector<ResourceDependency> dependencies;
   std::vector<std::string> provides;  // interface ids find_interface answers
+  // Optional, for validation's memory estimate (graph/validate/memory.cc): what the resource
+  // will hold once open (env state, buffers), from its parameters alone, so that a pipeline too
+  // large for the machine is refused before anything is allocated. Empty: not counted. Bytes
+  // must not overflow: saturate at INT64_MAX.
+  std::function<std::vector<MemoryPart>(const ResourceSizing&)> memory;
+  // Optional, for an env resource (provides EnvShape::kInterfaceId): its EnvShape from its
+  // resolved parameters, as find_interface would give it once open; an error when the
+  // parameters do not make an env. Lets the resources built on it be sized by `memory`.
+  std::function<Result<EnvShape>(const nlohmann::json& params)> static_env_shape;
 
   const ParamSpec* find_param(std::string_view n) const;
   const ResourceDependency* find_dependency(std::string_view param) const;

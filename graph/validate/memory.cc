@@ -1,18 +1,21 @@
-// The memory estimate: what the graphs' tensors will take once the runtime opens, computed from
-// the static shapes validation already knows, so that a pipeline too large for the machine is
-// refused with its causes instead of failing (or being killed) after a run directory was made.
-// Resource-internal state (env state, buffers, networks) is not counted: the estimate is a
-// lower bound, and the outputs that carry env x agent rows are what grows with a pipeline.
+// The memory estimate: what the graphs' tensors and the resources will take once the runtime
+// opens, computed from the static shapes validation already knows and from each resource
+// contract's `memory` (env state, rollout and replay buffers), so that a pipeline too large for
+// the machine is refused with its causes instead of failing (or being killed) after a run
+// directory was made. Not counted yet: networks (parameters, gradients, optimiser moments: a few
+// MB at the shipped settings, up to GBs at the widest the parameter ranges allow) and operator
+// workspaces. The evaluation runtime, which lives beside the trained one during the final
+// evaluation, is added by train::check_evaluation (tools/train/evaluation_pipeline.cc).
 #include <algorithm>
 #include <cstdio>
 #include <limits>
+#include <optional>
 
 #include "graph/json_util.h"
+#include "graph/resource.h"
 #include "graph/validate/context.h"
 
-namespace mf::validate {
-
-namespace {
+namespace mf {
 
 std::string bytes_text(int64_t bytes) {
   const char* units[] = {"bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"};
@@ -27,18 +30,30 @@ std::string bytes_text(int64_t bytes) {
   return buf;
 }
 
-struct Item {
-  int64_t bytes = 0;
-  std::string what;
-  const NodeSpec* node = nullptr;
-};
+namespace {
+
+// The EnvShape of the env that resource `r` depends on, when its contract can give it from its
+// parameters; nullopt otherwise.
+std::optional<EnvShape> env_of(const Pipeline& p, const ResourceSpec& r) {
+  for (const ResourceDependency& d : r.entry->contract.dependencies) {
+    if (d.capability != EnvShape::kInterfaceId) continue;
+    const auto it = r.params.find(d.param);
+    if (it == r.params.end() || !it->is_string()) return std::nullopt;
+    for (const ResourceSpec& env : p.resources) {
+      if (env.name != it->get<std::string>() || !env.entry || !env.entry->contract.static_env_shape)
+        continue;
+      auto shape = env.entry->contract.static_env_shape(env.params);
+      if (shape.ok()) return shape.value();
+    }
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
 
 }  // namespace
 
-void memory(Context& cx, const Pipeline& p) {
-  if (!cx.options.max_memory) return;
-  std::vector<Item> items;
-  int64_t total = 0;
+MemoryEstimate estimate_memory(const Pipeline& p, MemoryUse use) {
+  MemoryEstimate est;
   for (const GraphSpec& g : p.graphs) {
     for (size_t n = 0; n < g.nodes.size(); ++n) {
       const NodeSpec& ns = g.nodes[n];
@@ -51,37 +66,62 @@ void memory(Context& cx, const Pipeline& p) {
           for (const InputSource& in : reader.inputs)
             if (in.delayed && in.node == static_cast<int>(n) && in.port == static_cast<int>(o))
               ++copies;
+        // Shapes are checked to fit in 2^63 bytes (edges.cc); with their copies and summed
+        // they may still not.
         const Shape& s = ns.out_shapes[o];
-        int64_t bytes = 0;
-        // Shapes are checked to fit in 2^63 bytes (edges.cc); their sum may still not.
-        if (__builtin_mul_overflow(*s.checked_numel() * 4, copies, &bytes) ||
-            __builtin_add_overflow(total, bytes, &total))
-          total = std::numeric_limits<int64_t>::max();
+        const int64_t bytes = saturating_product({*s.checked_numel(), 4, copies});
+        est.total = saturating_sum(est.total, bytes);
         std::string symbols;
         for (const auto& [sym, v] : ns.symbols.entries())
           symbols += (symbols.empty() ? "" : ", ") + sym + " = " + std::to_string(v);
-        items.push_back({bytes,
-                         "graph '" + g.name + "' node '" + ns.id + "' output '" +
-                             ns.contract().outputs[o].name + "' " + s.to_string() +
-                             (symbols.empty() ? "" : " (" + symbols + ")"),
-                         &ns});
+        est.items.push_back({bytes,
+                             "graph '" + g.name + "' node '" + ns.id + "' output '" +
+                                 ns.contract().outputs[o].name + "' " + s.to_string() +
+                                 (symbols.empty() ? "" : " (" + symbols + ")"),
+                             ns.pointer, ns.id});
       }
     }
   }
-  if (total <= *cx.options.max_memory) return;
-  std::stable_sort(items.begin(), items.end(),
-                   [](const Item& a, const Item& b) { return a.bytes > b.bytes; });
-  std::string largest;
-  for (size_t i = 0; i < items.size() && i < 3; ++i)
-    largest += (i ? "; " : "") + items[i].what + ": " + bytes_text(items[i].bytes);
-  // At the largest output's node: its parameters, or those of the resource it is sized by, are
-  // the ones to lower.
-  const NodeSpec& top = *items.front().node;
-  cx.add(top.pointer,
-         "the pipeline's tensors need an estimated " + bytes_text(total) +
-             ", more than the memory limit of " + bytes_text(*cx.options.max_memory) +
-             " (--max-memory; default: the machine's available memory); the largest: " + largest,
-         "at most " + bytes_text(*cx.options.max_memory), bytes_text(total), top.id);
+  for (const ResourceSpec& r : p.resources) {
+    if (!r.entry || !r.entry->contract.memory) continue;
+    const std::optional<EnvShape> env = env_of(p, r);
+    ResourceSizing sizing;
+    sizing.params = &r.params;
+    sizing.env = env ? &*env : nullptr;
+    for (MemoryPart& part : r.entry->contract.memory(sizing)) {
+      if (use == MemoryUse::kEvaluate && part.on_first_write) continue;
+      est.total = saturating_sum(est.total, part.bytes);
+      est.items.push_back({part.bytes, "resource '" + r.name + "' " + part.what, r.pointer, ""});
+    }
+  }
+  std::stable_sort(est.items.begin(), est.items.end(),
+                   [](const MemoryItem& a, const MemoryItem& b) { return a.bytes > b.bytes; });
+  return est;
 }
 
-}  // namespace mf::validate
+std::string MemoryEstimate::largest(size_t k) const {
+  std::string text;
+  for (size_t i = 0; i < items.size() && i < k; ++i)
+    text += (i ? "; " : "") + items[i].what + ": " + bytes_text(items[i].bytes);
+  return text;
+}
+
+namespace validate {
+
+void memory(Context& cx, const Pipeline& p) {
+  if (!cx.options.max_memory) return;
+  const MemoryEstimate est = estimate_memory(p);
+  if (est.total <= *cx.options.max_memory || est.items.empty()) return;
+  // At the largest item: its node's parameters (or those of the resource it is sized by), or
+  // the resource's, are the ones to lower.
+  const MemoryItem& top = est.items.front();
+  cx.add(top.pointer,
+         "the pipeline's tensors and resources need an estimated " + bytes_text(est.total) +
+             ", more than the memory limit of " + bytes_text(*cx.options.max_memory) +
+             " (--max-memory; default: the machine's available memory); the largest: " +
+             est.largest(3),
+         "at most " + bytes_text(*cx.options.max_memory), bytes_text(est.total), top.node);
+}
+
+}  // namespace validate
+}  // namespace mf

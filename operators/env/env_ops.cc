@@ -254,14 +254,31 @@ class StepOp : public Operator {
 
 // ---------------------------------------------------------------------------------------------
 
-Status SimpleSpreadResource::open(const ResourceContext& ctx) {
+namespace {
+
+// The env's configuration from its resolved parameters (validated by the contract's ranges):
+// for open() and, before anything opens, for the memory estimate and the static EnvShape.
+Result<env::SpreadConfig> spread_config(const nlohmann::json& params) {
   env::SpreadConfig c;
-  c.agents = static_cast<int>(ctx.param_int("agents"));
-  c.envs = static_cast<int>(ctx.param_int("envs"));
-  c.max_cycles = static_cast<int>(ctx.param_int("max_cycles"));
-  c.local_ratio = ctx.param_double("local_ratio");
-  c.continuous = ctx.param_bool("continuous");
+  try {
+    c.agents = params.at("agents").get<int>();
+    c.envs = params.at("envs").get<int>();
+    c.max_cycles = params.at("max_cycles").get<int>();
+    c.local_ratio = params.at("local_ratio").get<double>();
+    c.continuous = params.at("continuous").get<bool>();
+  } catch (const nlohmann::json::exception& e) {
+    return Status::error(std::string("env.simple_spread parameters: ") + e.what());
+  }
   if (std::string m = env::SimpleSpread::validate(c); !m.empty()) return Status::error(m);
+  return c;
+}
+
+}  // namespace
+
+Status SimpleSpreadResource::open(const ResourceContext& ctx) {
+  auto config = spread_config(*ctx.params);
+  if (!config.ok()) return config.status();
+  const env::SpreadConfig& c = config.value();
   env_ = std::make_unique<env::SimpleSpread>(c);
   shape_ = simple_spread_shape(c);
   row_steps_.assign(static_cast<size_t>(c.envs), 0);
@@ -396,6 +413,19 @@ Status register_env_operators(Registry& reg) {
         int_param("envs", 1, "E: parallel environments").range(1, 1 << 20),
         int_param("max_cycles", 25, "steps per episode (truncation)").range(1, 1000000), lr, cont);
     rc.provides = {std::string(EnvShape::kInterfaceId), std::string(CounterSource::kInterfaceId)};
+    rc.static_env_shape = [](const nlohmann::json& params) -> Result<EnvShape> {
+      auto c = spread_config(params);
+      if (!c.ok()) return c.status();
+      return simple_spread_shape(c.value());
+    };
+    rc.memory = [](const ResourceSizing& sizing) -> std::vector<MemoryPart> {
+      auto c = spread_config(*sizing.params);
+      if (!c.ok()) return {};  // reported by the parameter checks
+      return {{env::SimpleSpread::state_bytes(c.value()) +
+                   static_cast<int64_t>(sizeof(int64_t)) * c.value().envs,  // + row_steps_
+               "env state (E = " + std::to_string(c.value().envs) +
+                   ", N = " + std::to_string(c.value().agents) + ")"}};
+    };
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<SimpleSpreadResource>()));
   }
   MF_RETURN_IF_ERROR(reg.add_operator<ResetOp>());

@@ -91,6 +91,27 @@ SimpleSpread::SimpleSpread(const SpreadConfig& config)
   ready_.assign(e_, 0);
 }
 
+int64_t SimpleSpread::state_bytes(const SpreadConfig& c) {
+  // As the constructor: nine doubles per (env, agent), one double, two int32 and two bytes per env.
+  const int64_t en = static_cast<int64_t>(c.envs) * c.agents;
+  return en * 9 * static_cast<int64_t>(sizeof(double)) +
+         static_cast<int64_t>(c.envs) *
+             (static_cast<int64_t>(sizeof(double)) + 2 * static_cast<int64_t>(sizeof(int32_t)) +
+              2 * static_cast<int64_t>(sizeof(uint8_t)));
+}
+
+int64_t SimpleSpread::state_bytes() const {
+  int64_t bytes = 0;
+  for (const std::vector<double>* v :
+       {&px_, &py_, &vx_, &vy_, &lx_, &ly_, &rewards_, &global_, &local_, &nearest_})
+    bytes += static_cast<int64_t>(v->size() * sizeof(double));
+  for (const std::vector<int32_t>* v : {&colliding_, &step_count_})
+    bytes += static_cast<int64_t>(v->size() * sizeof(int32_t));
+  for (const std::vector<uint8_t>* v : {&truncated_, &ready_})
+    bytes += static_cast<int64_t>(v->size() * sizeof(uint8_t));
+  return bytes;
+}
+
 std::string SimpleSpread::validate(const SpreadConfig& c) {
   if (c.agents < 1) return "agents must be >= 1 (got " + std::to_string(c.agents) + ")";
   if (c.envs < 1) return "envs must be >= 1 (got " + std::to_string(c.envs) + ")";

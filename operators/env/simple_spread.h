@@ -59,6 +59,10 @@ class SimpleSpread {
   explicit SimpleSpread(const SpreadConfig& config);
 
   static std::string validate(const SpreadConfig& config);
+  // What the constructor allocates for `config` (for the memory estimate before anything opens),
+  // and what the state vectors of this env hold now: equal for an env built from `config`.
+  static int64_t state_bytes(const SpreadConfig& config);
+  int64_t state_bytes() const;
 
   int agents() const { return n_; }
   int envs() const { return e_; }

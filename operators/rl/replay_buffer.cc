@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstring>
+#include <limits>
 #include <utility>
 
 namespace mf::rl {
@@ -47,6 +48,23 @@ void ReplayBuffer::allocate() {
   actions_.assign(steps * static_cast<size_t>(config_.agents), 0);
   rewards_.assign(steps * static_cast<size_t>(config_.agents), 0.0f);
   terminated_.assign(steps, 0);
+}
+
+int64_t ReplayBuffer::bytes_for(const ReplayConfig& c) {
+  // As allocate(): per slot its T+1 observation rows, per step and agent an action and a reward,
+  // per step a termination flag (4 bytes each).
+  const int64_t steps = static_cast<int64_t>(c.capacity) * c.episode_length;
+  int64_t words = 0, bytes = 0;
+  if (__builtin_mul_overflow(static_cast<int64_t>(c.capacity), c.floats_per_slot(), &words) ||
+      __builtin_add_overflow(words, steps * (2 * static_cast<int64_t>(c.agents) + 1), &words) ||
+      __builtin_mul_overflow(words, 4, &bytes))
+    return std::numeric_limits<int64_t>::max();
+  return bytes;
+}
+
+int64_t ReplayBuffer::bytes() const {
+  return static_cast<int64_t>((obs_.size() + rewards_.size()) * sizeof(float) +
+                              (actions_.size() + terminated_.size()) * sizeof(int32_t));
 }
 
 void ReplayBuffer::clear() {

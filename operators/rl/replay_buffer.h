@@ -67,6 +67,11 @@ struct EpisodeBatch {
 class ReplayBuffer {
  public:
   explicit ReplayBuffer(const ReplayConfig& config);  // config must pass check()
+  // What allocate() (the first stored step) takes for `config` (INT64_MAX when that overflows),
+  // for the memory estimate before anything opens; and what this buffer's vectors hold now
+  // (0 before allocate): equal once allocated.
+  static int64_t bytes_for(const ReplayConfig& config);
+  int64_t bytes() const;
 
   const ReplayConfig& config() const { return config_; }
   int64_t size() const { return size_; }  // committed episodes, <= capacity

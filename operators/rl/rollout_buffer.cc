@@ -66,6 +66,33 @@ RolloutBuffer::RolloutBuffer(const RolloutConfig& c)
   dn_last_.assign(rows_, 0.0f);
 }
 
+int64_t RolloutBuffer::bytes_for(const RolloutConfig& c) {
+  // As the constructor, in 4-byte words (floats and int32) and bytes (the two flag arrays):
+  // per step and row the five wide inputs and nine scalars, per step and env the state and the
+  // two flags, per row the last value and its denormalised copy.
+  const int64_t T = c.steps, rows = static_cast<int64_t>(c.envs) * c.agents;
+  const int64_t per_row_step =
+      static_cast<int64_t>(c.obs_dim) + c.critic_dim + c.actor_hidden_dim + c.critic_hidden_dim + 9;
+  int64_t words = 0, bytes = 0;
+  if (__builtin_mul_overflow(T * rows, per_row_step, &words) ||
+      __builtin_add_overflow(words, T * c.envs * c.state_dim + 2 * rows, &words) ||
+      __builtin_mul_overflow(words, 4, &bytes) ||
+      __builtin_add_overflow(bytes, 2 * T * c.envs, &bytes))
+    return std::numeric_limits<int64_t>::max();
+  return bytes;
+}
+
+int64_t RolloutBuffer::bytes() const {
+  int64_t b = 0;
+  for (const std::vector<float>* v :
+       {&obs_, &state_, &critic_, &actor_h_, &critic_h_, &log_probs_, &values_, &rewards_,
+        &trunc_values_, &last_values_, &advantages_, &returns_, &dn_values_, &dn_trunc_, &dn_last_})
+    b += static_cast<int64_t>(v->size() * sizeof(float));
+  b += static_cast<int64_t>(actions_.size() * sizeof(int32_t));
+  b += static_cast<int64_t>((terminated_.size() + truncated_.size()) * sizeof(uint8_t));
+  return b;
+}
+
 namespace {
 template <class T>
 void copy_n(const T* src, size_t n, T* dst) {

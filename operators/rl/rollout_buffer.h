@@ -66,6 +66,11 @@ struct RolloutMinibatch {
 class RolloutBuffer {
  public:
   explicit RolloutBuffer(const RolloutConfig& config);  // config must pass check()
+  // What the constructor allocates for `config` (INT64_MAX when that overflows), for the memory
+  // estimate before anything opens; and what this buffer's vectors hold: equal for a buffer
+  // built from `config`.
+  static int64_t bytes_for(const RolloutConfig& config);
+  int64_t bytes() const;
 
   const RolloutConfig& config() const { return config_; }
   int steps_stored() const { return count_; }

@@ -26,6 +26,22 @@ ResourceContract RolloutResource::contract(std::string type_key) {
                 float_param("gae_lambda", 0.95, "GAE lambda").range(0.0, 1.0),
                 bool_param("normalize_advantages", true, "normalise advantages over the rollout"));
   rc.dependencies = {env_dependency()};
+  rc.memory = [](const ResourceSizing& sizing) -> std::vector<MemoryPart> {
+    if (sizing.env == nullptr) return {};
+    // configure() sizes it for the actor's and the critic's inputs once the store node opens;
+    // estimated here for the widest inputs the kit's networks take: an observation row, or the
+    // global state, each with a one-hot agent id.
+    const EnvShape& s = *sizing.env;
+    rl::RolloutConfig c;
+    c.steps = s.episode_length;
+    c.envs = s.envs;
+    c.agents = s.agents;
+    c.obs_dim = s.obs_width + s.agents;
+    c.critic_dim = s.state_width + s.agents;
+    return {{rl::RolloutBuffer::bytes_for(c), "rollout (T = " + std::to_string(c.steps) +
+                                                  ", E = " + std::to_string(c.envs) +
+                                                  ", N = " + std::to_string(c.agents) + ")"}};
+  };
   return rc;
 }
 

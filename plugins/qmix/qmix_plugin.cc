@@ -137,22 +137,39 @@ class ReplayResource : public Resource {
                      "transitions: capacity / episode_length whole episodes are kept (10,000 "
                      "transitions of 75 steps = 133 episodes); episodes: capacity episodes"));
     rc.dependencies = {kit::env_dependency()};
+    rc.memory = [](const ResourceSizing& sizing) -> std::vector<MemoryPart> {
+      if (sizing.env == nullptr) return {};
+      const rl::ReplayConfig c =
+          config(*sizing.env, sizing.params->value("capacity", int64_t{0}),
+                 sizing.params->value("capacity_unit", std::string("transitions")));
+      if (!c.check().empty()) return {};  // open() reports it
+      return {{rl::ReplayBuffer::bytes_for(c),
+               "replay (" + std::to_string(c.capacity) + " episodes, T = " +
+                   std::to_string(c.episode_length) + ", N = " + std::to_string(c.agents) +
+                   ", obs width " + std::to_string(c.obs_dim) + ")",
+               /*on_first_write=*/true}};  // an evaluation, which only acts, never allocates it
+    };
     return rc;
   }
 
-  Status open(const ResourceContext& ctx) override {
-    auto shape = kit::env_shape(ctx);
-    if (!shape.ok()) return shape.status();
-    const EnvShape& s = shape.value();
+  // The buffer's shape from the env's and the capacity parameters (open and the memory estimate).
+  static rl::ReplayConfig config(const EnvShape& s, int64_t cap, const std::string& unit) {
     rl::ReplayConfig c;
     c.episode_length = s.episode_length;
     c.envs = s.envs;
     c.agents = s.agents;
     c.obs_dim = s.obs_width;
     c.actions = s.action.kind == ActionKind::kDiscrete ? s.action.actions : 0;
+    c.capacity = static_cast<int>(unit == "episodes" ? cap : cap / s.episode_length);
+    return c;
+  }
+
+  Status open(const ResourceContext& ctx) override {
+    auto shape = kit::env_shape(ctx);
+    if (!shape.ok()) return shape.status();
+    const EnvShape& s = shape.value();
     const int64_t cap = ctx.param_int("capacity");
-    c.capacity = static_cast<int>(
-        ctx.param_string("capacity_unit") == "episodes" ? cap : cap / s.episode_length);
+    const rl::ReplayConfig c = config(s, cap, ctx.param_string("capacity_unit"));
     if (std::string e = c.check(); !e.empty())
       return Status::error(ctx.name + ": " + e + " (parameter capacity = " + std::to_string(cap) +
                            " " + ctx.param_string("capacity_unit") + ", episodes of " +

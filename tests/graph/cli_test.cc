@@ -172,18 +172,57 @@ TEST(Cli, ValidateRefusesAPipelineAboveTheMemoryLimit) {
                           "resources.env.params.agents=64";
   Out o = run(big + " --max-memory 64GB");
   EXPECT_EQ(o.code, 1) << o.text;
-  EXPECT_NE(o.text.find("the pipeline's tensors need an estimated"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("the pipeline's tensors and resources need an estimated"),
+            std::string::npos)
+      << o.text;
   EXPECT_NE(o.text.find("more than the memory limit of 64.0 GiB"), std::string::npos) << o.text;
   EXPECT_NE(o.text.find("E = 1048576"), std::string::npos) << o.text;
   EXPECT_NE(o.text.find("N = 64"), std::string::npos) << o.text;
   // The default limit is the machine's available memory: far below what this needs.
   o = run(big);
   EXPECT_EQ(o.code, 1) << o.text;
-  EXPECT_NE(o.text.find("the pipeline's tensors need an estimated"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("the pipeline's tensors and resources need an estimated"),
+            std::string::npos)
+      << o.text;
   // A small limit refuses even the demo; a bad value is a command-line problem.
   EXPECT_EQ(run("validate " + kDemo + " --max-memory 1kB").code, 1);
   EXPECT_EQ(run("validate " + kDemo + " --max-memory lots").code, 1);
   EXPECT_EQ(run("validate " + kDemo + " --max-memory 1GB").code, 0);
+}
+
+// Issue 13 item 2: the estimate counts what resources hold, not only the graphs' tensors, and the
+// evaluation runtime beside the trained one. Episodes of 10^6 steps leave every graph tensor
+// small (one step of 64 envs) but make MAPPO's rollout, which keeps every step, 67 GB; a QMIX
+// replay of 10^9 transitions is 219 GB; 10^6 evaluation envs at once do not fit beside a smoke
+// pipeline that fits alone. Each is refused at its place, naming what is large; the same
+// pipelines with a small value pass.
+TEST(Cli, ValidateCountsTheMemoryOfResourcesAndOfTheEvaluation) {
+  struct Case {
+    std::string args;  // ends with the parameter that makes it large
+    std::string large, small;
+    std::string pointer, names;
+  };
+  const std::string dir = MF_SOURCE_DIR "/pipelines/";
+  const std::vector<Case> cases = {
+      {dir + "mappo.json --max-memory 8GB --set resources.env.params.envs=64 --set "
+             "resources.env.params.max_cycles=",
+       "1000000", "1000", "/resources/rollout",
+       "resource 'rollout' rollout (T = 1000000, E = 64, N = 3)"},
+      {dir + "qmix.json --max-memory 8GB --set resources.replay.params.capacity=", "1000000000",
+       "10000", "/resources/replay", "resource 'replay' replay (13333333 episodes, T = 75, N = 3"},
+      {dir + "mappo_smoke.json --max-memory 512MB --set evaluation.episodes=10000000 --set "
+             "evaluation.max_envs=",
+       "1000000", "100", "/evaluation", "the evaluation runtime needs an estimated"},
+  };
+  for (const Case& c : cases) {
+    Out o = run("validate " + c.args + c.large);
+    EXPECT_EQ(o.code, 1) << o.text;
+    EXPECT_NE(o.text.find(c.pointer + ": "), std::string::npos) << o.text;
+    EXPECT_NE(o.text.find(c.names), std::string::npos) << o.text;
+    EXPECT_NE(o.text.find("more than the memory limit of"), std::string::npos) << o.text;
+    o = run("validate " + c.args + c.small);
+    EXPECT_EQ(o.code, 0) << c.args << c.small << "\n" << o.text;
+  }
 }
 
 // Issue 13 row 3: `train` aborted on a --set value that is not UTF-8 (plain `validate` said ok);

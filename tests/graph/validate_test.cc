@@ -68,13 +68,14 @@ TEST(Validate, RefusesAPipelineEstimatedAboveTheMemoryLimit) {
   LoadOptions opt;
   opt.max_memory = int64_t{1} << 30;
   auto r = load_pipeline_json(j, testing::test_registry(), opt);
-  EXPECT_TRUE(HasDiagnostic(r.diagnostics, "/graphs/main/0",
-                            "the pipeline's tensors need an estimated 7.3 TiB, more than the "
-                            "memory limit of 1.0 GiB (--max-memory; default: the machine's "
-                            "available memory); the largest: graph 'main' node 'c' output "
-                            "'out' [1000000000000, 1] (R = 1000000000000, W = 1): 3.6 TiB; graph "
-                            "'main' node 's' output 'y' [1000000000000, 1] (R = 1000000000000, W "
-                            "= 1): 3.6 TiB"));
+  EXPECT_TRUE(
+      HasDiagnostic(r.diagnostics, "/graphs/main/0",
+                    "the pipeline's tensors and resources need an estimated 7.3 TiB, more than the "
+                    "memory limit of 1.0 GiB (--max-memory; default: the machine's "
+                    "available memory); the largest: graph 'main' node 'c' output "
+                    "'out' [1000000000000, 1] (R = 1000000000000, W = 1): 3.6 TiB; graph "
+                    "'main' node 's' output 'y' [1000000000000, 1] (R = 1000000000000, W "
+                    "= 1): 3.6 TiB"));
   EXPECT_EQ(r.diagnostics.size(), 1u);
   // The same pipeline with a small enough size, or no limit, validates.
   opt.max_memory = 8000;  // 1000 rows x 2 outputs x 4 bytes

@@ -114,6 +114,24 @@ void check_evaluation(const Pipeline& p, Registry& registry, const LoadOptions& 
   for (const auto& diag : r.diagnostics) out.push_back(map_evaluation_diagnostic(diag, ev, d));
   if (!r.ok()) return;
   const Pipeline& q = *r.pipeline;
+  // The evaluation runtime is built beside the trained one (the final evaluation, `marlflow
+  // eval`): both must fit. The trained pipeline alone was checked by the memory pass.
+  if (options.max_memory) {
+    const MemoryEstimate trained = estimate_memory(p),
+                         evaluation = estimate_memory(q, MemoryUse::kEvaluate);
+    const int64_t both = saturating_sum(trained.total, evaluation.total);
+    if (trained.total <= *options.max_memory && both > *options.max_memory)
+      out.push_back(evaluation_diagnostic(
+          p.file, "/evaluation",
+          "the evaluation runtime needs an estimated " + bytes_text(evaluation.total) +
+              " beside the " + bytes_text(trained.total) + " of the trained pipeline, " +
+              bytes_text(both) + " in all, more than the memory limit of " +
+              bytes_text(*options.max_memory) +
+              " (--max-memory; default: the machine's available memory); lower "
+              "evaluation.max_envs (its envs run at once) or the sizes it shares; the largest: " +
+              evaluation.largest(3),
+          "at most " + bytes_text(*options.max_memory), bytes_text(both)));
+  }
   for (size_t i = 0; i < ev.carry.size(); ++i) {
     const std::string& name = ev.carry[i];
     const ResourceSpec& a = p.resources[static_cast<size_t>(p.resource_index(name))];

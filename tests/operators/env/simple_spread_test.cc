@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "base/counter_rng.h"
@@ -151,6 +152,17 @@ TEST(Validate, NamesTheBadField) {
   EXPECT_NE(SimpleSpread::validate(c).find("local_ratio"), std::string::npos);
   c.local_ratio = 1.0;
   EXPECT_EQ(SimpleSpread::validate(c), "");
+}
+
+// The memory estimate (validation, before anything opens) is what the constructor allocates.
+TEST(SimpleSpread, StateBytesAreWhatTheConstructorAllocates) {
+  for (const auto& [agents, envs] : {std::pair{3, 1}, std::pair{3, 16}, std::pair{7, 5}}) {
+    SpreadConfig c;
+    c.agents = agents;
+    c.envs = envs;
+    SimpleSpread env(c);
+    EXPECT_EQ(env.state_bytes(), SimpleSpread::state_bytes(c)) << agents << " " << envs;
+  }
 }
 
 TEST(SimpleSpread, Dimensions) {

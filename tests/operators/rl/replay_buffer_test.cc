@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
+#include <utility>
 #include <vector>
 
 namespace mf::rl {
@@ -77,6 +79,22 @@ TEST(ReplayBuffer, AllocatesOnlyWhenFirstWritten) {
   EXPECT_TRUE(b.allocated());
   EXPECT_EQ(b.size(), 2);
   EXPECT_EQ(b.transitions(), 8);
+}
+
+// The memory estimate (validation, before anything opens) is what allocate() takes.
+TEST(ReplayBuffer, BytesForIsWhatTheFirstWriteAllocates) {
+  for (const auto& [capacity, envs] : {std::pair{8, 2}, std::pair{3, 1}, std::pair{16, 4}}) {
+    ReplayBuffer b(config(capacity, envs));
+    EXPECT_EQ(b.bytes(), 0);
+    write_tagged(b, 0);
+    EXPECT_EQ(b.bytes(), ReplayBuffer::bytes_for(b.config())) << capacity << " " << envs;
+    EXPECT_GT(b.bytes(), 0);
+  }
+  ReplayConfig huge = config(1000000000, 1);
+  huge.episode_length = 1000000;
+  huge.agents = 64;
+  huge.obs_dim = 384;
+  EXPECT_EQ(ReplayBuffer::bytes_for(huge), std::numeric_limits<int64_t>::max());
 }
 
 TEST(ReplayBuffer, WrapsKeepingTheNewestEpisodes) {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <numeric>
 #include <vector>
 
@@ -77,6 +78,27 @@ TEST(RolloutConfig, RejectsNonPositiveSizes) {
   EXPECT_TRUE(c.check().empty());
   c.envs = 0;
   EXPECT_NE(c.check().find("envs"), std::string::npos);
+}
+
+// The memory estimate (validation, before anything opens) is what the constructor allocates, with
+// and without the optional parts; a size beyond int64 saturates.
+TEST(RolloutBuffer, BytesForIsWhatTheConstructorAllocates) {
+  RolloutConfig plain = small_config();
+  plain.state_dim = plain.critic_dim = plain.actor_hidden_dim = 0;
+  RolloutConfig full = small_config();
+  full.critic_hidden_dim = 5;
+  for (const RolloutConfig& c : {small_config(), plain, full}) {
+    RolloutBuffer b(c);
+    EXPECT_EQ(b.bytes(), RolloutBuffer::bytes_for(c)) << c.state_dim << " " << c.critic_dim;
+  }
+  EXPECT_LT(RolloutBuffer::bytes_for(plain), RolloutBuffer::bytes_for(full));
+  RolloutConfig huge = small_config();
+  huge.steps = 1 << 30;
+  huge.envs = 1 << 20;
+  huge.agents = 64;
+  huge.state_dim = 6 * 64 * 64;
+  huge.critic_dim = 6 * 64 * 64;
+  EXPECT_EQ(RolloutBuffer::bytes_for(huge), std::numeric_limits<int64_t>::max());
 }
 
 TEST(RolloutBuffer, StoreFillsStepsInOrderUntilFull) {
