@@ -345,6 +345,45 @@ TEST(Checkpoint, RefusesACraftedShapeBeforeAllocatingIt) {
       << r.status().message();
 }
 
+// No byte of a checkpoint goes unchecked: the padding after a tensor, which no checksum covers,
+// must be zero; tensors must follow each other in the writer's layout (a crafted header cannot
+// make two entries share bytes); nothing may follow the last tensor.
+TEST(Checkpoint, RefusesNonzeroPaddingOverlappingTensorsAndSpareData) {
+  TempDir tmp;
+  StateDict d;
+  d.tensors["a"] = Tensor(DType::kF32, Shape{3});  // 12 bytes, then 52 of padding
+  d.tensors["b"] = Tensor(DType::kI32, Shape{2});
+  const std::string path = (tmp.path / "layout.ckpt").string();
+  auto refused_with = [&](const std::string& why) {
+    auto r = train::read_checkpoint(path);
+    ASSERT_FALSE(r.ok()) << why;
+    EXPECT_NE(r.status().message().find(path), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find(why), std::string::npos) << r.status().message();
+  };
+  ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+  ASSERT_TRUE(train::read_checkpoint(path).ok());
+  {
+    std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+    char len[8];
+    f.read(len, 8);
+    f.read(len, 8);
+    uint64_t hlen = 0;
+    std::memcpy(&hlen, len, 8);
+    f.seekp(static_cast<std::streamoff>(16 + hlen + 8 + 20));  // in the padding after 'a'
+    f.put('\x01');
+  }
+  refused_with("nonzero padding byte at data offset 20 after tensor 'a'");
+
+  ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+  rewrite_header(path, "\"offset\":64", "\"offset\":0");
+  refused_with("tensor 'b' at offset 0, expected 64");
+
+  ASSERT_TRUE(train::write_checkpoint(path, d).ok());
+  rewrite_header(path, "\"data_bytes\":128", "\"data_bytes\":192");
+  std::ofstream(path, std::ios::binary | std::ios::app) << std::string(64, '\0');
+  refused_with("the data section has 64 bytes after the last tensor");
+}
+
 // Sets element 0 of every f32 tensor of resource `res` whose name starts with `prefix` to NaN.
 void poison(TrainSession& s, const std::string& res, const std::string& prefix) {
   Resource* r = s.runtime().resource(res);

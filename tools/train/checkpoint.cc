@@ -193,6 +193,10 @@ Result<StateDict> parse_checkpoint(const std::string& all, const std::string& pa
                            std::to_string(data0 + dbytes) + ")"
                      : "trailing bytes after the data");
     StateDict d;
+    // Every byte of the data section is accounted for: tensors follow each other in the
+    // writer's layout (each at the 64-byte boundary after the previous one) and the padding
+    // between them, which no checksum covers, must be zero; nothing may follow the last tensor.
+    uint64_t next = 0;
     for (const auto& t : h.at("tensors")) {
       const std::string name = t.at("name").get<std::string>();
       const std::string dt = t.at("dtype").get<std::string>();
@@ -211,6 +215,17 @@ Result<StateDict> parse_checkpoint(const std::string& all, const std::string& pa
         return bad("tensor '" + name + "' of shape " + shape.to_string() + " does not match its " +
                    std::to_string(n) + " stored bytes at offset " + std::to_string(off) +
                    " (data section of " + std::to_string(dbytes) + " bytes)");
+      if (off != next)
+        return bad("tensor '" + name + "' at offset " + std::to_string(off) + ", expected " +
+                   std::to_string(next) + " (tensors follow each other at 64-byte boundaries)");
+      next = (off + n + kAlign - 1) / kAlign * kAlign;
+      if (next > dbytes)
+        return bad("tensor '" + name + "' and its padding end at " + std::to_string(next) +
+                   ", after the data section of " + std::to_string(dbytes) + " bytes");
+      for (uint64_t i = off + n; i < next; ++i)
+        if (all[data0 + i] != '\0')
+          return bad("nonzero padding byte at data offset " + std::to_string(i) +
+                     " after tensor '" + name + "' (corrupted file)");
       Tensor x(dt == "f32" ? DType::kF32 : DType::kI32, shape);
       if (n) std::memcpy(x.data<std::byte>(), all.data() + data0 + off, n);
       if (hex64(XXH64(x.data<std::byte>(), n, 0)) != t.at("xxh64").get<std::string>())
@@ -220,6 +235,9 @@ Result<StateDict> parse_checkpoint(const std::string& all, const std::string& pa
                    "); refusing to load non-finite parameters");
       d.tensors[name] = std::move(x);
     }
+    if (next != dbytes)
+      return bad("the data section has " + std::to_string(dbytes - next) +
+                 " bytes after the last tensor (corrupted file)");
     for (const auto& [name, v] : h.at("scalars").items()) {
       const uint64_t bits = v.get<uint64_t>();
       double x;
