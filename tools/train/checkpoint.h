@@ -9,8 +9,9 @@
 //   8 bytes       xxh64 of the header bytes (u64 little-endian)
 //   D bytes       tensor data, raw little-endian, each tensor at its offset (64-byte aligned)
 //
-// Reading refuses a wrong magic/version, a truncated file, and a bad header or tensor checksum,
-// with a message naming the file. Writing is atomic: a temp file in the same directory, fsync,
+// Reading refuses a wrong magic/version, a truncated file, a bad header or tensor checksum, and a
+// data section out of the writer's layout (tensors in order at 64-byte boundaries, zero padding,
+// nothing after the last), with a message naming the file. Writing is atomic: a temp file in the same directory, fsync,
 // rename over the target, fsync of the directory.
 #pragma once
 
