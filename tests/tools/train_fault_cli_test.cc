@@ -343,4 +343,27 @@ TEST_F(TrainFaultCli, SigintDuringTheFinalEvaluationStopsItAndResumeFinishesTheR
   EXPECT_TRUE(fs::exists(run / "summary.json"));
 }
 
+// A Linux file name is any bytes, JSON only UTF-8: a pipeline file and a run directory whose
+// names are not UTF-8 used to abort train (an uncaught exception writing run.json). The run
+// works, resumes, and records the names with U+FFFD for the invalid byte.
+TEST_F(TrainFaultCli, APipelineAndARunDirectoryWhoseNamesAreNotUtf8Work) {
+  const fs::path odd = tmp_ / "odd\xff";
+  fs::create_directories(odd);
+  std::string text = read_file(pipeline("mappo_smoke.json"));
+  const std::string from = "\"extends\": \"mappo.json\"";
+  const size_t at = text.find(from);
+  ASSERT_NE(at, std::string::npos) << text;
+  text.replace(at, from.size(), "\"extends\": \"" + pipeline("mappo.json") + "\"");
+  std::ofstream(odd / "p.json") << text;
+  const fs::path run = odd / "run\xfe";
+  CliOutcome r = marlflow({"train", (odd / "p.json").string(), "--out", run.string(), "--quiet",
+                           "--no-eval", "--checkpoint-every", "1", "--halt-after-episode", "2"});
+  ASSERT_EQ(r.code, 75) << r.err;  // halted after episode 2: resumed below
+  const std::string recorded = read_file(run / "run.json");
+  EXPECT_NE(recorded.find("odd\xef\xbf\xbd/p.json"), std::string::npos) << recorded;  // U+FFFD
+  r = marlflow({"train", "--resume", run.string(), "--quiet", "--no-eval"});
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(run / "summary.json"));
+}
+
 }  // namespace

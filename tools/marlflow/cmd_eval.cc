@@ -88,18 +88,19 @@ void add_eval_command(CLI::App& app) {
     const std::string csv = run.eval_file(RunFile::kEvalCsv, *tag),
                       js = run.eval_file(RunFile::kEvalJson, *tag);
     Status written = train::write_file_atomic(csv, train::eval_csv(res.value()));
-    if (written.ok()) written = train::write_file_atomic(js, j.dump(2) + "\n");
+    if (written.ok()) written = train::write_file_atomic(js, train::json_file_text(j));
     std::string rec;
     if (written.ok() && *record > 0) {
       rec = run.path() + "/eval" + (tag->empty() ? "" : "-" + *tag) + "-record.json";
       nlohmann::ordered_json out = {{"pipeline", r.pipeline->name}, {"checkpoint", ckpt}};
       if (!tag->empty()) out["tag"] = *tag;
       for (const auto& [k, v] : res.value().record.items()) out[k] = v;
-      written = train::write_file_atomic(rec, out.dump() + "\n");
+      written = train::write_file_atomic(  // compact: a recording is large
+          rec, out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n");
     }
     if (!written.ok()) fail(written.message());
     if (*json) {
-      std::cout << j.dump() << "\n";
+      std::cout << j.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << "\n";
     } else {
       std::cout << "evaluation of " << ckpt << " (" << r.pipeline->name << ", "
                 << res.value().episodes.size() << " episodes, " << res.value().seconds << " s):\n"

@@ -360,7 +360,7 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
   }
   const ordered_json results = report::results_json(ex.name, labels, options.stats, grids);
   const fs::path out(options.out);
-  write_or_fail((out / "results.json").string(), results.dump(2) + "\n");
+  write_or_fail((out / "results.json").string(), train::json_file_text(results));
   write_or_fail((out / "results.csv").string(), report::results_csv(results));
   const std::string md = "# " + ex.name + "\n\n" +
                          (ex.description.empty() ? "" : ex.description + "\n\n") +
@@ -406,7 +406,7 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
                            {"action", action_name(p.action)},
                            {"seconds", p.seconds}});
   }
-  write_or_fail((out / "compare.json").string(), log.dump(2) + "\n");
+  write_or_fail((out / "compare.json").string(), train::json_file_text(log));
 
   std::cout << "\n" << report::results_markdown(results, options.precision) << "\n";
   char wall_text[64];

@@ -304,8 +304,12 @@ Status RunDirectory::write(RunFile f, const std::string& bytes) const {
   return write_file_atomic(file(f), bytes);
 }
 
+std::string json_file_text(const ojson& j) {
+  return j.dump(2, ' ', false, ojson::error_handler_t::replace) + "\n";
+}
+
 Status RunDirectory::write_json(RunFile f, const ojson& j) const {
-  return write(f, j.dump(2) + "\n");
+  return write(f, json_file_text(j));
 }
 
 }  // namespace mf::train

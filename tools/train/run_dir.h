@@ -23,6 +23,12 @@
 
 namespace mf::train {
 
+// The text of a JSON file marlflow writes: dump(2) and a newline. JSON holds only UTF-8, but a
+// Linux file name is any bytes: a string that is not UTF-8 (a pipeline path, a plugin directory,
+// an --out path) is written with U+FFFD for each invalid byte instead of failing the write.
+// Those fields are records for the reader; marlflow never reads a path back from them.
+std::string json_file_text(const nlohmann::ordered_json& j);
+
 // The files of a run directory (checkpoints aside).
 enum class RunFile {
   kPipeline,       // pipeline.json
@@ -101,7 +107,7 @@ class RunDirectory {
 
   // Atomic writes of the layout's files.
   Status write(RunFile f, const std::string& bytes) const;
-  Status write_json(RunFile f, const nlohmann::ordered_json& j) const;  // dump(2) + "\n"
+  Status write_json(RunFile f, const nlohmann::ordered_json& j) const;  // json_file_text(j)
 
  private:
   explicit RunDirectory(std::string path) : path_(std::move(path)) {}
