@@ -192,8 +192,8 @@ TEST(Cli, ValidateRefusesAPipelineAboveTheMemoryLimit) {
 
 // Issue 13 item 2: the estimate counts what resources hold, not only the graphs' tensors, and the
 // evaluation runtime beside the trained one. Episodes of 10^6 steps leave every graph tensor
-// small (one step of 64 envs) but make MAPPO's rollout, which keeps every step, 67 GB; a QMIX
-// replay of 10^9 transitions is 219 GB; 10^6 evaluation envs at once do not fit beside a smoke
+// small (one step of 64 envs) but make MAPPO's rollout, which keeps every step, 62 GiB; a QMIX
+// replay of 10^9 transitions is 230 GiB; 10^6 evaluation envs at once do not fit beside a smoke
 // pipeline that fits alone. Each is refused at its place, naming what is large; the same
 // pipelines with a small value pass.
 TEST(Cli, ValidateCountsTheMemoryOfResourcesAndOfTheEvaluation) {
