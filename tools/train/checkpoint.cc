@@ -11,7 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
+#include <vector>
 
 #include "base/json_read.h"
 
@@ -67,6 +67,11 @@ std::string describe_non_finite(const Tensor& t) {
 }
 
 Status write_file_atomic(const std::string& path, const std::string& bytes) {
+  const std::string_view all(bytes);
+  return write_file_atomic(path, std::span<const std::string_view>(&all, 1));
+}
+
+Status write_file_atomic(const std::string& path, std::span<const std::string_view> pieces) {
   namespace fs = std::filesystem;
   const fs::path target(path);
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
@@ -74,17 +79,19 @@ Status write_file_atomic(const std::string& path, const std::string& bytes) {
       (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return sys_error("cannot create", tmp);
-  size_t done = 0;
-  while (done < bytes.size()) {
-    ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      Status s = sys_error("cannot write", tmp);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return s;
+  for (const std::string_view bytes : pieces) {
+    size_t done = 0;
+    while (done < bytes.size()) {
+      ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        Status s = sys_error("cannot write", tmp);
+        ::close(fd);
+        ::unlink(tmp.c_str());
+        return s;
+      }
+      done += static_cast<size_t>(w);
     }
-    done += static_cast<size_t>(w);
   }
   if (::fsync(fd) != 0) {
     Status s = sys_error("cannot fsync", tmp);
@@ -135,28 +142,34 @@ Status write_checkpoint(const std::string& path, const StateDict& state) {
   h["strings"] = state.strings;
   h["data_bytes"] = offset;
   const std::string header = h.dump();
-  std::string out;
-  out.reserve(32 + header.size() + offset);
-  out.append(kMagic, 8);
-  put_u64(out, header.size());
-  out += header;
-  put_u64(out, XXH64(header.data(), header.size(), 0));
-  const size_t data0 = out.size();
-  out.resize(data0 + offset, '\0');
-  size_t at = data0;
+  std::string head;
+  head.append(kMagic, 8);
+  put_u64(head, header.size());
+  head += header;
+  put_u64(head, XXH64(header.data(), header.size(), 0));
+  // The tensors go to the file from the state itself, each followed by its zero padding: no
+  // second copy of the state in memory (validation's memory estimate counts one, the state).
+  static constexpr char kZeros[kAlign] = {};
+  std::vector<std::string_view> pieces{head};
   for (const auto& [name, t] : state.tensors) {
-    if (t.bytes()) std::memcpy(out.data() + at, t.data<std::byte>(), t.bytes());
-    at += (t.bytes() + kAlign - 1) / kAlign * kAlign;
+    const size_t bytes = t.bytes();
+    if (bytes) pieces.emplace_back(t.data<char>(), bytes);
+    if (const size_t pad = (bytes + kAlign - 1) / kAlign * kAlign - bytes; pad)
+      pieces.emplace_back(kZeros, pad);
   }
-  return write_file_atomic(path, out);
+  return write_file_atomic(path, pieces);
 }
 
 Result<StateDict> read_checkpoint(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) return Status::error("checkpoint '" + path + "': cannot open");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return parse_checkpoint(ss.str(), path);
+  // Read into one buffer of the file's size (a stringstream would hold a second copy).
+  const std::streamoff size = f.tellg();
+  if (size < 0) return Status::error("checkpoint '" + path + "': cannot read its size");
+  std::string all(static_cast<size_t>(size), '\0');
+  f.seekg(0);
+  if (!f.read(all.data(), size)) return Status::error("checkpoint '" + path + "': cannot read");
+  return parse_checkpoint(all, path);
 }
 
 Result<StateDict> parse_checkpoint(const std::string& all, const std::string& path) {

@@ -11,11 +11,13 @@
 //
 // Reading refuses a wrong magic/version, a truncated file, a bad header or tensor checksum, and a
 // data section out of the writer's layout (tensors in order at 64-byte boundaries, zero padding,
-// nothing after the last), with a message naming the file. Writing is atomic: a temp file in the same directory, fsync,
-// rename over the target, fsync of the directory.
+// nothing after the last), with a message naming the file. Writing is atomic: a temp file in the
+// same directory, fsync, rename over the target, fsync of the directory.
 #pragma once
 
+#include <span>
 #include <string>
+#include <string_view>
 
 #include "base/state_dict.h"
 #include "base/status.h"
@@ -35,5 +37,7 @@ Result<StateDict> parse_checkpoint(const std::string& bytes, const std::string& 
 std::string describe_non_finite(const Tensor& t);
 // Writes `bytes` to `path` atomically (temp + fsync + rename + directory fsync).
 Status write_file_atomic(const std::string& path, const std::string& bytes);
+// The same for the concatenation of `pieces`, written one after the other.
+Status write_file_atomic(const std::string& path, std::span<const std::string_view> pieces);
 
 }  // namespace mf::train
