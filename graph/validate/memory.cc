@@ -2,9 +2,10 @@
 // opens, computed from the static shapes validation already knows and from each resource
 // contract's `memory` (env state, rollout and replay buffers), so that a pipeline too large for
 // the machine is refused with its causes instead of failing (or being killed) after a run
-// directory was made. Not counted yet: networks (parameters, gradients, optimiser moments: a few
-// MB at the shipped settings, up to GBs at the widest the parameter ranges allow) and operator
-// workspaces. The evaluation runtime, which lives beside the trained one during the final
+// directory was made. Networks count their parameters, gradients, optimiser state and target
+// copies (kit::network_memory). Not counted: training tapes, operator workspaces and a
+// checkpoint write's copy of the state (docs/plugins.md measures the gap). The evaluation
+// runtime, which lives beside the trained one during the final
 // evaluation, is added by train::check_evaluation (tools/train/evaluation_pipeline.cc).
 #include <algorithm>
 #include <cstdio>

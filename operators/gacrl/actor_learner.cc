@@ -5,6 +5,12 @@
 
 namespace mf::gacrl {
 
+int64_t ActorLearner::bytes_for(const ActorConfig& c) {
+  nn::ParamCount<float> n;
+  Policy<float>::count(n, c.policy);
+  return n.bytes(4);  // values, gradients, Adam's m and v
+}
+
 ActorLearner::ActorLearner(const ActorConfig& c, uint64_t seed)
     : c_(c),
       policy_(store_, "actor", c.policy,

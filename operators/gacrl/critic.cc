@@ -4,17 +4,30 @@
 
 namespace mf::gacrl {
 
+namespace {
+nn::MlpConfig head_config(const CriticConfig& c) {
+  nn::MlpConfig h;
+  h.in = 2 * c.embed;
+  h.hidden = {c.hidden};
+  h.out = 1;
+  return h;
+}
+}  // namespace
+
+template <class T>
+void Critic<T>::count(nn::ParamCount<T>& n, const CriticConfig& c) {
+  EntityEncoder<T>::count(n, c.encoder);
+  nn::Linear<T>::count(n, c.encoder.latent, c.embed);
+  nn::Mlp<T>::count(n, head_config(c));
+}
+
 template <class T>
 Critic<T>::Critic(nn::ParamStore<T>& store, const std::string& name, const CriticConfig& c,
                   rng::StreamKey key)
     : c_(c), encoder_(store, name + ".encoder", c.encoder, key) {
   embed_ = nn::Linear<T>(store, name + ".embed", c.encoder.latent, c.embed,
                          nn::Init{nn::InitKind::kOrthogonal, nn::gain_for(nn::Act::kRelu)}, key);
-  nn::MlpConfig h;
-  h.in = 2 * c.embed;
-  h.hidden = {c.hidden};
-  h.out = 1;
-  head_ = nn::Mlp<T>(store, name + ".value", h, key);
+  head_ = nn::Mlp<T>(store, name + ".value", head_config(c), key);
 }
 
 template <class T>

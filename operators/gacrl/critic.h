@@ -24,6 +24,7 @@ class Critic {
   Critic() = default;
   Critic(nn::ParamStore<T>& store, const std::string& name, const CriticConfig& c,
          rng::StreamKey key);
+  static void count(nn::ParamCount<T>& n, const CriticConfig& c);  // the tensors it adds
   // entities / entity_row for envs * agents agent rows (row e * N + i); env_of_row[r] = r / N.
   // Returns values, rows x 1.
   nn::Var forward(nn::Tape<T>& tape, nn::Var entities, std::span<const int32_t> entity_row,

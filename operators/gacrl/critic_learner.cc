@@ -7,6 +7,12 @@
 
 namespace mf::gacrl {
 
+int64_t CriticLearner::bytes_for(const CriticLearnerConfig& c) {
+  nn::ParamCount<float> n;
+  Critic<float>::count(n, c.critic);
+  return n.bytes(4);  // values, gradients, Adam's m and v
+}
+
 CriticLearner::CriticLearner(const CriticLearnerConfig& c, uint64_t seed)
     : c_(c),
       critic_(store_, "critic", c.critic,

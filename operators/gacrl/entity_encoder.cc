@@ -51,6 +51,28 @@ void entity_rows(int rows, int entities, std::vector<int32_t>& out) {
               out.begin() + static_cast<int64_t>(r + 1) * entities, r);
 }
 
+namespace {
+nn::MlpConfig decoder_config(const EncoderConfig& c) {
+  nn::MlpConfig d;
+  d.in = c.latent + c.types;
+  d.hidden = {c.decoder_hidden};
+  d.out = 2;
+  return d;
+}
+}  // namespace
+
+template <class T>
+void EntityEncoder<T>::count(nn::ParamCount<T>& n, const EncoderConfig& c) {
+  int64_t in = 2 + c.types;
+  for (int l = 0; l < c.layers; ++l) {
+    nn::Linear<T>::count(n, in, c.hidden);
+    in = c.hidden;
+  }
+  nn::Linear<T>::count(n, c.hidden, c.latent);
+  nn::Linear<T>::count(n, c.hidden, c.latent);
+  nn::Mlp<T>::count(n, decoder_config(c));
+}
+
 template <class T>
 EntityEncoder<T>::EntityEncoder(nn::ParamStore<T>& store, const std::string& name,
                                 const EncoderConfig& c, rng::StreamKey key)
@@ -64,11 +86,7 @@ EntityEncoder<T>::EntityEncoder(nn::ParamStore<T>& store, const std::string& nam
   mu_ = nn::Linear<T>(store, name + ".mu", c.hidden, c.latent, nn::Init{}, key);
   logvar_ = nn::Linear<T>(store, name + ".logvar", c.hidden, c.latent,
                           nn::Init{nn::InitKind::kOrthogonal, 0.01}, key);
-  nn::MlpConfig d;
-  d.in = c.latent + c.types;
-  d.hidden = {c.decoder_hidden};
-  d.out = 2;
-  decoder_ = nn::Mlp<T>(store, name + ".decoder", d, key);
+  decoder_ = nn::Mlp<T>(store, name + ".decoder", decoder_config(c), key);
 }
 
 template <class T>

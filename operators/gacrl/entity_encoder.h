@@ -56,6 +56,7 @@ class EntityEncoder {
   EntityEncoder() = default;
   EntityEncoder(nn::ParamStore<T>& store, const std::string& name, const EncoderConfig& c,
                 rng::StreamKey key);
+  static void count(nn::ParamCount<T>& n, const EncoderConfig& c);  // the tensors it adds
   // entities: rows * M x (2 + types); entity_row: the segment of each entity row.
   Encoded encode(nn::Tape<T>& tape, nn::Var entities, std::span<const int32_t> entity_row,
                  int rows) const;

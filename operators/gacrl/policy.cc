@@ -4,6 +4,33 @@
 
 namespace mf::gacrl {
 
+namespace {
+nn::MlpConfig head_config(const PolicyConfig& c) {
+  nn::MlpConfig h;
+  h.in = c.encoder.latent + c.message_dim;
+  h.hidden = {c.hidden};
+  h.out = c.actions;
+  h.out_init = nn::Init{nn::InitKind::kOrthogonal, 0.01};
+  return h;
+}
+}  // namespace
+
+template <class T>
+void Policy<T>::count(nn::ParamCount<T>& n, const PolicyConfig& c) {
+  const int64_t L = c.encoder.latent, D = c.message_dim;
+  EntityEncoder<T>::count(n, c.encoder);
+  nn::Linear<T>::count(n, L, c.symbols);
+  nn::Linear<T>::count(n, c.symbols, D, /*bias=*/false);
+  for (int r = 0; r < c.rounds; ++r) {
+    nn::Linear<T>::count(n, 2 * D + 2, D);
+    if (c.aggregate == Aggregate::kAttention) {
+      nn::Linear<T>::count(n, D, D, /*bias=*/false);
+      nn::Linear<T>::count(n, D + 2, D, /*bias=*/false);
+    }
+  }
+  nn::Mlp<T>::count(n, head_config(c));
+}
+
 template <class T>
 Policy<T>::Policy(nn::ParamStore<T>& store, const std::string& name, const PolicyConfig& c,
                   rng::StreamKey key)
@@ -21,12 +48,7 @@ Policy<T>::Policy(nn::ParamStore<T>& store, const std::string& name, const Polic
       key_.emplace_back(store, round + ".key", D + 2, D, nn::Init{}, key, /*bias=*/false);
     }
   }
-  nn::MlpConfig h;
-  h.in = L + D;
-  h.hidden = {c.hidden};
-  h.out = c.actions;
-  h.out_init = nn::Init{nn::InitKind::kOrthogonal, 0.01};
-  head_ = nn::Mlp<T>(store, name + ".policy", h, key);
+  head_ = nn::Mlp<T>(store, name + ".policy", head_config(c), key);
 }
 
 template <class T>

@@ -36,6 +36,7 @@ class Policy {
   Policy() = default;
   Policy(nn::ParamStore<T>& store, const std::string& name, const PolicyConfig& c,
          rng::StreamKey key);
+  static void count(nn::ParamCount<T>& n, const PolicyConfig& c);  // the tensors it adds
   // entities / entity_row as EntityEncoder::encode for `rows` agent rows (the graph's rows);
   // message noise for row r from key.uniform(row_ids[r], symbol, 0).
   Forward forward(nn::Tape<T>& tape, nn::Var entities, std::span<const int32_t> entity_row,

@@ -32,6 +32,11 @@ class Linear {
   Linear() = default;
   Linear(ParamStore<T>& store, const std::string& name, int in, int out, Init init,
          rng::StreamKey key, bool bias = true);
+  // The tensors the constructor adds, into a count (memory estimates before building).
+  static void count(ParamCount<T>& c, int64_t in, int64_t out, bool bias = true) {
+    c.add(in, out);
+    if (bias) c.add(1, out);
+  }
   Var forward(Tape<T>& tape, Var x, Act act = Act::kNone) const;
   // out = act(x w + b); out must be x.rows() x out_dim(). No allocation.
   void infer(ConstRef<T> x, MatMap<T> out, Act act = Act::kNone) const;
@@ -60,6 +65,14 @@ class Mlp {
  public:
   Mlp() = default;
   Mlp(ParamStore<T>& store, const std::string& name, const MlpConfig& cfg, rng::StreamKey key);
+  static void count(ParamCount<T>& c, const MlpConfig& cfg) {
+    int64_t prev = cfg.in;
+    for (int h : cfg.hidden) {
+      Linear<T>::count(c, prev, h);
+      prev = h;
+    }
+    Linear<T>::count(c, prev, cfg.out);
+  }
   Var forward(Tape<T>& tape, Var x) const;
   // Forward-only pass; the result lives in ws and stays valid until ws is used again.
   CMatMap<T> infer(ConstRef<T> x, Workspace<T>& ws) const;
@@ -78,6 +91,10 @@ class LayerNorm {
  public:
   LayerNorm() = default;
   LayerNorm(ParamStore<T>& store, const std::string& name, int dim, T eps = T(1e-5));
+  static void count(ParamCount<T>& c, int64_t dim) {
+    c.add(1, dim);
+    c.add(1, dim);
+  }
   Var forward(Tape<T>& tape, Var x) const;
   void infer(ConstRef<T> x, MatMap<T> out) const;
   Param<T> gamma, beta;
@@ -135,6 +152,12 @@ class GruCell {
  public:
   GruCell() = default;
   GruCell(ParamStore<T>& store, const std::string& name, int in, int hidden, rng::StreamKey key);
+  static void count(ParamCount<T>& c, int64_t in, int64_t hidden) {
+    c.add(in, 3 * hidden);
+    c.add(hidden, 3 * hidden);
+    c.add(1, 3 * hidden);
+    c.add(1, 3 * hidden);
+  }
   Var forward(Tape<T>& tape, Var x, Var h) const;
   // h_out = cell(x, h); h_out may not alias h. No allocation after the first call with ws.
   void infer(ConstRef<T> x, ConstRef<T> h, MatMap<T> h_out, Workspace<T>& ws) const;

@@ -37,6 +37,10 @@ class Adam {
   double lr() const { return cfg_.lr; }
   int64_t steps() const { return t_; }
   const AdamConfig& config() const { return cfg_; }
+  // Bytes of the moments (m and v: twice the store's values).
+  int64_t allocated_bytes() const {
+    return static_cast<int64_t>((m_.capacity() + v_.capacity()) * sizeof(T));
+  }
   // Moments as prefix + "m/" + name and prefix + "v/" + name, step count as prefix + "step".
   void save(StateDict& dict, std::string_view prefix) const;
   Status load(const StateDict& dict, std::string_view prefix);
@@ -80,6 +84,14 @@ class Rmsprop {
   void set_lr(double lr) { cfg_.lr = lr; }
   double lr() const { return cfg_.lr; }
   int64_t steps() const { return t_; }
+  // Bytes of the running averages: v, plus ga when centered and the momentum buffer when
+  // momentum > 0 (state_copies of the store's values).
+  int64_t allocated_bytes() const {
+    return static_cast<int64_t>((v_.capacity() + ga_.capacity() + buf_.capacity()) * sizeof(T));
+  }
+  static int state_copies(const RmspropConfig& c) {
+    return 1 + (c.centered ? 1 : 0) + (c.momentum > 0 ? 1 : 0);
+  }
   void save(StateDict& dict, std::string_view prefix) const;
   Status load(const StateDict& dict, std::string_view prefix);
 

@@ -22,10 +22,13 @@ Param<T> ParamStore<T>::add(std::string name, int rows, int cols) {
   e.rows = rows;
   e.cols = cols;
   e.offset = values_.size();
-  size_t n = static_cast<size_t>(rows) * static_cast<size_t>(cols);
-  size_t padded = (n + kAlign - 1) / kAlign * kAlign;
-  values_.resize(e.offset + padded, T(0));
-  grads_.resize(e.offset + padded, T(0));
+  const size_t size = e.offset + padded(static_cast<size_t>(rows) * static_cast<size_t>(cols));
+  // Exactly this size: resize alone grows the capacity geometrically, up to twice what the
+  // tensors need, and allocated_bytes (the memory estimate's check) counts capacity.
+  values_.reserve(size);
+  grads_.reserve(size);
+  values_.resize(size, T(0));
+  grads_.resize(size, T(0));
   entries_.push_back(std::move(e));
   return Param<T>{this, static_cast<int32_t>(entries_.size() - 1)};
 }
@@ -47,6 +50,22 @@ int32_t ParamStore<T>::find(std::string_view name) const {
   for (size_t i = 0; i < entries_.size(); ++i)
     if (entries_[i].name == name) return static_cast<int32_t>(i);
   return -1;
+}
+
+template <class T>
+void ParamCount<T>::add(int64_t rows, int64_t cols) {
+  int64_t n = 0, sum = 0;
+  if (__builtin_mul_overflow(rows, cols, &n) ||
+      n > INT64_MAX - static_cast<int64_t>(ParamStore<T>::kAlign) ||
+      __builtin_add_overflow(floats_, static_cast<int64_t>(ParamStore<T>::padded(n)), &sum))
+    floats_ = INT64_MAX;
+  else
+    floats_ = sum;
+}
+
+template <class T>
+int64_t ParamStore<T>::allocated_bytes() const {
+  return static_cast<int64_t>((values_.capacity() + grads_.capacity()) * sizeof(T));
 }
 
 template <class T>
@@ -93,6 +112,8 @@ Status ParamStore<T>::load(const StateDict& dict, std::string_view prefix) {
 
 template class GradBuffer<float>;
 template class GradBuffer<double>;
+template class ParamCount<float>;
+template class ParamCount<double>;
 template class ParamStore<float>;
 template class ParamStore<double>;
 

@@ -45,6 +45,24 @@ class GradBuffer {
   std::vector<T, Eigen::aligned_allocator<T>> data_;
 };
 
+// The floats a ParamStore will hold for a set of tensors, counted before anything is built (the
+// memory estimate of validation): add() pads each tensor as ParamStore::add does. Saturates at
+// INT64_MAX instead of overflowing.
+template <class T>
+class ParamCount {
+ public:
+  void add(int64_t rows, int64_t cols);
+  int64_t floats() const { return floats_; }
+  // floats() * copies * sizeof(T): e.g. 4 copies for values, gradients and Adam's two moments.
+  int64_t bytes(int64_t copies) const {
+    const int64_t per = copies * static_cast<int64_t>(sizeof(T));
+    return per > 0 && floats_ > INT64_MAX / per ? INT64_MAX : floats_ * per;
+  }
+
+ private:
+  int64_t floats_ = 0;
+};
+
 template <class T>
 class ParamStore {
  public:
@@ -77,6 +95,11 @@ class ParamStore {
   const T* grads() const { return grads_.data(); }
   size_t size() const { return values_.size(); }
   size_t num_scalars() const;  // without padding
+  // Bytes the value and gradient buffers hold (their capacity: what the memory estimate predicts
+  // through ParamCount).
+  int64_t allocated_bytes() const;
+  // Rows x cols padded to the 64-byte boundary each tensor starts on (add() and ParamCount).
+  static size_t padded(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
 
   void zero_grad();
   // grads = sum of shards in the given order (the order, not the thread count, fixes the bits).

@@ -34,6 +34,13 @@ class PpoActor {
   // Parameters initialised from counter streams keyed by (seed, "ppo.actor.init").
   PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
   PpoActor(const PpoActor&) = delete;
+
+  // Bytes the actor holds once built: its parameters, their gradients and Adam's two moments
+  // (validation's memory estimate). Not counted: the tape and minibatch scratch, which the first
+  // update sizes for its minibatch.
+  static int64_t bytes_for(const PpoConfig& config, const TaskShape& shape);
+  // The same bytes, measured on this object.
+  int64_t allocated_bytes() const { return store_.allocated_bytes() + opt_.allocated_bytes(); }
   PpoActor& operator=(const PpoActor&) = delete;
 
   int input_dim() const { return in_dim_; }

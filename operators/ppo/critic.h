@@ -31,6 +31,13 @@ class PpoCritic {
  public:
   PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
   PpoCritic(const PpoCritic&) = delete;
+
+  // Bytes the critic holds once built: its parameters, their gradients and Adam's two moments
+  // (validation's memory estimate). Not counted: the tape and minibatch scratch, which the first
+  // update sizes for its minibatch.
+  static int64_t bytes_for(const PpoConfig& config, const TaskShape& shape);
+  // The same bytes, measured on this object.
+  int64_t allocated_bytes() const { return store_.allocated_bytes() + opt_.allocated_bytes(); }
   PpoCritic& operator=(const PpoCritic&) = delete;
 
   int input_dim() const { return in_dim_; }

@@ -67,6 +67,15 @@ Mixer<T>::Mixer(nn::ParamStore<T>& store, const std::string& name, const QmixCon
 }
 
 template <class T>
+void Mixer<T>::count(nn::ParamCount<T>& n, const QmixConfig& c) {
+  const int S = c.state_dim();
+  nn::Mlp<T>::count(n, hyper(S, c.hypernet_hidden, c.hypernet_layers, c.agents * c.embed));
+  nn::Mlp<T>::count(n, hyper(S, 0, 1, c.embed));
+  nn::Mlp<T>::count(n, hyper(S, c.hypernet_hidden, c.hypernet_layers, c.embed));
+  nn::Mlp<T>::count(n, hyper(S, c.embed, 2, 1));
+}
+
+template <class T>
 nn::Var Mixer<T>::forward(nn::Tape<T>& tape, std::span<const nn::Var> q, nn::Var state) const {
   const nn::Var w1 = abs_of(tape, w1_.forward(tape, state));  // B x N*embed
   nn::Var h = b1_.forward(tape, state);                       // B x embed
@@ -130,6 +139,13 @@ nn::MlpConfig agent_config(const QmixConfig& c) {
 
 }  // namespace
 
+void AgentNet::count(nn::ParamCount<float>& n, const QmixConfig& c) {
+  if (!c.recurrent) return nn::Mlp<float>::count(n, agent_config(c));
+  nn::Linear<float>::count(n, c.input_dim(), c.hidden);
+  nn::GruCell<float>::count(n, c.hidden, c.hidden);
+  nn::Linear<float>::count(n, c.hidden, c.actions);
+}
+
 AgentNet::AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::StreamKey key) : c_(c) {
   if (!c.recurrent) {
     mlp_ = nn::Mlp<float>(store, "agent", agent_config(c), key);
@@ -171,6 +187,31 @@ nn::CMatMap<float> AgentNet::infer(const float* x, int rows, ActWorkspace& ws, c
   return nn::CMatMap<float>(q, rows, c_.actions);
 }
 
+namespace {
+nn::RmspropConfig rmsprop_config(const QmixConfig& c) {
+  nn::RmspropConfig r;
+  r.lr = c.lr;
+  r.alpha = c.rms_alpha;
+  r.eps = c.rms_eps;
+  return r;
+}
+}  // namespace
+
+int64_t Qmix::bytes_for(const QmixConfig& c) {
+  nn::ParamCount<float> n;
+  AgentNet::count(n, c);
+  Mixer<float>::count(n, c);
+  const int64_t optimiser =
+      c.optimiser == Optimiser::kAdam ? 2 : nn::Rmsprop<float>::state_copies(rmsprop_config(c));
+  // Values and gradients of the online and the target store, then the optimiser's state.
+  return n.bytes(4 + optimiser);
+}
+
+int64_t Qmix::allocated_bytes() const {
+  return store_.allocated_bytes() + target_store_.allocated_bytes() +
+         (adam_ ? adam_->allocated_bytes() : 0) + (rms_ ? rms_->allocated_bytes() : 0);
+}
+
 Qmix::Qmix(const QmixConfig& config, uint64_t seed) : config_(config) {
   const auto key = rng::StreamKey::make(seed, rng::stream_id("qmix.init"), 0, 0);
   agent_ = AgentNet(store_, config_, key);
@@ -183,11 +224,7 @@ Qmix::Qmix(const QmixConfig& config, uint64_t seed) : config_(config) {
     a.lr = config_.lr;
     adam_ = std::make_unique<nn::Adam<float>>(store_, a);
   } else {
-    nn::RmspropConfig r;
-    r.lr = config_.lr;
-    r.alpha = config_.rms_alpha;
-    r.eps = config_.rms_eps;
-    rms_ = std::make_unique<nn::Rmsprop<float>>(store_, r);
+    rms_ = std::make_unique<nn::Rmsprop<float>>(store_, rmsprop_config(config_));
   }
 }
 

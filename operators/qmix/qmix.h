@@ -102,6 +102,7 @@ class Mixer {
  public:
   Mixer() = default;
   Mixer(nn::ParamStore<T>& store, const std::string& name, const QmixConfig& c, rng::StreamKey key);
+  static void count(nn::ParamCount<T>& n, const QmixConfig& c);  // the tensors it adds
   // q: one B x 1 column per agent; state B x S. Returns B x 1.
   nn::Var forward(nn::Tape<T>& tape, std::span<const nn::Var> q, nn::Var state) const;
 
@@ -120,6 +121,7 @@ class AgentNet {
  public:
   AgentNet() = default;
   AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::StreamKey key);
+  static void count(nn::ParamCount<float>& n, const QmixConfig& c);  // the tensors it adds
   // MLP: Q of input rows.
   nn::Var forward(nn::Tape<float>& tape, nn::Var x) const;
   // Recurrent: Q of one step; *h advances to the new state.
@@ -144,6 +146,12 @@ class Qmix {
   Qmix& operator=(const Qmix&) = delete;
 
   const QmixConfig& config() const { return config_; }
+  // Bytes held once built (validation's memory estimate): the online and the target stores
+  // (values and gradients each) and the optimiser's state. Not counted: the per-block tapes and
+  // gradient buffers, which begin_batch sizes for the update's batch.
+  static int64_t bytes_for(const QmixConfig& config);
+  // The same bytes, measured on this object.
+  int64_t allocated_bytes() const;
 
   // Agent inputs [rows * N, input_dim] from observations [rows * N, obs_dim].
   void build_inputs(const float* obs, int agent_rows, float* out) const;

@@ -71,7 +71,7 @@ gacrl::EncoderConfig encoder_of(const ResourceContext& ctx) {
 class ActorResource : public kit::NetworkResource {
  public:
   static ResourceContract contract() {
-    return NetworkResource::contract(
+    ResourceContract rc = NetworkResource::contract(
         kActorType,
         "GACRL actor: entity encoder (kernel-1 convolutions over the observation's 2-D entities, "
         "mean pooling, mu / log sigma^2 of the latent; decoder for the VAE loss), a discrete "
@@ -108,18 +108,30 @@ class ActorResource : public kit::NetworkResource {
             int_param("epochs", 5, "PPO epochs per update").range(1, 1000),
             int_param("minibatches", 4, "minibatches of (step, env) units per epoch")
                 .range(1, 4096)));
+    rc.memory = kit::network_memory(
+        [](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
+          auto c = config(ctx, env);
+          if (!c.ok()) return c.status();
+          const gacrl::PolicyConfig& p = c.value().policy;
+          return MemoryPart{gacrl::ActorLearner::bytes_for(c.value()),
+                            "actor network (hidden " + std::to_string(p.hidden) + " x " +
+                                std::to_string(p.encoder.layers) + " layers, latent " +
+                                std::to_string(p.encoder.latent) + ", message_dim " +
+                                std::to_string(p.message_dim) + ")"};
+        });
+    return rc;
   }
   gacrl::ActorLearner& learner() { return *learner_; }
   const gacrl::ActorLearner& learner() const { return *learner_; }
   double temperature_at(int64_t episode) const { return temperature_.value_at(episode); }
   int position_offset() const { return learner_->config().position_offset; }
 
- protected:
-  Status open_network(const ResourceContext& ctx) override {
-    MF_RETURN_IF_ERROR(kit::require_discrete_actions(ctx, env()));
-    auto layout = layout_of(ctx.name, env());
+  // The learner's config from its resolved parameters (open_network and the memory estimate).
+  static Result<gacrl::ActorConfig> config(const ResourceContext& ctx, const EnvShape& env) {
+    MF_RETURN_IF_ERROR(kit::require_discrete_actions(ctx, env));
+    auto layout = layout_of(ctx.name, env);
     if (!layout.ok()) return layout.status();
-    const ObsSegment* pos = env().find_segment(ObsSegmentKind::kOwnPosition);
+    const ObsSegment* pos = env.find_segment(ObsSegmentKind::kOwnPosition);
     if (pos == nullptr)
       return Status::error(ctx.name +
                            ": the env's observation has no own-position segment, "
@@ -136,7 +148,7 @@ class ActorResource : public kit::NetworkResource {
                          : agg == "attention" ? gacrl::Aggregate::kAttention
                                               : gacrl::Aggregate::kMean;
     c.policy.hidden = c.policy.encoder.hidden;
-    c.policy.actions = env().action.actions;
+    c.policy.actions = env.action.actions;
     c.radius = ctx.param_bool("messages") ? static_cast<float>(ctx.param_double("radius")) : 0.0f;
     c.lr = ctx.param_double("lr");
     c.clip = ctx.param_double("clip");
@@ -145,11 +157,18 @@ class ActorResource : public kit::NetworkResource {
     c.max_grad_norm = ctx.param_double("max_grad_norm");
     c.epochs = static_cast<int>(ctx.param_int("epochs"));
     c.minibatches = static_cast<int>(ctx.param_int("minibatches"));
+    return c;
+  }
+
+ protected:
+  Status open_network(const ResourceContext& ctx) override {
+    auto c = config(ctx, env());
+    if (!c.ok()) return c.status();
     const int64_t te = ctx.param_int("temperature_episodes");
     temperature_ = te > 0 ? Schedule::linear(ctx.param_double("temperature"),
                                              ctx.param_double("temperature_final"), te)
                           : Schedule::constant(ctx.param_double("temperature"));
-    learner_ = std::make_unique<gacrl::ActorLearner>(c, init_seed());
+    learner_ = std::make_unique<gacrl::ActorLearner>(c.value(), init_seed());
     return Status();
   }
   void save_network(StateDict& out) const override { learner_->save_state(out); }
@@ -163,7 +182,7 @@ class ActorResource : public kit::NetworkResource {
 class CriticResource : public kit::NetworkResource, public kit::ValueNormSource {
  public:
   static ResourceContract contract() {
-    return NetworkResource::contract(
+    ResourceContract rc = NetworkResource::contract(
         kCriticType,
         "GACRL central critic: each agent's observation through its own entity encoder (mu), a "
         "per-agent embedding, the mean over the env's agents (permutation-invariant, any N), "
@@ -180,6 +199,17 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
             int_param("minibatches", 4, "minibatches of (step, env) units per epoch")
                 .range(1, 4096)),
         {std::string(kit::ValueNormSource::kInterfaceId)});
+    rc.memory = kit::network_memory(
+        [](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
+          auto c = config(ctx, env);
+          if (!c.ok()) return c.status();
+          const gacrl::CriticConfig& v = c.value().critic;
+          return MemoryPart{gacrl::CriticLearner::bytes_for(c.value()),
+                            "critic network (hidden " + std::to_string(v.hidden) + " x " +
+                                std::to_string(v.encoder.layers) + " layers, embed " +
+                                std::to_string(v.embed) + ")"};
+        });
+    return rc;
   }
   gacrl::CriticLearner& learner() { return *learner_; }
   const gacrl::CriticLearner& learner() const { return *learner_; }
@@ -189,9 +219,9 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
     return NetworkResource::find_interface(id);
   }
 
- protected:
-  Status open_network(const ResourceContext& ctx) override {
-    auto layout = layout_of(ctx.name, env());
+  static Result<gacrl::CriticLearnerConfig> config(const ResourceContext& ctx,
+                                                   const EnvShape& env) {
+    auto layout = layout_of(ctx.name, env);
     if (!layout.ok()) return layout.status();
     gacrl::CriticLearnerConfig c;
     c.layout = layout.value();
@@ -204,7 +234,14 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
     c.max_grad_norm = ctx.param_double("max_grad_norm");
     c.epochs = static_cast<int>(ctx.param_int("epochs"));
     c.minibatches = static_cast<int>(ctx.param_int("minibatches"));
-    learner_ = std::make_unique<gacrl::CriticLearner>(c, init_seed());
+    return c;
+  }
+
+ protected:
+  Status open_network(const ResourceContext& ctx) override {
+    auto c = config(ctx, env());
+    if (!c.ok()) return c.status();
+    learner_ = std::make_unique<gacrl::CriticLearner>(c.value(), init_seed());
     return Status();
   }
   void save_network(StateDict& out) const override { learner_->save_state(out); }

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <optional>
+#include <stdexcept>
 #include <utility>
 
 namespace mf::kit {
@@ -90,6 +91,25 @@ ResourceContract NetworkResource::contract(std::string type_key, std::string doc
   rc.provides = {std::string(CounterSource::kInterfaceId)};
   for (std::string& id : extra_provides) rc.provides.push_back(std::move(id));
   return rc;
+}
+
+std::function<std::vector<MemoryPart>(const ResourceSizing&)> network_memory(NetworkBytes bytes) {
+  return [bytes = std::move(bytes)](const ResourceSizing& sizing) -> std::vector<MemoryPart> {
+    if (sizing.env == nullptr) return {};
+    ResourceContext ctx;
+    ctx.params = sizing.params;
+    std::optional<Result<MemoryPart>> part;
+    try {
+      part.emplace(bytes(ctx, *sizing.env));
+    } catch (const std::invalid_argument&) {
+      // A parameter missing from the resolved set: validation already reported the resource's
+      // parameters as invalid, and its memory is not estimated.
+      return {};
+    }
+    if (!part->ok()) return {};
+    part->value().what += ": parameters, gradients, optimiser state";
+    return {std::move(part->value())};
+  };
 }
 
 Status NetworkResource::open(const ResourceContext& ctx) {

@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -127,6 +128,14 @@ class NetworkResource : public Resource, public CounterSource {
   int64_t gradient_steps_ = 0;
   bool open_ = false;
 };
+
+// The `memory` of a network resource's contract (validation's estimate): `bytes(ctx, env)` builds
+// the network's config from the resolved parameters (ctx has params only) as open_network does,
+// and gives the bytes the built network will hold with what they are ("actor network (hidden 64
+// x 2 layers)"); counted as that plus ": parameters, gradients, optimiser state". A config that
+// is invalid is not counted: open reports it.
+using NetworkBytes = std::function<Result<MemoryPart>(const ResourceContext&, const EnvShape&)>;
+std::function<std::vector<MemoryPart>(const ResourceSizing&)> network_memory(NetworkBytes bytes);
 
 // A NetworkResource owning one network object `Net` with the save_state(out, prefix) /
 // load_state(in, prefix) of operators/ppo (PpoActor, PpoCritic): open_network builds it with

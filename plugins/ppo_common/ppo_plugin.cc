@@ -58,6 +58,41 @@ ppo::TaskShape task_of(const EnvShape& s) {
   return ppo::TaskShape{s.agents, s.obs_width, s.state_width, s.action.actions};
 }
 
+// The actor's and the critic's configs from their resolved parameters (open_network and the
+// memory estimate).
+Result<ppo::PpoConfig> actor_config(const ResourceContext& ctx, const EnvShape& env,
+                                    ppo::CriticKind kind) {
+  auto r = base_config(ctx, env, kind, &ppo::PpoConfig::actor_net);
+  if (!r.ok()) return r.status();
+  ppo::PpoConfig& c = r.value();
+  c.lr_actor = ctx.param_double("lr");
+  c.clip = ctx.param_double("clip");
+  c.entropy_coef = ctx.param_double("entropy_coef");
+  if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
+  return c;
+}
+
+Result<ppo::PpoConfig> critic_config(const ResourceContext& ctx, const EnvShape& env,
+                                     ppo::CriticKind kind) {
+  auto r = base_config(ctx, env, kind, &ppo::PpoConfig::critic_net);
+  if (!r.ok()) return r.status();
+  ppo::PpoConfig& c = r.value();
+  c.lr_critic = ctx.param_double("lr");
+  c.value_clip = ctx.param_double("value_clip");
+  c.use_value_clip = c.value_clip > 0;
+  if (!c.use_value_clip) c.value_clip = 0.2;  // unused, keeps check() happy
+  c.huber_delta = ctx.param_double("huber_delta");
+  c.use_value_norm = ctx.param_bool("value_norm");
+  if (kind == ppo::CriticKind::kIndependent) c.critic_agent_id = ctx.param_bool("agent_id");
+  if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
+  return c;
+}
+
+// "hidden 64 x 2 layers" of a network.
+std::string shape_text(const ppo::NetConfig& n) {
+  return "hidden " + std::to_string(n.hidden) + " x " + std::to_string(n.layers) + " layers";
+}
+
 class ActorResource : public kit::NetworkOf<ppo::PpoActor> {
  public:
   explicit ActorResource(ppo::CriticKind kind) : kind_(kind) {}
@@ -72,14 +107,9 @@ class ActorResource : public kit::NetworkOf<ppo::PpoActor> {
 
  protected:
   Status open_network(const ResourceContext& ctx) override {
-    auto r = base_config(ctx, env(), kind_, &ppo::PpoConfig::actor_net);
-    if (!r.ok()) return r.status();
-    ppo::PpoConfig& c = r.value();
-    c.lr_actor = ctx.param_double("lr");
-    c.clip = ctx.param_double("clip");
-    c.entropy_coef = ctx.param_double("entropy_coef");
-    if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
-    make_net(c, task_of(env()), init_seed());
+    auto c = actor_config(ctx, env(), kind_);
+    if (!c.ok()) return c.status();
+    make_net(c.value(), task_of(env()), init_seed());
     return Status();
   }
 
@@ -104,20 +134,11 @@ class CriticResource : public kit::NetworkOf<ppo::PpoCritic>, public kit::ValueN
 
  protected:
   Status open_network(const ResourceContext& ctx) override {
-    auto r = base_config(ctx, env(), kind_, &ppo::PpoConfig::critic_net);
-    if (!r.ok()) return r.status();
-    ppo::PpoConfig& c = r.value();
-    c.lr_critic = ctx.param_double("lr");
-    c.value_clip = ctx.param_double("value_clip");
-    c.use_value_clip = c.value_clip > 0;
-    if (!c.use_value_clip) c.value_clip = 0.2;  // unused, keeps check() happy
-    c.huber_delta = ctx.param_double("huber_delta");
-    c.use_value_norm = ctx.param_bool("value_norm");
-    if (kind_ == ppo::CriticKind::kIndependent) c.critic_agent_id = ctx.param_bool("agent_id");
-    if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
+    auto c = critic_config(ctx, env(), kind_);
+    if (!c.ok()) return c.status();
     // An IPPO -> MAPPO swap loads the other kind's critic, whose input differs: rebuilt.
     set_variant("critic_kind", kind_name(kind_), "critic");
-    make_net(c, task_of(env()), init_seed());
+    make_net(c.value(), task_of(env()), init_seed());
     return Status();
   }
 
@@ -272,16 +293,24 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
   const std::string algo = kind == ppo::CriticKind::kCentralised ? "MAPPO" : "IPPO";
   const bool central = kind == ppo::CriticKind::kCentralised;
   const std::string actor_t = p + ".actor", critic_t = p + ".critic", rollout_t = p + ".rollout";
-  MF_RETURN_IF_ERROR(reg.add_resource(
-      kit::NetworkResource::contract(
-          actor_t,
-          algo + " shared-parameter categorical actor (PpoActor) with its Adam optimiser; "
-                 "identical across mappo and ippo, so a swap keeps it. Init from (seed + "
-                 "seed_offset).",
-          "actor",
-          ppo_params(float_param("clip", 0.2, "surrogate ratio clip").range(0.0, 10.0),
-                     float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0))),
-      kit::factory_of<ActorResource>(kind), owner));
+  ResourceContract actor_contract = kit::NetworkResource::contract(
+      actor_t,
+      algo +
+          " shared-parameter categorical actor (PpoActor) with its Adam optimiser; "
+          "identical across mappo and ippo, so a swap keeps it. Init from (seed + "
+          "seed_offset).",
+      "actor",
+      ppo_params(float_param("clip", 0.2, "surrogate ratio clip").range(0.0, 10.0),
+                 float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0)));
+  actor_contract.memory = kit::network_memory(
+      [kind](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
+        auto c = actor_config(ctx, env, kind);
+        if (!c.ok()) return c.status();
+        return MemoryPart{ppo::PpoActor::bytes_for(c.value(), task_of(env)),
+                          "actor network (" + shape_text(c.value().actor_net) + ")"};
+      });
+  MF_RETURN_IF_ERROR(
+      reg.add_resource(std::move(actor_contract), kit::factory_of<ActorResource>(kind), owner));
   std::vector<ParamSpec> critic_extra = ppo_params(
       float_param("value_clip", 0.0,
                   "value clipping around the rollout's values, normalised scale (0 = off, the "
@@ -292,15 +321,22 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
                  "ValueNorm on the value targets (off by default: see docs/learning.md)"));
   if (!central)
     critic_extra.push_back(bool_param("agent_id", false, "append a one-hot agent id").spec());
-  MF_RETURN_IF_ERROR(reg.add_resource(
-      kit::NetworkResource::contract(
-          critic_t,
-          algo + " value critic (PpoCritic, " + kind_name(kind) +
-              (central ? ": env state + agent one-hot"
-                       : ": the agent's own observation (+ optional one-hot)") +
-              ") with Adam and ValueNorm. Loading another kind's state rebuilds it (logged).",
-          "critic", std::move(critic_extra), {std::string(kit::ValueNormSource::kInterfaceId)}),
-      kit::factory_of<CriticResource>(kind), owner));
+  ResourceContract critic_contract = kit::NetworkResource::contract(
+      critic_t,
+      algo + " value critic (PpoCritic, " + kind_name(kind) +
+          (central ? ": env state + agent one-hot"
+                   : ": the agent's own observation (+ optional one-hot)") +
+          ") with Adam and ValueNorm. Loading another kind's state rebuilds it (logged).",
+      "critic", std::move(critic_extra), {std::string(kit::ValueNormSource::kInterfaceId)});
+  critic_contract.memory = kit::network_memory(
+      [kind](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
+        auto c = critic_config(ctx, env, kind);
+        if (!c.ok()) return c.status();
+        return MemoryPart{ppo::PpoCritic::bytes_for(c.value(), task_of(env)),
+                          "critic network (" + shape_text(c.value().critic_net) + ")"};
+      });
+  MF_RETURN_IF_ERROR(
+      reg.add_resource(std::move(critic_contract), kit::factory_of<CriticResource>(kind), owner));
   MF_RETURN_IF_ERROR(reg.add_resource(RolloutResource::contract(rollout_t),
                                       resource_factory_of<RolloutResource>(), owner));
 

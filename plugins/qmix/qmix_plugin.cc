@@ -44,7 +44,7 @@ class LearnerResource : public kit::NetworkResource {
   const Qmix& qmix() const { return *qmix_; }
 
   static ResourceContract contract() {
-    return NetworkResource::contract(
+    ResourceContract rc = NetworkResource::contract(
         kLearnerType,
         "QMIX: shared-parameter agent Q network (own observation + one-hot agent id), monotonic "
         "mixing network with hypernetworks on the global state (absolute-valued mixing "
@@ -83,15 +83,27 @@ class LearnerResource : public kit::NetworkResource {
                       "transitions per gradient block: fixes the summation order, so any thread "
                       "count gives the same numbers")
                 .range(1, 1 << 20)));
+    rc.memory = kit::network_memory(
+        [](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
+          auto c = config(ctx, env);
+          if (!c.ok()) return c.status();
+          const QmixConfig& q = c.value();
+          return MemoryPart{Qmix::bytes_for(q),
+                            std::string("agent and mixer networks with their target copies (") +
+                                (q.recurrent ? "gru" : "mlp") + " agent, hidden " +
+                                std::to_string(q.hidden) + ", embed " + std::to_string(q.embed) +
+                                ", hypernet_hidden " + std::to_string(q.hypernet_hidden) + ")"};
+        });
+    return rc;
   }
 
- protected:
-  Status open_network(const ResourceContext& ctx) override {
-    MF_RETURN_IF_ERROR(kit::require_discrete_actions(ctx, env()));
+  // The learner's config from its resolved parameters (open_network and the memory estimate).
+  static Result<QmixConfig> config(const ResourceContext& ctx, const EnvShape& env) {
+    MF_RETURN_IF_ERROR(kit::require_discrete_actions(ctx, env));
     QmixConfig c;
-    c.agents = env().agents;
-    c.obs_dim = env().obs_width;
-    c.actions = env().action.actions;
+    c.agents = env.agents;
+    c.obs_dim = env.obs_width;
+    c.actions = env.action.actions;
     c.hidden = static_cast<int>(ctx.param_int("hidden"));
     c.layers = static_cast<int>(ctx.param_int("layers"));
     c.recurrent = ctx.param_string("agent") == "gru";
@@ -111,7 +123,14 @@ class LearnerResource : public kit::NetworkResource {
     c.tau = ctx.param_double("tau");
     c.block_rows = static_cast<int>(ctx.param_int("block_rows"));
     if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
-    qmix_ = std::make_unique<Qmix>(c, init_seed());
+    return c;
+  }
+
+ protected:
+  Status open_network(const ResourceContext& ctx) override {
+    auto c = config(ctx, env());
+    if (!c.ok()) return c.status();
+    qmix_ = std::make_unique<Qmix>(c.value(), init_seed());
     return Status();
   }
   void save_network(StateDict& out) const override { qmix_->save_state(out); }

@@ -194,7 +194,9 @@ TEST(Cli, ValidateRefusesAPipelineAboveTheMemoryLimit) {
 // evaluation runtime beside the trained one. Episodes of 10^6 steps leave every graph tensor
 // small (one step of 64 envs) but make MAPPO's rollout, which keeps every step, 62 GiB; a QMIX
 // replay of 10^9 transitions is 230 GiB; 10^6 evaluation envs at once do not fit beside a smoke
-// pipeline that fits alone. Each is refused at its place, naming what is large; the same
+// pipeline that fits alone. Networks count their parameters, gradients and optimiser state
+// (and QMIX's target copies): 16 hidden layers of 4096 units are 3.8 GiB for a PPO or GACRL
+// network, 5.6 GiB for QMIX's. Each is refused at its place, naming what is large; the same
 // pipelines with a small value pass.
 TEST(Cli, ValidateCountsTheMemoryOfResourcesAndOfTheEvaluation) {
   struct Case {
@@ -213,6 +215,31 @@ TEST(Cli, ValidateCountsTheMemoryOfResourcesAndOfTheEvaluation) {
       {dir + "mappo_smoke.json --max-memory 512MB --set evaluation.episodes=10000000 --set "
              "evaluation.max_envs=",
        "1000000", "100", "/evaluation", "the evaluation runtime needs an estimated"},
+      {dir + "mappo.json --max-memory 1GB --set resources.actor.params.layers=16 --set "
+             "resources.actor.params.hidden=",
+       "4096", "64", "/resources/actor",
+       "resource 'actor' actor network (hidden 4096 x 16 layers): parameters, gradients, "
+       "optimiser state: 3.8 GiB"},
+      {dir + "ippo.json --max-memory 1GB --set resources.critic.params.layers=16 --set "
+             "resources.critic.params.hidden=",
+       "4096", "64", "/resources/critic",
+       "resource 'critic' critic network (hidden 4096 x 16 layers): parameters, gradients, "
+       "optimiser state: 3.8 GiB"},
+      {dir + "qmix.json --max-memory 1GB --set resources.learner.params.layers=16 --set "
+             "resources.learner.params.hidden=",
+       "4096", "64", "/resources/learner",
+       "resource 'learner' agent and mixer networks with their target copies (mlp agent, hidden "
+       "4096, embed 32, hypernet_hidden 64): parameters, gradients, optimiser state: 5.6 GiB"},
+      {dir + "gacrl.json --max-memory 1GB --set resources.actor.params.layers=16 --set "
+             "resources.actor.params.hidden=",
+       "4096", "64", "/resources/actor",
+       "resource 'actor' actor network (hidden 4096 x 16 layers, latent 16, message_dim 16): "
+       "parameters, gradients, optimiser state: 3.8 GiB"},
+      {dir + "gacrl.json --max-memory 1GB --set resources.critic.params.layers=16 --set "
+             "resources.critic.params.hidden=",
+       "4096", "64", "/resources/critic",
+       "resource 'critic' critic network (hidden 4096 x 16 layers, embed 64): parameters, "
+       "gradients, optimiser state: 3.8 GiB"},
   };
   for (const Case& c : cases) {
     Out o = run("validate " + c.args + c.large);

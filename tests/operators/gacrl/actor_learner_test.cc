@@ -119,5 +119,20 @@ TEST(GacrlActorLearner, StateRoundTrips) {
       std::memcmp(a.params().values(), b.params().values(), sizeof(float) * a.params().size()), 0);
 }
 
+// Validation's memory estimate: bytes_for is what a built actor holds (parameters, gradients,
+// Adam moments), for each aggregation and round count.
+TEST(ActorLearner, BytesForIsWhatItHolds) {
+  for (int variant = 0; variant < 3; ++variant) {
+    ActorConfig c = config(3);
+    c.policy.aggregate = variant == 1 ? Aggregate::kAttention : Aggregate::kMean;
+    c.policy.rounds = variant + 1;
+    c.policy.encoder.layers = 3 - variant;
+    c.policy.symbols = 5 + variant;
+    ActorLearner a(c, 1);
+    EXPECT_EQ(ActorLearner::bytes_for(c), a.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(a.allocated_bytes(), static_cast<int64_t>(16 * a.params().size()));
+  }
+}
+
 }  // namespace
 }  // namespace mf::gacrl

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <vector>
 
+#include "operators/gacrl/critic_learner.h"
 #include "tests/operators/nn/param_gradcheck.h"
 namespace mf::gacrl {
 namespace {
@@ -96,6 +97,19 @@ TEST(GacrlCritic, GradientsMatchFiniteDifferences) {
     return tape.scalar(l2);
   };
   EXPECT_GT(test::expect_param_gradients_match(f.store, loss, 3, {"decoder", "logvar"}), 30);
+}
+
+// Validation's memory estimate: bytes_for is what a built critic learner holds.
+TEST(CriticLearner, BytesForIsWhatItHolds) {
+  for (int layers = 1; layers <= 3; ++layers) {
+    CriticLearnerConfig c;
+    c.layout = spread_layout(3);
+    c.critic = Fixture::config();
+    c.critic.encoder.layers = layers;
+    c.critic.embed = 3 + layers;
+    CriticLearner l(c, 1);
+    EXPECT_EQ(CriticLearner::bytes_for(c), l.allocated_bytes()) << "layers " << layers;
+  }
 }
 
 }  // namespace

@@ -206,5 +206,55 @@ TEST(Learning, ConvVaeReducesItsReconstructionLoss) {
   EXPECT_LT(last, 0.25f * first) << "first " << first << " last " << last;
 }
 
+// Validation's memory estimate counts a network's tensors before building it: each module's
+// count() must add what its constructor adds, and the store must hold exactly that (no spare
+// capacity), so the estimate is the memory the process will use.
+TEST(Modules, CountPredictsTheStoreEachModuleBuildsExactly) {
+  ParamStore<float> store;
+  ParamCount<float> count;
+  Linear<float>(store, "a", 5, 7, Init{}, key(1));
+  Linear<float>::count(count, 5, 7);
+  Linear<float>(store, "b", 3, 17, Init{}, key(1), /*bias=*/false);
+  Linear<float>::count(count, 3, 17, /*bias=*/false);
+  MlpConfig m;
+  m.in = 9;
+  m.hidden = {33, 1, 20};
+  m.out = 4;
+  Mlp<float>(store, "m", m, key(1));
+  Mlp<float>::count(count, m);
+  LayerNorm<float>(store, "ln", 19);
+  LayerNorm<float>::count(count, 19);
+  GruCell<float>(store, "g", 6, 11, key(1));
+  GruCell<float>::count(count, 6, 11);
+  EXPECT_EQ(count.floats(), static_cast<int64_t>(store.size()));
+  EXPECT_GT(store.size(), store.num_scalars());        // the padding is counted too
+  EXPECT_EQ(store.allocated_bytes(), count.bytes(2));  // values and gradients, no spare capacity
+
+  Adam<float> adam(store, AdamConfig{});
+  EXPECT_EQ(adam.allocated_bytes(), count.bytes(2));
+  RmspropConfig r;
+  EXPECT_EQ(Rmsprop<float>(store, r).allocated_bytes(),
+            count.bytes(Rmsprop<float>::state_copies(r)));
+  r.centered = true;
+  r.momentum = 0.9;
+  EXPECT_EQ(Rmsprop<float>::state_copies(r), 3);
+  EXPECT_EQ(Rmsprop<float>(store, r).allocated_bytes(), count.bytes(3));
+}
+
+TEST(Modules, CountSaturatesInsteadOfOverflowing) {
+  ParamCount<float> c;
+  c.add(int64_t{1} << 31, int64_t{1} << 31);  // 2^62 floats: fits
+  EXPECT_EQ(c.floats(), int64_t{1} << 62);
+  EXPECT_EQ(c.bytes(4), INT64_MAX);  // 2^66 bytes
+  c.add(int64_t{1} << 31, int64_t{1} << 31);
+  c.add(int64_t{1} << 31, int64_t{1} << 31);
+  EXPECT_EQ(c.floats(), INT64_MAX);  // 3 * 2^62
+  c.add(1, 1);
+  EXPECT_EQ(c.floats(), INT64_MAX);
+  ParamCount<float> d;
+  d.add(int64_t{1} << 40, int64_t{1} << 40);  // the product overflows
+  EXPECT_EQ(d.floats(), INT64_MAX);
+}
+
 }  // namespace
 }  // namespace mf::nn

@@ -330,5 +330,25 @@ TEST(PpoConfig, CheckNamesTheBadField) {
   EXPECT_NE(c.check().find("epochs"), std::string::npos);
 }
 
+// Validation's memory estimate: what bytes_for predicts from the config is what a built network
+// holds (parameters, gradients, Adam moments), for each input variant.
+TEST(PpoMemory, BytesForIsWhatTheActorAndTheCriticHold) {
+  for (int variant = 0; variant < 3; ++variant) {
+    PpoConfig c;
+    c.actor_net = {variant == 2 ? 37 : 64, variant == 2 ? 3 : 2};
+    c.critic_net = {variant == 2 ? 5 : 64, variant == 2 ? 4 : 2};
+    c.feature_norm = variant == 1;
+    c.actor_agent_id = variant == 1;
+    c.critic = variant == 2 ? CriticKind::kIndependent : CriticKind::kCentralised;
+    c.critic_agent_id = variant == 2;
+    const TaskShape s = small_shape();
+    PpoActor actor(c, s, 1);
+    PpoCritic critic(c, s, 1);
+    EXPECT_EQ(PpoActor::bytes_for(c, s), actor.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(PpoCritic::bytes_for(c, s), critic.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(actor.allocated_bytes(), static_cast<int64_t>(16 * actor.params().size()));
+  }
+}
+
 }  // namespace
 }  // namespace mf::ppo

@@ -408,5 +408,21 @@ TEST(Qmix, ConfigCheckNamesTheProblem) {
   EXPECT_NE(c.check().find("target_update_every"), std::string::npos);
 }
 
+// Validation's memory estimate: bytes_for is what a built learner holds (online and target stores,
+// the optimiser), for each agent, mixer and optimiser variant.
+TEST(QmixMemory, BytesForIsWhatTheLearnerHolds) {
+  for (int variant = 0; variant < 4; ++variant) {
+    QmixConfig c = small_config();
+    c.recurrent = variant % 2 == 1;
+    c.hypernet_layers = variant < 2 ? 2 : 1;
+    c.optimiser = variant < 2 ? Optimiser::kAdam : Optimiser::kRmsprop;
+    c.layers = variant + 1;
+    Qmix q(c, 1);
+    EXPECT_EQ(Qmix::bytes_for(c), q.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(q.allocated_bytes(),
+              static_cast<int64_t>(4 * q.params().size() * (variant < 2 ? 6 : 5)));
+  }
+}
+
 }  // namespace
 }  // namespace mf::qmix
