@@ -23,6 +23,12 @@ struct StateDict {
   bool empty() const {
     return tensors.empty() && scalars.empty() && ints.empty() && strings.empty();
   }
+  // The bytes of every tensor's data (what validation's memory estimate predicts as `saved`).
+  int64_t tensor_bytes() const {
+    int64_t n = 0;
+    for (const auto& [name, t] : tensors) n += static_cast<int64_t>(t.bytes());
+    return n;
+  }
   // Prefixes every key with `prefix` + "." and merges into this dict.
   void merge_prefixed(const std::string& prefix, const StateDict& other);
   // The entries whose key starts with `prefix` + ".", with the prefix removed.

@@ -162,11 +162,14 @@ struct MemoryItem {
 };
 struct MemoryEstimate {
   int64_t total = 0;
+  int64_t saved = 0;  // what the resources' save_state copies (MemoryPart::saved, summed)
   std::vector<MemoryItem> items;        // largest first
   std::string largest(size_t k) const;  // the k largest, "what: 1.5 GiB; ..."
 };
-// kTrain: everything. kEvaluate: an evaluation runtime, which only acts, so the parts allocated
-// at their first write (MemoryPart::on_first_write: a replay) are not counted.
+// kTrain: everything, and the state a checkpoint copies (MemoryPart::saved: held once while a
+// checkpoint is written, twice while --resume reads one: the file's bytes and the state parsed
+// from them). kEvaluate: an evaluation runtime, which only acts and never checkpoints, so neither
+// that nor the parts allocated at their first write (MemoryPart::on_first_write: a replay).
 enum class MemoryUse { kTrain, kEvaluate };
 MemoryEstimate estimate_memory(const Pipeline& pipeline, MemoryUse use = MemoryUse::kTrain);
 std::string bytes_text(int64_t bytes);  // "7.3 TiB"

@@ -26,7 +26,8 @@
 // Version of the C++ ABI of the core (layouts and virtual tables of the public graph/ types a
 // plugin uses: Registry, Operator, Resource, contexts, Tensor, StateDict...). Bump it whenever
 // such a layout changes; it is part of the build id, so every plugin must then be rebuilt.
-#define MF_CORE_ABI_VERSION 3  // 3: ResourceContract::memory, static_env_shape
+#define MF_CORE_ABI_VERSION \
+  4  // 3: ResourceContract::memory, static_env_shape; 4: MemoryPart::saved
 
 #define MF_PLUGIN_STR_(x) #x
 #define MF_PLUGIN_STR(x) MF_PLUGIN_STR_(x)

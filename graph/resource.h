@@ -133,6 +133,9 @@ struct MemoryPart {
   int64_t bytes = 0;
   std::string what;
   bool on_first_write = false;  // allocated when first written, not at open (a replay)
+  // Of `bytes`, what save_state copies into a checkpoint's state (at most: a full replay's
+  // contents; a network's parameters and optimiser moments, not its gradients).
+  int64_t saved = 0;
 };
 
 // The product of non-negative factors, INT64_MAX when it overflows (for MemoryPart::bytes).

@@ -3,10 +3,11 @@
 // contract's `memory` (env state, rollout and replay buffers), so that a pipeline too large for
 // the machine is refused with its causes instead of failing (or being killed) after a run
 // directory was made. Networks count their parameters, gradients, optimiser state and target
-// copies (kit::network_memory). Not counted: training tapes, operator workspaces and a
-// checkpoint write's copy of the state (docs/plugins.md measures the gap). The evaluation
-// runtime, which lives beside the trained one during the final
-// evaluation, is added by train::check_evaluation (tools/train/evaluation_pipeline.cc).
+// copies (kit::network_memory), and training the state a checkpoint copies out of the resources
+// (MemoryPart::saved, twice: --resume holds the file and the parsed state). Not counted:
+// training tapes and operator workspaces (docs/plugins.md measures the gap). The evaluation
+// runtime, which lives beside the trained one during the final evaluation, is added by
+// train::check_evaluation (tools/train/evaluation_pipeline.cc).
 #include <algorithm>
 #include <cstdio>
 #include <limits>
@@ -83,17 +84,35 @@ MemoryEstimate estimate_memory(const Pipeline& p, MemoryUse use) {
       }
     }
   }
+  int64_t saved = 0, most_saved = 0;
+  std::string most_saved_pointer;  // of the resource saving the most: where to lower the state
   for (const ResourceSpec& r : p.resources) {
     if (!r.entry || !r.entry->contract.memory) continue;
     const std::optional<EnvShape> env = env_of(p, r);
     ResourceSizing sizing;
     sizing.params = &r.params;
     sizing.env = env ? &*env : nullptr;
+    int64_t saved_here = 0;
     for (MemoryPart& part : r.entry->contract.memory(sizing)) {
       if (use == MemoryUse::kEvaluate && part.on_first_write) continue;
       est.total = saturating_sum(est.total, part.bytes);
       est.items.push_back({part.bytes, "resource '" + r.name + "' " + part.what, r.pointer, ""});
+      saved_here = saturating_sum(saved_here, part.saved);
     }
+    saved = saturating_sum(saved, saved_here);
+    est.saved = saved;
+    if (saved_here > most_saved) {
+      most_saved = saved_here;
+      most_saved_pointer = r.pointer;
+    }
+  }
+  if (use == MemoryUse::kTrain && saved > 0) {
+    const int64_t bytes = saturating_sum(saved, saved);
+    est.total = saturating_sum(est.total, bytes);
+    est.items.push_back({bytes,
+                         "checkpoint state (what the resources save, " + bytes_text(saved) +
+                             ", twice while --resume reads a checkpoint: its file and the state)",
+                         most_saved_pointer, ""});
   }
   std::stable_sort(est.items.begin(), est.items.end(),
                    [](const MemoryItem& a, const MemoryItem& b) { return a.bytes > b.bytes; });

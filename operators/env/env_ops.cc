@@ -333,6 +333,14 @@ void SimpleSpreadResource::add_counters(std::map<std::string, int64_t>& out) con
   out["episodes"] += n / env_->max_cycles();  // finished single-env episodes (no termination)
 }
 
+int64_t SimpleSpreadResource::saved_bytes(const env::SpreadConfig& c) {
+  // As save_state: three [E, N, 2] double tensors (positions, velocities, landmarks: as many
+  // as agents), two int32 per env.
+  const int64_t e = c.envs, n = c.agents;
+  return 3 * e * n * 2 * static_cast<int64_t>(sizeof(double)) +
+         2 * e * static_cast<int64_t>(sizeof(int32_t));
+}
+
 Status SimpleSpreadResource::save_state(StateDict& out) const {
   if (!env_) return Status::error("env is not open");
   const env::SpreadState s = env_->save_state();
@@ -424,7 +432,8 @@ Status register_env_operators(Registry& reg) {
       return {{env::SimpleSpread::state_bytes(c.value()) +
                    static_cast<int64_t>(sizeof(int64_t)) * c.value().envs,  // + row_steps_
                "env state (E = " + std::to_string(c.value().envs) +
-                   ", N = " + std::to_string(c.value().agents) + ")"}};
+                   ", N = " + std::to_string(c.value().agents) + ")",
+               /*on_first_write=*/false, SimpleSpreadResource::saved_bytes(c.value())}};
     };
     MF_RETURN_IF_ERROR(reg.add_resource(rc, resource_factory_of<SimpleSpreadResource>()));
   }

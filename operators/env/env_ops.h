@@ -41,6 +41,8 @@ class SimpleSpreadResource : public Resource, public CounterSource {
   Status open(const ResourceContext& ctx) override;
   Status save_state(StateDict& out) const override;
   Status load_state(const StateDict& in) override;
+  // The tensor bytes save_state writes for a config (validation's memory estimate).
+  static int64_t saved_bytes(const env::SpreadConfig& c);
   const void* find_interface(std::string_view id) const override;
   const EnvShape& shape() const { return shape_; }
 

@@ -5,10 +5,11 @@
 
 namespace mf::gacrl {
 
-int64_t ActorLearner::bytes_for(const ActorConfig& c) {
+nn::NetworkBytes ActorLearner::bytes_for(const ActorConfig& c) {
   nn::ParamCount<float> n;
   Policy<float>::count(n, c.policy);
-  return n.bytes(4);  // values, gradients, Adam's m and v
+  // Values, gradients, Adam's m and v; the state holds the values and the moments.
+  return {n.bytes(4), n.saved_bytes(3)};
 }
 
 ActorLearner::ActorLearner(const ActorConfig& c, uint64_t seed)

@@ -51,10 +51,11 @@ struct ActorStats {
 class ActorLearner {
  public:
   ActorLearner(const ActorConfig& c, uint64_t seed);
-  // Bytes held once built (validation's memory estimate): parameters, gradients and Adam's two
-  // moments. Not counted: tapes and scratch, which the first update sizes for its minibatch.
-  static int64_t bytes_for(const ActorConfig& c);
-  // The same bytes, measured on this object.
+  // Validation's memory estimate: held = parameters, gradients and Adam's two moments; saved =
+  // the parameters and moments save_state copies. Not counted: tapes and scratch, which the
+  // first update sizes for its minibatch.
+  static nn::NetworkBytes bytes_for(const ActorConfig& c);
+  // The held bytes, measured on this object.
   int64_t allocated_bytes() const { return store_.allocated_bytes() + adam_.allocated_bytes(); }
   // Actions (sampled, or argmax when greedy) and log-probabilities for the E * N rows of step t.
   // Messages from message_key with ids t * E * N + row (hard, at `temperature`).

@@ -7,10 +7,11 @@
 
 namespace mf::gacrl {
 
-int64_t CriticLearner::bytes_for(const CriticLearnerConfig& c) {
+nn::NetworkBytes CriticLearner::bytes_for(const CriticLearnerConfig& c) {
   nn::ParamCount<float> n;
   Critic<float>::count(n, c.critic);
-  return n.bytes(4);  // values, gradients, Adam's m and v
+  // Values, gradients, Adam's m and v; the state holds the values and the moments.
+  return {n.bytes(4), n.saved_bytes(3)};
 }
 
 CriticLearner::CriticLearner(const CriticLearnerConfig& c, uint64_t seed)

@@ -50,10 +50,11 @@ struct ValueWorkspace {
 class CriticLearner {
  public:
   CriticLearner(const CriticLearnerConfig& c, uint64_t seed);
-  // Bytes held once built (validation's memory estimate): parameters, gradients and Adam's two
-  // moments. Not counted: tapes and scratch, which the first update sizes for its minibatch.
-  static int64_t bytes_for(const CriticLearnerConfig& c);
-  // The same bytes, measured on this object.
+  // Validation's memory estimate: held = parameters, gradients and Adam's two moments; saved =
+  // the parameters and moments save_state copies. Not counted: tapes and scratch, which the
+  // first update sizes for its minibatch.
+  static nn::NetworkBytes bytes_for(const CriticLearnerConfig& c);
+  // The held bytes, measured on this object.
   int64_t allocated_bytes() const { return store_.allocated_bytes() + adam_.allocated_bytes(); }
   // Values (critic scale: normalised when value_norm) of `envs` envs' agent rows.
   void values(const float* obs, int envs, int agents, float* out, ValueWorkspace& ws) const;

@@ -54,13 +54,16 @@ int32_t ParamStore<T>::find(std::string_view name) const {
 
 template <class T>
 void ParamCount<T>::add(int64_t rows, int64_t cols) {
-  int64_t n = 0, sum = 0;
+  int64_t n = 0, sum = 0, scalars = 0;
   if (__builtin_mul_overflow(rows, cols, &n) ||
       n > INT64_MAX - static_cast<int64_t>(ParamStore<T>::kAlign) ||
-      __builtin_add_overflow(floats_, static_cast<int64_t>(ParamStore<T>::padded(n)), &sum))
-    floats_ = INT64_MAX;
-  else
+      __builtin_add_overflow(floats_, static_cast<int64_t>(ParamStore<T>::padded(n)), &sum) ||
+      __builtin_add_overflow(scalars_, n, &scalars)) {
+    floats_ = scalars_ = INT64_MAX;
+  } else {
     floats_ = sum;
+    scalars_ = scalars;
+  }
 }
 
 template <class T>

@@ -52,15 +52,28 @@ template <class T>
 class ParamCount {
  public:
   void add(int64_t rows, int64_t cols);
-  int64_t floats() const { return floats_; }
+  int64_t floats() const { return floats_; }    // padding included, as the store holds them
+  int64_t scalars() const { return scalars_; }  // without padding, as a StateDict holds them
   // floats() * copies * sizeof(T): e.g. 4 copies for values, gradients and Adam's two moments.
-  int64_t bytes(int64_t copies) const {
-    const int64_t per = copies * static_cast<int64_t>(sizeof(T));
-    return per > 0 && floats_ > INT64_MAX / per ? INT64_MAX : floats_ * per;
-  }
+  int64_t bytes(int64_t copies) const { return times(floats_, copies); }
+  // scalars() * copies * sizeof(T): what save() of that many same-layout buffers puts in a
+  // StateDict (e.g. 3: values and Adam's two moments).
+  int64_t saved_bytes(int64_t copies) const { return times(scalars_, copies); }
 
  private:
-  int64_t floats_ = 0;
+  static int64_t times(int64_t n, int64_t copies) {
+    const int64_t per = copies * static_cast<int64_t>(sizeof(T));
+    return per > 0 && n > INT64_MAX / per ? INT64_MAX : n * per;
+  }
+  int64_t floats_ = 0, scalars_ = 0;
+};
+
+// A network's memory before it is built (validation's estimate): `held` is what it allocates at
+// construction (stores with their gradients, optimiser state, target copies), `saved` what its
+// save_state puts in a StateDict (a checkpoint's copy).
+struct NetworkBytes {
+  int64_t held = 0;
+  int64_t saved = 0;
 };
 
 template <class T>

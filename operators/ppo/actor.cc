@@ -32,12 +32,13 @@ nn::AdamConfig adam(double lr, double eps) {
 
 }  // namespace
 
-int64_t PpoActor::bytes_for(const PpoConfig& c, const TaskShape& s) {
+nn::NetworkBytes PpoActor::bytes_for(const PpoConfig& c, const TaskShape& s) {
   nn::ParamCount<float> n;
   const int in = actor_input_dim(c, s);
   if (c.feature_norm) nn::LayerNorm<float>::count(n, in);
   nn::Mlp<float>::count(n, actor_mlp(c, in, s.actions));
-  return n.bytes(4);  // values, gradients, Adam's m and v
+  // Values, gradients, Adam's m and v; the state holds the values and the moments.
+  return {n.bytes(4), n.saved_bytes(3)};
 }
 
 PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t seed)

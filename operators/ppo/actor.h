@@ -35,11 +35,11 @@ class PpoActor {
   PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
   PpoActor(const PpoActor&) = delete;
 
-  // Bytes the actor holds once built: its parameters, their gradients and Adam's two moments
-  // (validation's memory estimate). Not counted: the tape and minibatch scratch, which the first
-  // update sizes for its minibatch.
-  static int64_t bytes_for(const PpoConfig& config, const TaskShape& shape);
-  // The same bytes, measured on this object.
+  // Validation's memory estimate: held = its parameters, their gradients and Adam's two moments;
+  // saved = the parameters and moments save_state copies. Not counted: the tape and minibatch
+  // scratch, which the first update sizes for its minibatch.
+  static nn::NetworkBytes bytes_for(const PpoConfig& config, const TaskShape& shape);
+  // The held bytes, measured on this object.
   int64_t allocated_bytes() const { return store_.allocated_bytes() + opt_.allocated_bytes(); }
   PpoActor& operator=(const PpoActor&) = delete;
 

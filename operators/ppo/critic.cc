@@ -37,12 +37,13 @@ nn::Var huber_elementwise(nn::Tape<float>& t, nn::Var err, float d) {
 
 }  // namespace
 
-int64_t PpoCritic::bytes_for(const PpoConfig& c, const TaskShape& s) {
+nn::NetworkBytes PpoCritic::bytes_for(const PpoConfig& c, const TaskShape& s) {
   nn::ParamCount<float> n;
   const int in = critic_input_dim(c, s);
   if (c.feature_norm) nn::LayerNorm<float>::count(n, in);
   nn::Mlp<float>::count(n, critic_mlp(c, in));
-  return n.bytes(4);  // values, gradients, Adam's m and v
+  // Values, gradients, Adam's m and v; the state holds the values and the moments.
+  return {n.bytes(4), n.saved_bytes(3)};
 }
 
 PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed)

@@ -32,11 +32,11 @@ class PpoCritic {
   PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
   PpoCritic(const PpoCritic&) = delete;
 
-  // Bytes the critic holds once built: its parameters, their gradients and Adam's two moments
-  // (validation's memory estimate). Not counted: the tape and minibatch scratch, which the first
-  // update sizes for its minibatch.
-  static int64_t bytes_for(const PpoConfig& config, const TaskShape& shape);
-  // The same bytes, measured on this object.
+  // Validation's memory estimate: held = its parameters, their gradients and Adam's two moments;
+  // saved = the parameters and moments save_state copies. Not counted: the tape and minibatch
+  // scratch, which the first update sizes for its minibatch.
+  static nn::NetworkBytes bytes_for(const PpoConfig& config, const TaskShape& shape);
+  // The held bytes, measured on this object.
   int64_t allocated_bytes() const { return store_.allocated_bytes() + opt_.allocated_bytes(); }
   PpoCritic& operator=(const PpoCritic&) = delete;
 

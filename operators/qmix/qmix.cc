@@ -197,14 +197,15 @@ nn::RmspropConfig rmsprop_config(const QmixConfig& c) {
 }
 }  // namespace
 
-int64_t Qmix::bytes_for(const QmixConfig& c) {
+nn::NetworkBytes Qmix::bytes_for(const QmixConfig& c) {
   nn::ParamCount<float> n;
   AgentNet::count(n, c);
   Mixer<float>::count(n, c);
   const int64_t optimiser =
       c.optimiser == Optimiser::kAdam ? 2 : nn::Rmsprop<float>::state_copies(rmsprop_config(c));
-  // Values and gradients of the online and the target store, then the optimiser's state.
-  return n.bytes(4 + optimiser);
+  // Values and gradients of the online and the target store, then the optimiser's state; the
+  // checkpoint holds both stores' values and the optimiser's state.
+  return {n.bytes(4 + optimiser), n.saved_bytes(2 + optimiser)};
 }
 
 int64_t Qmix::allocated_bytes() const {

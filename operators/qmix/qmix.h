@@ -146,11 +146,12 @@ class Qmix {
   Qmix& operator=(const Qmix&) = delete;
 
   const QmixConfig& config() const { return config_; }
-  // Bytes held once built (validation's memory estimate): the online and the target stores
-  // (values and gradients each) and the optimiser's state. Not counted: the per-block tapes and
-  // gradient buffers, which begin_batch sizes for the update's batch.
-  static int64_t bytes_for(const QmixConfig& config);
-  // The same bytes, measured on this object.
+  // Validation's memory estimate: held = the online and the target stores (values and gradients
+  // each) and the optimiser's state; saved = what save_state copies (both stores' values, the
+  // optimiser's state). Not counted: the per-block tapes and gradient buffers, which begin_batch
+  // sizes for the update's batch.
+  static nn::NetworkBytes bytes_for(const QmixConfig& config);
+  // The held bytes, measured on this object.
   int64_t allocated_bytes() const;
 
   // Agent inputs [rows * N, input_dim] from observations [rows * N, obs_dim].

@@ -113,11 +113,13 @@ class ActorResource : public kit::NetworkResource {
           auto c = config(ctx, env);
           if (!c.ok()) return c.status();
           const gacrl::PolicyConfig& p = c.value().policy;
-          return MemoryPart{gacrl::ActorLearner::bytes_for(c.value()),
+          const nn::NetworkBytes b = gacrl::ActorLearner::bytes_for(c.value());
+          return MemoryPart{b.held,
                             "actor network (hidden " + std::to_string(p.hidden) + " x " +
                                 std::to_string(p.encoder.layers) + " layers, latent " +
                                 std::to_string(p.encoder.latent) + ", message_dim " +
-                                std::to_string(p.message_dim) + ")"};
+                                std::to_string(p.message_dim) + ")",
+                            /*on_first_write=*/false, b.saved};
         });
     return rc;
   }
@@ -204,10 +206,12 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
           auto c = config(ctx, env);
           if (!c.ok()) return c.status();
           const gacrl::CriticConfig& v = c.value().critic;
-          return MemoryPart{gacrl::CriticLearner::bytes_for(c.value()),
+          const nn::NetworkBytes b = gacrl::CriticLearner::bytes_for(c.value());
+          return MemoryPart{b.held,
                             "critic network (hidden " + std::to_string(v.hidden) + " x " +
                                 std::to_string(v.encoder.layers) + " layers, embed " +
-                                std::to_string(v.embed) + ")"};
+                                std::to_string(v.embed) + ")",
+                            /*on_first_write=*/false, b.saved};
         });
     return rc;
   }

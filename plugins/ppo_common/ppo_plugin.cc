@@ -306,8 +306,9 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
       [kind](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
         auto c = actor_config(ctx, env, kind);
         if (!c.ok()) return c.status();
-        return MemoryPart{ppo::PpoActor::bytes_for(c.value(), task_of(env)),
-                          "actor network (" + shape_text(c.value().actor_net) + ")"};
+        const nn::NetworkBytes b = ppo::PpoActor::bytes_for(c.value(), task_of(env));
+        return MemoryPart{b.held, "actor network (" + shape_text(c.value().actor_net) + ")",
+                          /*on_first_write=*/false, b.saved};
       });
   MF_RETURN_IF_ERROR(
       reg.add_resource(std::move(actor_contract), kit::factory_of<ActorResource>(kind), owner));
@@ -332,8 +333,9 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
       [kind](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
         auto c = critic_config(ctx, env, kind);
         if (!c.ok()) return c.status();
-        return MemoryPart{ppo::PpoCritic::bytes_for(c.value(), task_of(env)),
-                          "critic network (" + shape_text(c.value().critic_net) + ")"};
+        const nn::NetworkBytes b = ppo::PpoCritic::bytes_for(c.value(), task_of(env));
+        return MemoryPart{b.held, "critic network (" + shape_text(c.value().critic_net) + ")",
+                          /*on_first_write=*/false, b.saved};
       });
   MF_RETURN_IF_ERROR(
       reg.add_resource(std::move(critic_contract), kit::factory_of<CriticResource>(kind), owner));

@@ -88,11 +88,13 @@ class LearnerResource : public kit::NetworkResource {
           auto c = config(ctx, env);
           if (!c.ok()) return c.status();
           const QmixConfig& q = c.value();
-          return MemoryPart{Qmix::bytes_for(q),
+          const nn::NetworkBytes b = Qmix::bytes_for(q);
+          return MemoryPart{b.held,
                             std::string("agent and mixer networks with their target copies (") +
                                 (q.recurrent ? "gru" : "mlp") + " agent, hidden " +
                                 std::to_string(q.hidden) + ", embed " + std::to_string(q.embed) +
-                                ", hypernet_hidden " + std::to_string(q.hypernet_hidden) + ")"};
+                                ", hypernet_hidden " + std::to_string(q.hypernet_hidden) + ")",
+                            /*on_first_write=*/false, b.saved};
         });
     return rc;
   }
@@ -166,7 +168,8 @@ class ReplayResource : public Resource {
                "replay (" + std::to_string(c.capacity) + " episodes, T = " +
                    std::to_string(c.episode_length) + ", N = " + std::to_string(c.agents) +
                    ", obs width " + std::to_string(c.obs_dim) + ")",
-               /*on_first_write=*/true}};  // an evaluation, which only acts, never allocates it
+               /*on_first_write=*/true,  // an evaluation, which only acts, never allocates it
+               /*saved=*/rl::ReplayBuffer::bytes_for(c)}};  // once full, a checkpoint has it all
     };
     return rc;
   }

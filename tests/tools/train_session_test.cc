@@ -137,6 +137,43 @@ TEST(TrainSession, RestoredCheckpointEndsBitwiseWhereAnUninterruptedRunDoes) {
   EXPECT_EQ(a->runtime().ticks(), b->runtime().ticks());
 }
 
+// Validation's memory estimate counts the state a checkpoint copies out of the resources
+// (MemoryPart::saved, held once while one is written and twice while --resume reads one): it is
+// exactly the tensor bytes of an opened runtime's state for every smoke pipeline. QMIX's replay
+// counts as full, which it is after two schedule episodes of 8 envs with room for 16 episodes.
+TEST(TrainSession, TheMemoryEstimateCountsExactlyTheStateACheckpointCopies) {
+  struct Case {
+    std::string file;
+    std::vector<std::string> sets;
+    int episodes;
+  };
+  for (const Case& c : {Case{"mappo_smoke.json", {}, 1}, Case{"ippo_smoke.json", {}, 1},
+                        Case{"gacrl_smoke.json", {}, 1},
+                        Case{"qmix_smoke.json", {"resources.replay.params.capacity=16"}, 2}}) {
+    LoadResult r = load_shipped(c.file, c.sets);
+    ASSERT_TRUE(r.ok()) << diagnostics_text(r);
+    const MemoryEstimate est = estimate_memory(*r.pipeline);
+    auto s = session_of(c.file, 1, c.sets);
+    ASSERT_NE(s, nullptr);
+    for (int e = 0; e < c.episodes; ++e) ASSERT_TRUE(s->run_episode().ok());
+    EXPECT_GT(est.saved, 0) << c.file;
+    // Not counted: the episode log's rows of the episode just run (E rows of a few metrics),
+    // which the driver moves to metrics.csv after each episode.
+    StateDict state = runtime_state(*s);
+    std::erase_if(state.tensors,
+                  [](const auto& t) { return t.first.rfind("resources.log.", 0) == 0; });
+    EXPECT_EQ(est.saved, state.tensor_bytes()) << c.file;
+    // Counted twice among the items (resume: the file and the state parsed from it).
+    bool listed = false;
+    for (const MemoryItem& item : est.items)
+      listed |= item.what.rfind("checkpoint state", 0) == 0 && item.bytes == 2 * est.saved;
+    EXPECT_TRUE(listed) << c.file;
+    // An evaluation never checkpoints.
+    for (const MemoryItem& item : estimate_memory(*r.pipeline, MemoryUse::kEvaluate).items)
+      EXPECT_NE(item.what.rfind("checkpoint state", 0), 0u) << c.file;
+  }
+}
+
 // Two sessions of the same pipeline in one process, with unrelated allocations in between,
 // end bitwise equal: nothing in the graph path (plugins, operators, executor) keeps state across
 // runtimes or depends on where the heap puts its buffers.

@@ -120,7 +120,7 @@ TEST(GacrlActorLearner, StateRoundTrips) {
 }
 
 // Validation's memory estimate: bytes_for is what a built actor holds (parameters, gradients,
-// Adam moments), for each aggregation and round count.
+// Adam moments) and what its save_state copies, for each aggregation and round count.
 TEST(ActorLearner, BytesForIsWhatItHolds) {
   for (int variant = 0; variant < 3; ++variant) {
     ActorConfig c = config(3);
@@ -129,7 +129,10 @@ TEST(ActorLearner, BytesForIsWhatItHolds) {
     c.policy.encoder.layers = 3 - variant;
     c.policy.symbols = 5 + variant;
     ActorLearner a(c, 1);
-    EXPECT_EQ(ActorLearner::bytes_for(c), a.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(ActorLearner::bytes_for(c).held, a.allocated_bytes()) << "variant " << variant;
+    StateDict d;
+    a.save_state(d);
+    EXPECT_EQ(ActorLearner::bytes_for(c).saved, d.tensor_bytes()) << "variant " << variant;
     EXPECT_EQ(a.allocated_bytes(), static_cast<int64_t>(16 * a.params().size()));
   }
 }

@@ -99,7 +99,8 @@ TEST(GacrlCritic, GradientsMatchFiniteDifferences) {
   EXPECT_GT(test::expect_param_gradients_match(f.store, loss, 3, {"decoder", "logvar"}), 30);
 }
 
-// Validation's memory estimate: bytes_for is what a built critic learner holds.
+// Validation's memory estimate: bytes_for is what a built critic learner holds and what its
+// save_state copies.
 TEST(CriticLearner, BytesForIsWhatItHolds) {
   for (int layers = 1; layers <= 3; ++layers) {
     CriticLearnerConfig c;
@@ -108,7 +109,10 @@ TEST(CriticLearner, BytesForIsWhatItHolds) {
     c.critic.encoder.layers = layers;
     c.critic.embed = 3 + layers;
     CriticLearner l(c, 1);
-    EXPECT_EQ(CriticLearner::bytes_for(c), l.allocated_bytes()) << "layers " << layers;
+    EXPECT_EQ(CriticLearner::bytes_for(c).held, l.allocated_bytes()) << "layers " << layers;
+    StateDict d;
+    l.save_state(d);
+    EXPECT_EQ(CriticLearner::bytes_for(c).saved, d.tensor_bytes()) << "layers " << layers;
   }
 }
 

@@ -331,7 +331,8 @@ TEST(PpoConfig, CheckNamesTheBadField) {
 }
 
 // Validation's memory estimate: what bytes_for predicts from the config is what a built network
-// holds (parameters, gradients, Adam moments), for each input variant.
+// holds (parameters, gradients, Adam moments) and what its save_state copies, for each input
+// variant.
 TEST(PpoMemory, BytesForIsWhatTheActorAndTheCriticHold) {
   for (int variant = 0; variant < 3; ++variant) {
     PpoConfig c;
@@ -344,9 +345,15 @@ TEST(PpoMemory, BytesForIsWhatTheActorAndTheCriticHold) {
     const TaskShape s = small_shape();
     PpoActor actor(c, s, 1);
     PpoCritic critic(c, s, 1);
-    EXPECT_EQ(PpoActor::bytes_for(c, s), actor.allocated_bytes()) << "variant " << variant;
-    EXPECT_EQ(PpoCritic::bytes_for(c, s), critic.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(PpoActor::bytes_for(c, s).held, actor.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(PpoCritic::bytes_for(c, s).held, critic.allocated_bytes()) << "variant " << variant;
     EXPECT_EQ(actor.allocated_bytes(), static_cast<int64_t>(16 * actor.params().size()));
+    StateDict a, v;
+    actor.save_state(a, "");
+    critic.save_state(v, "");
+    EXPECT_EQ(PpoActor::bytes_for(c, s).saved, a.tensor_bytes()) << "variant " << variant;
+    EXPECT_EQ(PpoCritic::bytes_for(c, s).saved, v.tensor_bytes()) << "variant " << variant;
+    EXPECT_EQ(a.tensor_bytes(), static_cast<int64_t>(12 * actor.params().num_scalars()));
   }
 }
 

@@ -409,7 +409,7 @@ TEST(Qmix, ConfigCheckNamesTheProblem) {
 }
 
 // Validation's memory estimate: bytes_for is what a built learner holds (online and target stores,
-// the optimiser), for each agent, mixer and optimiser variant.
+// the optimiser) and what its save_state copies, for each agent, mixer and optimiser variant.
 TEST(QmixMemory, BytesForIsWhatTheLearnerHolds) {
   for (int variant = 0; variant < 4; ++variant) {
     QmixConfig c = small_config();
@@ -418,7 +418,10 @@ TEST(QmixMemory, BytesForIsWhatTheLearnerHolds) {
     c.optimiser = variant < 2 ? Optimiser::kAdam : Optimiser::kRmsprop;
     c.layers = variant + 1;
     Qmix q(c, 1);
-    EXPECT_EQ(Qmix::bytes_for(c), q.allocated_bytes()) << "variant " << variant;
+    EXPECT_EQ(Qmix::bytes_for(c).held, q.allocated_bytes()) << "variant " << variant;
+    StateDict d;
+    q.save_state(d);
+    EXPECT_EQ(Qmix::bytes_for(c).saved, d.tensor_bytes()) << "variant " << variant;
     EXPECT_EQ(q.allocated_bytes(),
               static_cast<int64_t>(4 * q.params().size() * (variant < 2 ? 6 : 5)));
   }
