@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <utility>
 
 namespace mf {
 
@@ -11,6 +12,15 @@ void StateDict::merge_prefixed(const std::string& prefix, const StateDict& other
   for (const auto& [k, v] : other.scalars) scalars[p + k] = v;
   for (const auto& [k, v] : other.ints) ints[p + k] = v;
   for (const auto& [k, v] : other.strings) strings[p + k] = v;
+}
+
+void StateDict::merge_prefixed(const std::string& prefix, StateDict&& other) {
+  const std::string p = prefix.empty() ? "" : prefix + ".";
+  for (auto& [k, v] : other.tensors) tensors[p + k] = std::move(v);
+  for (const auto& [k, v] : other.scalars) scalars[p + k] = v;
+  for (const auto& [k, v] : other.ints) ints[p + k] = v;
+  for (auto& [k, v] : other.strings) strings[p + k] = std::move(v);
+  other = StateDict();
 }
 
 StateDict StateDict::sub(const std::string& prefix) const {

@@ -31,6 +31,8 @@ struct StateDict {
   }
   // Prefixes every key with `prefix` + "." and merges into this dict.
   void merge_prefixed(const std::string& prefix, const StateDict& other);
+  // The same, moving other's entries (no second copy of its tensors while both are alive).
+  void merge_prefixed(const std::string& prefix, StateDict&& other);
   // The entries whose key starts with `prefix` + ".", with the prefix removed.
   StateDict sub(const std::string& prefix) const;
 

@@ -167,9 +167,9 @@ struct MemoryEstimate {
   std::string largest(size_t k) const;  // the k largest, "what: 1.5 GiB; ..."
 };
 // kTrain: everything, and the state a checkpoint copies (MemoryPart::saved: held once while a
-// checkpoint is written, twice while --resume reads one: the file's bytes and the state parsed
-// from them). kEvaluate: an evaluation runtime, which only acts and never checkpoints, so neither
-// that nor the parts allocated at their first write (MemoryPart::on_first_write: a replay).
+// checkpoint is written or read; the file is streamed to and from it). kEvaluate: an evaluation
+// runtime, which only acts and never checkpoints, so neither that nor the parts allocated at their
+// first write (MemoryPart::on_first_write: a replay).
 enum class MemoryUse { kTrain, kEvaluate };
 MemoryEstimate estimate_memory(const Pipeline& pipeline, MemoryUse use = MemoryUse::kTrain);
 std::string bytes_text(int64_t bytes);  // "7.3 TiB"

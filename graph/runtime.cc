@@ -4,6 +4,7 @@
 #include <exception>
 #include <fstream>
 #include <iomanip>
+#include <utility>
 
 #include "graph/resource_deps.h"
 
@@ -248,7 +249,7 @@ Status Runtime::save_state(StateDict& out) const {
     StateDict d;
     MF_RETURN_IF_ERROR(resources_[i]->save_state(d).with_prefix(
         "resource '" + pipeline_->resources[i].name + "'"));
-    out.merge_prefixed("resources." + pipeline_->resources[i].name, d);
+    out.merge_prefixed("resources." + pipeline_->resources[i].name, std::move(d));
   }
   for (size_t g = 0; g < graphs_.size(); ++g) {
     const GraphSpec& gs = pipeline_->graphs[g];
@@ -258,7 +259,7 @@ Status Runtime::save_state(StateDict& out) const {
                              ->op(static_cast<int>(n))
                              ->save_state(d)
                              .with_prefix("node '" + gs.nodes[n].id + "'"));
-      out.merge_prefixed("nodes." + gs.name + "." + gs.nodes[n].id, d);
+      out.merge_prefixed("nodes." + gs.name + "." + gs.nodes[n].id, std::move(d));
     }
   }
   return Status();

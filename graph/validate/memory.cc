@@ -4,7 +4,7 @@
 // the machine is refused with its causes instead of failing (or being killed) after a run
 // directory was made. Networks count their parameters, gradients, optimiser state and target
 // copies (kit::network_memory), and training the state a checkpoint copies out of the resources
-// (MemoryPart::saved, twice: --resume holds the file and the parsed state). Not counted:
+// (MemoryPart::saved: held once while a checkpoint is written or read). Not counted:
 // training tapes and operator workspaces (docs/plugins.md measures the gap). The evaluation
 // runtime, which lives beside the trained one during the final evaluation, is added by
 // train::check_evaluation (tools/train/evaluation_pipeline.cc).
@@ -107,11 +107,10 @@ MemoryEstimate estimate_memory(const Pipeline& p, MemoryUse use) {
     }
   }
   if (use == MemoryUse::kTrain && saved > 0) {
-    const int64_t bytes = saturating_sum(saved, saved);
-    est.total = saturating_sum(est.total, bytes);
-    est.items.push_back({bytes,
-                         "checkpoint state (what the resources save, " + bytes_text(saved) +
-                             ", twice while --resume reads a checkpoint: its file and the state)",
+    est.total = saturating_sum(est.total, saved);
+    est.items.push_back({saved,
+                         "checkpoint state (a copy of what the resources save, held while a "
+                         "checkpoint is written or read)",
                          most_saved_pointer, ""});
   }
   std::stable_sort(est.items.begin(), est.items.end(),

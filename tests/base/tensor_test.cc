@@ -54,4 +54,25 @@ TEST(StateDict, CraftedShapeIsRefusedBeforeAllocating) {
 }
 
 }  // namespace
+// A runtime's save_state merges each resource's state into the checkpoint's by moving it, so a
+// network's tensors are never held twice while a checkpoint is written.
+TEST(StateDict, MergePrefixedMovesTheTensorsOfAnExpiringDict) {
+  StateDict part;
+  part.tensors["w"] = Tensor(DType::kF32, Shape{1000});
+  part.tensors["w"].f32()[7] = 2.5f;
+  part.ints["step"] = 3;
+  const float* data = part.tensors["w"].f32();
+  StateDict all;
+  all.merge_prefixed("resources.actor", std::move(part));
+  ASSERT_EQ(all.tensors.count("resources.actor.w"), 1u);
+  EXPECT_EQ(all.tensors.at("resources.actor.w").f32(), data);  // the same buffer, not a copy
+  EXPECT_EQ(all.tensors.at("resources.actor.w").f32()[7], 2.5f);
+  EXPECT_EQ(all.ints.at("resources.actor.step"), 3);
+  EXPECT_TRUE(part.empty());  // NOLINT(bugprone-use-after-move): moved-from is documented empty
+  StateDict copy_source;
+  copy_source.tensors["v"] = Tensor(DType::kF32, Shape{4});
+  all.merge_prefixed("x", copy_source);  // the const& overload copies
+  EXPECT_NE(all.tensors.at("x.v").f32(), copy_source.tensors.at("v").f32());
+}
+
 }  // namespace mf

@@ -4,6 +4,7 @@
 #include "tools/train/train_session.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <xxhash.h>
 
@@ -138,7 +139,7 @@ TEST(TrainSession, RestoredCheckpointEndsBitwiseWhereAnUninterruptedRunDoes) {
 }
 
 // Validation's memory estimate counts the state a checkpoint copies out of the resources
-// (MemoryPart::saved, held once while one is written and twice while --resume reads one): it is
+// (MemoryPart::saved, held while one is written or read): it is
 // exactly the tensor bytes of an opened runtime's state for every smoke pipeline. QMIX's replay
 // counts as full, which it is after two schedule episodes of 8 envs with room for 16 episodes.
 TEST(TrainSession, TheMemoryEstimateCountsExactlyTheStateACheckpointCopies) {
@@ -163,10 +164,11 @@ TEST(TrainSession, TheMemoryEstimateCountsExactlyTheStateACheckpointCopies) {
     std::erase_if(state.tensors,
                   [](const auto& t) { return t.first.rfind("resources.log.", 0) == 0; });
     EXPECT_EQ(est.saved, state.tensor_bytes()) << c.file;
-    // Counted twice among the items (resume: the file and the state parsed from it).
+    // Counted once among the items: a write streams the file from the state, a read parses the
+    // file into it.
     bool listed = false;
     for (const MemoryItem& item : est.items)
-      listed |= item.what.rfind("checkpoint state", 0) == 0 && item.bytes == 2 * est.saved;
+      listed |= item.what.rfind("checkpoint state", 0) == 0 && item.bytes == est.saved;
     EXPECT_TRUE(listed) << c.file;
     // An evaluation never checkpoints.
     for (const MemoryItem& item : estimate_memory(*r.pipeline, MemoryUse::kEvaluate).items)
@@ -249,6 +251,33 @@ TEST(Checkpoint, RoundTripsEveryKindOfEntryExactly) {
   int files = 0;
   for (const auto& e : fs::directory_iterator(tmp.path)) files += e.is_regular_file();
   EXPECT_EQ(files, 1);
+}
+
+// The reader reads a file in place (each tensor straight into the state, no whole-file buffer):
+// a FIFO or a directory named as a checkpoint is refused by name instead of being waited on or
+// read; the same bytes parse identically from a file and from memory.
+TEST(Checkpoint, ReadsOnlyRegularFilesAndTheSameFromAFileAndFromMemory) {
+  TempDir tmp;
+  const fs::path fifo = tmp.path / "fifo.ckpt";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const fs::path& p : {fifo, tmp.path}) {
+    auto r = train::read_checkpoint(p.string());
+    ASSERT_FALSE(r.ok()) << p;
+    EXPECT_NE(r.status().message().find("checkpoint '" + p.string() + "': not a regular file"),
+              std::string::npos)
+        << r.status().message();
+  }
+  auto s = session_of("qmix_smoke.json");
+  ASSERT_NE(s, nullptr);
+  ASSERT_TRUE(s->run_episode().ok());
+  const fs::path good = tmp.path / "good.ckpt";
+  ASSERT_TRUE(s->save_checkpoint(good.string()).ok());
+  auto from_file = train::read_checkpoint(good.string());
+  auto from_memory = train::parse_checkpoint(read_all(good), good.string());
+  ASSERT_TRUE(from_file.ok()) << from_file.status().message();
+  ASSERT_TRUE(from_memory.ok()) << from_memory.status().message();
+  EXPECT_GT(from_file.value().tensor_bytes(), 100000);  // the replay's episodes are in it
+  EXPECT_TRUE(same_state(from_file.value(), from_memory.value()));
 }
 
 TEST(Checkpoint, RefusesTruncationCorruptionAndAnotherVersionNamingTheFile) {

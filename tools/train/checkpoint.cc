@@ -1,6 +1,7 @@
 #include "tools/train/checkpoint.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <xxhash.h>
 
@@ -9,7 +10,6 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -160,33 +160,77 @@ Status write_checkpoint(const std::string& path, const StateDict& state) {
   return write_file_atomic(path, pieces);
 }
 
-Result<StateDict> read_checkpoint(const std::string& path) {
-  std::ifstream f(path, std::ios::binary | std::ios::ate);
-  if (!f) return Status::error("checkpoint '" + path + "': cannot open");
-  // Read into one buffer of the file's size (a stringstream would hold a second copy).
-  const std::streamoff size = f.tellg();
-  if (size < 0) return Status::error("checkpoint '" + path + "': cannot read its size");
-  std::string all(static_cast<size_t>(size), '\0');
-  f.seekg(0);
-  if (!f.read(all.data(), size)) return Status::error("checkpoint '" + path + "': cannot read");
-  return parse_checkpoint(all, path);
-}
+namespace {
 
-Result<StateDict> parse_checkpoint(const std::string& all, const std::string& path) {
+// Where a checkpoint's bytes come from: the parser reads the header, each tensor's data straight
+// into its tensor and each padding through read(), so a file is never held whole beside the state
+// parsed from it.
+class Source {
+ public:
+  virtual ~Source() = default;
+  virtual uint64_t size() const = 0;
+  // n bytes from offset (within size(), as the parser checks first); false, with errno, when the
+  // bytes cannot be read.
+  virtual bool read(uint64_t offset, size_t n, void* out) const = 0;
+};
+
+class MemorySource final : public Source {
+ public:
+  explicit MemorySource(const std::string& bytes) : bytes_(bytes) {}
+  uint64_t size() const override { return bytes_.size(); }
+  bool read(uint64_t offset, size_t n, void* out) const override {
+    if (n) std::memcpy(out, bytes_.data() + offset, n);
+    return true;
+  }
+
+ private:
+  const std::string& bytes_;
+};
+
+class FileSource final : public Source {
+ public:
+  FileSource(int fd, uint64_t bytes) : fd_(fd), bytes_(bytes) {}
+  uint64_t size() const override { return bytes_; }
+  bool read(uint64_t offset, size_t n, void* out) const override {
+    char* p = static_cast<char*>(out);
+    while (n > 0) {
+      const ssize_t r = ::pread(fd_, p, n, static_cast<off_t>(offset));
+      if (r < 0 && errno == EINTR) continue;
+      if (r == 0) errno = ENODATA;  // the file shrank while being read
+      if (r <= 0) return false;
+      p += r;
+      offset += static_cast<uint64_t>(r);
+      n -= static_cast<size_t>(r);
+    }
+    return true;
+  }
+
+ private:
+  int fd_;
+  uint64_t bytes_;
+};
+
+Result<StateDict> parse(const Source& src, const std::string& path) {
   auto bad = [&](const std::string& why) -> Status {
     return Status::error("checkpoint '" + path + "': " + why);
   };
-  if (all.size() < 16) return bad("truncated (" + std::to_string(all.size()) + " bytes)");
-  if (std::memcmp(all.data(), kMagic, 6) != 0) return bad("not a marlflow checkpoint (bad magic)");
-  if (std::memcmp(all.data(), kMagic, 8) != 0)
-    return bad("format version '" + all.substr(6, 2) + "', this build reads version " +
+  const uint64_t size = src.size();
+  char head[16];
+  if (size < 16) return bad("truncated (" + std::to_string(size) + " bytes)");
+  if (!src.read(0, 16, head)) return bad("cannot read: " + std::string(std::strerror(errno)));
+  if (std::memcmp(head, kMagic, 6) != 0) return bad("not a marlflow checkpoint (bad magic)");
+  if (std::memcmp(head, kMagic, 8) != 0)
+    return bad("format version '" + std::string(head + 6, 2) + "', this build reads version " +
                std::to_string(kCheckpointVersion) + " ('" + std::string(kMagic + 6, 2) + "')");
-  const uint64_t hlen = get_u64(all.data() + 8);
-  if (hlen > all.size() || 16 + hlen + 8 > all.size())
+  const uint64_t hlen = get_u64(head + 8);
+  if (hlen > size || 16 + hlen + 8 > size)
     return bad("truncated (header of " + std::to_string(hlen) + " bytes, file has " +
-               std::to_string(all.size()) + ")");
-  const std::string header = all.substr(16, hlen);
-  if (get_u64(all.data() + 16 + hlen) != XXH64(header.data(), header.size(), 0))
+               std::to_string(size) + ")");
+  std::string header(hlen, '\0');
+  char sum[8];
+  if (!src.read(16, hlen, header.data()) || !src.read(16 + hlen, 8, sum))
+    return bad("cannot read: " + std::string(std::strerror(errno)));
+  if (get_u64(sum) != XXH64(header.data(), header.size(), 0))
     return bad("header checksum mismatch (corrupted file)");
   auto parsed = parse_json(header);  // bounded: a crafted header cannot nest without limit
   if (!parsed.ok()) return bad("header is not JSON: " + parsed.status().message());
@@ -200,9 +244,9 @@ Result<StateDict> parse_checkpoint(const std::string& all, const std::string& pa
                  std::to_string(kCheckpointVersion));
     const uint64_t data0 = 16 + hlen + 8;
     const uint64_t dbytes = h.at("data_bytes").get<uint64_t>();
-    if (data0 + dbytes != all.size())
-      return bad(all.size() < data0 + dbytes
-                     ? "truncated (" + std::to_string(all.size()) + " bytes, expected " +
+    if (data0 + dbytes != size)
+      return bad(size < data0 + dbytes
+                     ? "truncated (" + std::to_string(size) + " bytes, expected " +
                            std::to_string(data0 + dbytes) + ")"
                      : "trailing bytes after the data");
     StateDict d;
@@ -235,12 +279,17 @@ Result<StateDict> parse_checkpoint(const std::string& all, const std::string& pa
       if (next > dbytes)
         return bad("tensor '" + name + "' and its padding end at " + std::to_string(next) +
                    ", after the data section of " + std::to_string(dbytes) + " bytes");
+      char pad[kAlign];
+      if (!src.read(data0 + off + n, next - off - n, pad))
+        return bad("cannot read: " + std::string(std::strerror(errno)));
       for (uint64_t i = off + n; i < next; ++i)
-        if (all[data0 + i] != '\0')
+        if (pad[i - off - n] != '\0')
           return bad("nonzero padding byte at data offset " + std::to_string(i) +
                      " after tensor '" + name + "' (corrupted file)");
+      // Allocated only now that its size is known to fit in the file, and read into in place.
       Tensor x(dt == "f32" ? DType::kF32 : DType::kI32, shape);
-      if (n) std::memcpy(x.data<std::byte>(), all.data() + data0 + off, n);
+      if (!src.read(data0 + off, n, x.data<std::byte>()))
+        return bad("cannot read: " + std::string(std::strerror(errno)));
       if (hex64(XXH64(x.data<std::byte>(), n, 0)) != t.at("xxh64").get<std::string>())
         return bad("checksum mismatch in tensor '" + name + "' (corrupted file)");
       if (const std::string nf = describe_non_finite(x); !nf.empty())
@@ -263,6 +312,26 @@ Result<StateDict> parse_checkpoint(const std::string& all, const std::string& pa
   } catch (const std::exception& e) {
     return bad(std::string("malformed header: ") + e.what());
   }
+}
+
+}  // namespace
+
+Result<StateDict> read_checkpoint(const std::string& path) {
+  // O_NONBLOCK: a FIFO named as a checkpoint is refused below instead of waiting for a writer.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) return Status::error("checkpoint '" + path + "': cannot open");
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return Status::error("checkpoint '" + path + "': not a regular file");
+  }
+  Result<StateDict> d = parse(FileSource(fd, static_cast<uint64_t>(st.st_size)), path);
+  ::close(fd);
+  return d;
+}
+
+Result<StateDict> parse_checkpoint(const std::string& bytes, const std::string& path) {
+  return parse(MemorySource(bytes), path);
 }
 
 }  // namespace mf::train
