@@ -360,7 +360,10 @@ std::shared_ptr<Pipeline> validate_pipeline(Registry& registry, const LoadOption
   validate::graphs(cx, j, *p);
   validate::schedule(cx, j, *p);
   validate::evaluation(cx, j, *p);
-  validate::memory(cx, *p);
+  // Sized only from a pipeline the passes above accept: a resource's memory function reads its
+  // parameters as their contract types them, which a refused value (an int parameter given 1e30)
+  // is not, and an estimate of a pipeline that cannot run says nothing useful.
+  if (out.empty()) validate::memory(cx, *p);
   if (j.contains("description")) cx.canon["description"] = j["description"];
   if (j.contains("meta")) cx.canon["meta"] = j["meta"];
   p->canonical = cx.canon;

@@ -144,7 +144,9 @@ const nlohmann::json* at(const nlohmann::json* p, const std::string& k) {
 
 int64_t ResourceContext::param_int(const std::string& key) const {
   const auto* v = at(params, key);
-  return v && v->is_number() ? v->get<int64_t>() : 0;
+  // Validation admits only integers for an int parameter; a float (which get<int64_t> would
+  // convert with undefined behaviour out of range) is never one.
+  return v && v->is_number_integer() ? v->get<int64_t>() : 0;
 }
 double ResourceContext::param_double(const std::string& key) const {
   const auto* v = at(params, key);

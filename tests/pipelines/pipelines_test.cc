@@ -67,6 +67,42 @@ TEST(ShippedPipelines, PpoResourcesRefuseAMissingOrWrongEnv) {
   }
 }
 
+// Found by the pipeline fuzzer: an int network parameter given 1e30 was refused, but the memory
+// pass then sized the network from it anyway, converting the float to int64 out of range
+// (undefined behaviour, caught by UBSan). A refused value is reported and nothing is sized from
+// it, for every algorithm's network resource.
+TEST(ShippedPipelines, AnOutOfRangeFloatForAnIntParameterIsOneDiagnosticAndNotSized) {
+  struct Case {
+    const char* file;
+    const char* param;
+  };
+  for (const Case c : {Case{"mappo_smoke.json", "resources.actor.params.hidden"},
+                       Case{"ippo_smoke.json", "resources.critic.params.layers"},
+                       Case{"qmix_smoke.json", "resources.learner.params.embed"},
+                       Case{"gacrl_smoke.json", "resources.actor.params.latent"}}) {
+    for (const char* value : {"1e30", "-1e30"}) {
+      LoadOptions options = shipped_options();
+      options.max_memory = int64_t{1} << 30;
+      Override o;
+      ASSERT_TRUE(parse_override(std::string(c.param) + "=" + value, &o));
+      options.sets.push_back(o);
+      const LoadResult r = load_pipeline_file(std::string(MF_SOURCE_DIR) + "/pipelines/" + c.file,
+                                              PipelineEnv::get().registry, options);
+      std::string pointer = "/" + std::string(c.param);
+      for (char& ch : pointer)
+        if (ch == '.') ch = '/';
+      // The bad value first; what follows from it (a shape symbol bound to that parameter)
+      // may be reported too, but no estimate.
+      ASSERT_FALSE(r.diagnostics.empty()) << c.file << " " << value;
+      EXPECT_EQ(r.diagnostics[0].pointer, pointer) << diagnostics_text(r);
+      EXPECT_NE(r.diagnostics[0].message.find("bad value for parameter"), std::string::npos)
+          << diagnostics_text(r);
+      for (const Diagnostic& d : r.diagnostics)
+        EXPECT_EQ(d.message.find("memory limit"), std::string::npos) << diagnostics_text(r);
+    }
+  }
+}
+
 struct RunOutput {
   std::vector<std::string> columns;
   std::vector<double> rows;  // row-major
