@@ -17,6 +17,8 @@ option(MF_BUILD_BENCH "Build the Google Benchmark binaries" ON)
 option(MF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MF_TSAN "Build with ThreadSanitizer (not together with MF_SANITIZE)" OFF)
 option(MF_FUZZ "Build the libFuzzer targets of tests/fuzz; every library gets coverage instrumentation (Clang only)" OFF)
+set(MF_MPI "AUTO" CACHE STRING "MPI for runs spread over processes and machines (tools/dist): AUTO (when found), ON, OFF")
+set_property(CACHE MF_MPI PROPERTY STRINGS AUTO ON OFF)
 set(MF_ARCH "native" CACHE STRING "Value for -march (native, or x86-64-v3 for a portable build)")
 
 # Bit-exact environment parity needs IEEE arithmetic without contracted multiply-adds;
@@ -49,6 +51,21 @@ find_package(TBB REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+# MPI is optional: without it marlflow is the same program but for `mpirun` (tools/dist).
+# The C API through the CXX component (the project has no C language); MPI's deprecated C++
+# bindings are left out.
+set(MF_HAVE_MPI OFF)
+set(MPI_CXX_SKIP_MPICXX ON)
+if(MF_MPI STREQUAL "ON")
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  set(MF_HAVE_MPI ON)
+elseif(MF_MPI STREQUAL "AUTO")
+  find_package(MPI QUIET COMPONENTS CXX)
+  set(MF_HAVE_MPI ${MPI_CXX_FOUND})
+elseif(NOT MF_MPI STREQUAL "OFF")
+  message(FATAL_ERROR "MF_MPI is '${MF_MPI}'; expected AUTO, ON or OFF")
+endif()
+message(STATUS "marlflow: MPI ${MF_HAVE_MPI} (MF_MPI=${MF_MPI})")
 
 if(MF_BUILD_TESTS)
   find_package(GTest REQUIRED)

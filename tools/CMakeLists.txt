@@ -26,6 +26,8 @@ ${mf_cmd_calls}}
 
 # mf_train (tools/train/): training sessions, run directories, checkpoints, evaluation.
 add_subdirectory(train)
+# mf_dist (tools/dist/): the ranks of an MPI job, or the one-rank world without MPI.
+add_subdirectory(dist)
 # mf_report (tools/report/): experiments, results files, figures, the HTML report and replays.
 add_subdirectory(report)
 
@@ -36,7 +38,7 @@ add_executable(marlflow
   marlflow/experiment_runner.cc
   ${mf_cmd_sources}
   ${mf_cmd_gen})
-target_link_libraries(marlflow PRIVATE mf_graph mf_core_ops mf_train mf_report CLI11::CLI11)
+target_link_libraries(marlflow PRIVATE mf_graph mf_core_ops mf_train mf_report mf_dist CLI11::CLI11)
 target_compile_options(marlflow PRIVATE ${MF_GCC12_STRING_WORKAROUND})
 file(GLOB mf_cmd_cmake CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/marlflow/*.cmake")
 foreach(f ${mf_cmd_cmake})

@@ -5,9 +5,12 @@ set -euo pipefail
 packages=(build-essential cmake ninja-build git pkg-config
   libeigen3-dev libtbb-dev nlohmann-json3-dev libcli11-dev libxxhash-dev
   libgtest-dev googletest libbenchmark-dev
-  gnuplot-nox chromium libpng-dev)
+  gnuplot-nox chromium libpng-dev
+  libopenmpi-dev openmpi-bin)
 # gnuplot-nox draws the comparison's figures (SVG and cairo PNG terminals); chromium renders
 # report.html headless in its test; libpng-dev lets tests decode PNG figures and screenshots.
+# Open MPI (libopenmpi-dev, and openmpi-bin for mpirun) spreads `marlflow compare` over processes
+# and machines (tools/dist/); the build works without it (MF_MPI=AUTO), the ci preset requires it.
 # The sanitizer and fuzzing builds (`setup.sh debug` or `setup.sh tsan`, as tools/test.sh passes
 # its preset) use Clang: libFuzzer and Clang's sanitizer runtimes are in libclang-rt-14-dev.
 case "${1:-}" in

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -191,4 +192,20 @@ TEST_F(CompareCli, AGridIsOneLabelPerPointWithItsValuesAndSensitivityFigures) {
       marlflow({"sweep", pipeline("mappo_smoke.json"), "--grid", "resources.actor.params.lr"});
   EXPECT_EQ(bad.code, 1);
   EXPECT_NE(bad.err.find("expected KEY=V1,V2"), std::string::npos) << bad.err;
+}
+
+// A build without MPI (the sanitizer presets) started as a rank of an mpirun job would be R
+// copies of a serial compare writing the same folders: it refuses, saying why. (An MPI build is
+// tested under the real mpirun in mpi_compare_test.)
+TEST_F(CompareCli, ABuildWithoutMpiRefusesToRunAsARankOfAnMpirunJob) {
+  if (MF_BUILT_WITH_MPI) GTEST_SKIP() << "this build has MPI: mpi_compare_test covers mpirun";
+  ::setenv("OMPI_COMM_WORLD_SIZE", "2", 1);  // what OpenMPI's mpirun sets in each rank
+  auto r = marlflow({"compare", write_experiment(experiment()), "--out", (tmp_ / "out").string()});
+  ::unsetenv("OMPI_COMM_WORLD_SIZE");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("error: this process was started by mpirun (OMPI_COMM_WORLD_SIZE is set), "
+                       "but this marlflow was built without MPI"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "out"));
 }

@@ -22,8 +22,7 @@ void add_compare_command(CLI::App& app) {
       ->required();
   cmd->add_option("--seeds", *seeds, "seeds 1..K for every run (references keep theirs)")
       ->check(CLI::Range(1, 1000));
-  cmd->add_option("--jobs", options->jobs, "trainings side by side, each on its own cores")
-      ->check(CLI::Range(1, 256));
+  add_experiment_run_options(cmd, options.get());
   cmd->add_option("--out", options->out, "the experiment's folder (default runs/<name>)");
   cmd->add_option("--precision", options->precision, "digits after the decimal point")
       ->check(CLI::Range(0, 12));

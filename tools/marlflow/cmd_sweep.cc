@@ -82,8 +82,7 @@ void add_sweep_command(CLI::App& app) {
   cmd->add_option("--set", *sets, "a fixed override for every grid point (as train --set)");
   cmd->add_option("--seeds", *seeds, "seeds 1..K per grid point (default 3)")
       ->check(CLI::Range(1, 1000));
-  cmd->add_option("--jobs", options->jobs, "trainings side by side, each on its own cores")
-      ->check(CLI::Range(1, 256));
+  add_experiment_run_options(cmd, options.get());
   cmd->add_option("--name", *name, "the sweep's name (default sweep-<pipeline file stem>)");
   cmd->add_option("--out", options->out, "the sweep's folder (default runs/<name>)");
   cmd->add_flag(

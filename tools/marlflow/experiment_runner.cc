@@ -16,6 +16,7 @@
 #include <sstream>
 #include <thread>
 
+#include "tools/dist/dist.h"
 #include "tools/marlflow/commands.h"
 #include "tools/report/figures.h"
 #include "tools/report/html_report.h"
@@ -65,6 +66,16 @@ struct PlannedRun {
   bool record = false;  // record a replay (first seed of a label, none there yet)
   double seconds = 0.0;
   int exit_code = 0;
+  int rank = 0;  // under mpirun: the rank that runs it
+};
+
+// Messages between the ranks of a distributed experiment (tools/dist; tag 1 is the heartbeat).
+enum Tag : int {
+  kPlanTag = 10,      // worker -> 0: its plan, to be the same as rank 0's
+  kGoTag = 11,        // 0 -> worker: every rank planned alike; start
+  kRunDoneTag = 12,   // worker -> 0: "index exit_code seconds" of one run of its share
+  kRankDoneTag = 13,  // worker -> 0: its share is done
+  kEndTag = 14,       // 0 -> worker: nothing more to do; finish
 };
 
 // What to do with the run directory `dir` for a run of a pipeline with `hash`, `seed`, `sets`.
@@ -138,10 +149,13 @@ std::vector<std::vector<std::string>> commands_of(const PlannedRun& p, int threa
   return cmds;
 }
 
-// Starts this binary with `args`, output appended to `log`, pinned to `cores` (when the machine
-// has them), ended with SIGTERM if this process dies.
+// Starts this binary with `args` in the environment `env`, output appended to `log`, pinned to
+// `cores` (when the machine has them), ended with SIGTERM if this process dies.
 pid_t spawn(const std::vector<std::string>& args, const std::string& log,
-            const std::vector<int>& cores) {
+            const std::vector<int>& cores, const std::vector<std::string>& env) {
+  std::vector<char*> envp;  // made before fork: the child only calls async-signal-safe functions
+  for (const auto& e : env) envp.push_back(const_cast<char*>(e.c_str()));
+  envp.push_back(nullptr);
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid != 0) return pid;
@@ -163,7 +177,7 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& log,
   argv.push_back(self);
   for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
-  ::execv(self, argv.data());
+  ::execve(self, argv.data(), envp.data());
   std::fprintf(stderr, "marlflow compare: cannot run /proc/self/exe\n");
   ::_exit(127);
 }
@@ -189,7 +203,62 @@ void write_or_fail(const std::string& path, const std::string& text) {
   if (!st.ok()) fail(path + ": " + st.message());
 }
 
+// The cores this process may run on. Ranks of an mpirun job on one host that were not bound to
+// cores of their own (mpirun binds only up to 2 ranks by default) split them by local rank.
+std::vector<int> cores_of_this_process() {
+  std::vector<int> cores;
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (::sched_getaffinity(0, sizeof set, &set) == 0)
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+      if (CPU_ISSET(c, &set)) cores.push_back(c);
+  const int hw = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  if (cores.empty())
+    for (int c = 0; c < hw; ++c) cores.push_back(c);
+  const dist::World& w = dist::world();
+  if (w.local_size > 1 && static_cast<int>(cores.size()) >= hw) {
+    const size_t per = std::max<size_t>(1, cores.size() / static_cast<size_t>(w.local_size));
+    const size_t first = (static_cast<size_t>(w.local_rank) * per) % cores.size();
+    cores = std::vector<int>(cores.begin() + static_cast<std::ptrdiff_t>(first),
+                             cores.begin() + static_cast<std::ptrdiff_t>(first + per));
+  }
+  return cores;
+}
+
+// What a rank planned, one line per run: rank 0 compares every rank's with its own.
+std::string plan_text(const std::vector<PlannedRun>& runs) {
+  std::string text;
+  for (const PlannedRun& p : runs)
+    text += p.entry->label + " seed " + std::to_string(p.seed) + ": " + action_name(p.action) +
+            (p.record ? " + replay" : "") + "  " + p.dir + "\n";
+  return text;
+}
+
+// The first line where two plans differ.
+std::string first_difference(const std::string& a, const std::string& b) {
+  std::istringstream x(a), y(b);
+  std::string la, lb;
+  for (;;) {
+    const bool ga = static_cast<bool>(std::getline(x, la)),
+               gb = static_cast<bool>(std::getline(y, lb));
+    if (!ga && !gb) return "";
+    if (!ga) la = "(nothing)";
+    if (!gb) lb = "(nothing)";
+    if (la != lb) return "rank 0: " + la + "; there: " + lb;
+  }
+}
+
 }  // namespace
+
+void add_experiment_run_options(CLI::App* cmd, ExperimentOptions* options) {
+  cmd->add_option("--jobs", options->jobs,
+                  "trainings side by side, each on its own cores (under mpirun: on each rank)")
+      ->check(CLI::Range(1, 256));
+  cmd->add_option("--rank-timeout", options->rank_timeout_s,
+                  "under mpirun: seconds a rank may go without a word from one it waits on "
+                  "before it ends the job, naming it (default 60)")
+      ->check(CLI::Range(1.0, 86400.0));
+}
 
 void run_experiment(const report::Experiment& ex, const ExperimentOptions& options) {
   const auto started = std::chrono::steady_clock::now();
@@ -232,24 +301,84 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
   }
   if (bad) throw Exit{1};
 
-  // 2. The plan.
+  // 2. The plan; under mpirun, the runs that need work dealt round-robin over the ranks.
+  const dist::World& world = dist::world();
+  const bool on_ranks = world.size > 1;
+  const bool lead = world.rank == 0;  // prints, and writes the results
   int to_run = 0;
-  for (const PlannedRun& p : runs) {
-    if (!options.quiet || p.action != Action::kReuse)
+  for (PlannedRun& p : runs) {
+    if (lead && (!options.quiet || p.action != Action::kReuse))
       std::cout << "  " << p.entry->label << " seed " << p.seed << ": " << action_name(p.action)
                 << (p.why.empty() ? "" : " (" + p.why + ")") << (p.record ? " + replay" : "")
                 << "  " << p.dir << "\n";
-    if (p.action != Action::kReuse || p.record) ++to_run;
+    if (p.action != Action::kReuse || p.record) p.rank = to_run++ % world.size;
   }
-  const int hw = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  const int jobs = std::max(1, std::min(options.jobs, std::max(1, to_run)));
+  const std::vector<int> cores = cores_of_this_process();
+  const int hw = static_cast<int>(cores.size());
+  int mine = 0;
+  for (const PlannedRun& p : runs)
+    if ((p.action != Action::kReuse || p.record) && p.rank == world.rank) ++mine;
+  const int jobs = std::max(1, std::min(options.jobs, std::max(1, mine)));
   const int threads = std::max(1, hw / jobs);
-  std::cout << ex.name << ": " << runs.size() << " runs, " << to_run << " to run, " << jobs
-            << " side by side with " << threads << " thread" << (threads == 1 ? "" : "s")
-            << " each; logs in " << (fs::path(options.out) / "logs").string() << "\n"
-            << std::flush;
+  if (lead) {
+    std::cout << ex.name << ": " << runs.size() << " runs, " << to_run << " to run, ";
+    if (on_ranks) std::cout << "over " << world.size << " MPI ranks, on each ";
+    std::cout << jobs << " side by side with " << threads << " thread" << (threads == 1 ? "" : "s")
+              << " each; logs in " << (fs::path(options.out) / "logs").string() << "\n";
+    if (on_ranks)
+      for (int r = 0; r < world.size; ++r) {
+        int share = 0;
+        for (const PlannedRun& p : runs)
+          if ((p.action != Action::kReuse || p.record) && p.rank == r) ++share;
+        std::cout << "  rank " << r << ": " << world.places[static_cast<size_t>(r)] << ", " << share
+                  << " run" << (share == 1 ? "" : "s") << "\n";
+      }
+    std::cout << std::flush;
+  }
 
-  // 3. The job pool: slot s runs on cores [s * threads, (s + 1) * threads).
+  // Rank 0 waits on every other rank, each of them on rank 0; a silent one ends the job.
+  std::vector<int> peers;
+  if (on_ranks) {
+    if (lead)
+      for (int r = 1; r < world.size; ++r) peers.push_back(r);
+    else
+      peers.push_back(0);
+  }
+  dist::Watch watch(peers,
+                    std::chrono::milliseconds(static_cast<int64_t>(options.rank_timeout_s * 1e3)));
+  const auto nap = [] { std::this_thread::sleep_for(std::chrono::milliseconds(20)); };
+  if (on_ranks) {
+    // Nothing is written before every rank has planned, and from the same folder.
+    const std::string planned = plan_text(runs);
+    if (lead) {
+      int waiting = world.size - 1;
+      while (waiting > 0) {
+        for (const dist::Message& m : watch.poll()) {
+          if (m.tag != kPlanTag) continue;
+          if (m.text != planned)
+            dist::abort_job("error: rank " + std::to_string(m.from) + " (" +
+                                world.places[static_cast<size_t>(m.from)] +
+                                ") planned differently from rank 0 (" +
+                                first_difference(planned, m.text) +
+                                "): every rank must read the same experiment and the same "
+                                "--out folder, on a file system they share",
+                            1);
+          --waiting;
+        }
+        if (waiting > 0) nap();
+      }
+      for (int r = 1; r < world.size; ++r) dist::send(r, kGoTag, "");
+    } else {
+      dist::send(0, kPlanTag, planned);
+      for (bool go = false; !go;) {
+        for (const dist::Message& m : watch.poll()) go = go || m.tag == kGoTag;
+        if (!go) nap();
+      }
+    }
+  }
+  const std::vector<std::string> child_env = dist::child_environment();
+
+  // 3. The job pool: slot s runs on cores [s * threads, (s + 1) * threads) of this process's.
   struct Slot {
     pid_t pid = -1;
     size_t run = 0;
@@ -260,10 +389,11 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
   size_t next = 0;
   int done = 0;
   auto cores_of = [&](size_t slot) {
-    std::vector<int> cores;
+    std::vector<int> mine_cores;
     if (jobs * threads <= hw)
-      for (int c = 0; c < threads; ++c) cores.push_back(static_cast<int>(slot) * threads + c);
-    return cores;
+      for (int c = 0; c < threads; ++c)
+        mine_cores.push_back(cores[slot * static_cast<size_t>(threads) + static_cast<size_t>(c)]);
+    return mine_cores;
   };
   auto start_next_command = [&](size_t s) {
     Slot& slot = slots[s];
@@ -274,13 +404,14 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
       for (const auto& a : cmd) line += (line.empty() ? "" : " ") + a;
       return line;
     }() << "\n";
-    slot.pid = spawn(cmd, runs[slot.run].log, cores_of(s));
+    slot.pid = spawn(cmd, runs[slot.run].log, cores_of(s), child_env);
     if (slot.pid < 0) fail("fork failed");
   };
   auto fill = [&]() {
     for (size_t s = 0; s < slots.size(); ++s) {
       while (slots[s].pid < 0 && next < runs.size()) {
         const size_t r = next++;
+        if (runs[r].rank != world.rank) continue;
         auto cmds = commands_of(runs[r], threads, ex.record);
         if (cmds.empty()) continue;
         slots[s].run = r;
@@ -290,14 +421,19 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
       }
     }
   };
-  fill();
-  for (;;) {
-    bool busy = false;
-    for (const Slot& s : slots) busy = busy || s.pid > 0;
-    if (!busy) break;
-    int status = 0;
-    const pid_t pid = ::wait(&status);
-    if (pid < 0) break;
+  auto report_done = [&](const PlannedRun& p) {
+    ++done;
+    char secs[32];
+    std::snprintf(secs, sizeof secs, "%.1f", p.seconds);
+    std::cout << "  [" << done << "/" << to_run << "] " << p.entry->label << " seed " << p.seed
+              << (p.exit_code == 0
+                      ? ": done in " + std::string(secs) + " s"
+                      : ": FAILED (exit " + std::to_string(p.exit_code) + "), log " + p.log)
+              << (on_ranks ? " (rank " + std::to_string(p.rank) + ")" : "") << "\n"
+              << std::flush;
+  };
+  // A child that ended: the next command of its run, or the run is done.
+  auto child_ended = [&](pid_t pid, int status) {
     for (size_t s = 0; s < slots.size(); ++s) {
       Slot& slot = slots[s];
       if (slot.pid != pid) continue;
@@ -306,23 +442,74 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
       p.exit_code = exit_code_of(status);
       if (p.exit_code == 0 && !slot.pending.empty()) {
         start_next_command(s);
-        break;
+        return;
       }
       p.seconds =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - slot.started).count();
-      ++done;
-      char secs[32];
-      std::snprintf(secs, sizeof secs, "%.1f", p.seconds);
-      std::cout << "  [" << done << "/" << to_run << "] " << p.entry->label << " seed " << p.seed
-                << (p.exit_code == 0
-                        ? ": done in " + std::string(secs) + " s"
-                        : ": FAILED (exit " + std::to_string(p.exit_code) + "), log " + p.log)
-                << "\n"
-                << std::flush;
       slot.pending.clear();
-      break;
+      if (lead) {
+        report_done(p);
+      } else {
+        char text[96];
+        std::snprintf(text, sizeof text, "%zu %d %.17g", slot.run, p.exit_code, p.seconds);
+        dist::send(0, kRunDoneTag, text);
+      }
+      return;
+    }
+  };
+  bool share_done_sent = false, ended = false;
+  auto on_message = [&](const dist::Message& m) {
+    if (lead && m.tag == kRunDoneTag) {
+      size_t index = 0;
+      int code = 0;
+      double seconds = 0.0;
+      std::istringstream in(m.text);
+      in >> index >> code >> seconds;
+      if (!in || index >= runs.size() || runs[index].rank != m.from)
+        dist::abort_job("error: rank " + std::to_string(m.from) +
+                            " reported a run that is not its own: '" + m.text + "'",
+                        1);
+      runs[index].exit_code = code;
+      runs[index].seconds = seconds;
+      report_done(runs[index]);
+    } else if (lead && m.tag == kRankDoneTag) {
+      dist::send(m.from, kEndTag, "");  // after every heartbeat sent to it: nothing is left
+      watch.forget(m.from);
+    } else if (!lead && m.tag == kEndTag) {
+      ended = true;
+    }
+  };
+  fill();
+  for (;;) {
+    bool busy = false;
+    for (const Slot& s : slots) busy = busy || s.pid > 0;
+    if (!busy) {
+      if (!on_ranks) break;
+      if (lead && peers.end() == std::find_if(peers.begin(), peers.end(),
+                                              [&](int r) { return watch.watching(r); }))
+        break;
+      if (!lead && !share_done_sent) {
+        dist::send(0, kRankDoneTag, "");
+        share_done_sent = true;
+      }
+      if (ended) break;
+    }
+    int status = 0;
+    if (!on_ranks) {
+      const pid_t pid = ::wait(&status);
+      if (pid < 0) break;
+      child_ended(pid, status);
+    } else if (const pid_t pid = ::waitpid(-1, &status, WNOHANG); pid > 0) {
+      child_ended(pid, status);
+    } else {
+      for (const dist::Message& m : watch.poll()) on_message(m);
+      nap();
     }
     fill();
+  }
+  if (on_ranks) {
+    dist::release_peers();
+    if (!lead) return;  // rank 0 reports this rank's runs and writes the results
   }
   std::string failures;
   for (const PlannedRun& p : runs)
@@ -396,15 +583,17 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
   // compare.json: how this invocation went (not a result: wall times differ between machines).
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  ordered_json log = {{"experiment", ex.name}, {"file", ex.file},
-                      {"jobs", jobs},          {"threads_per_job", threads},
-                      {"wall_s", wall},        {"runs", ordered_json::array()}};
+  ordered_json log = {{"experiment", ex.name},        {"file", ex.file},
+                      {"ranks", world.size},          {"jobs", jobs},
+                      {"threads_per_job", threads},   {"wall_s", wall},
+                      {"runs", ordered_json::array()}};
   for (const PlannedRun& p : runs) {
     log["runs"].push_back({{"label", p.entry->label},
                            {"seed", p.seed},
                            {"dir", p.dir},
                            {"action", action_name(p.action)},
-                           {"seconds", p.seconds}});
+                           {"seconds", p.seconds},
+                           {"rank", p.rank}});
   }
   write_or_fail((out / "compare.json").string(), train::json_file_text(log));
 
