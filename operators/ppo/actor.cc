@@ -32,13 +32,29 @@ nn::AdamConfig adam(double lr, double eps) {
 
 }  // namespace
 
+// One env block of the update (update_blocks > 1): its tape, gradient buffer, scratch and the
+// sums of its rows' statistics.
+struct PpoActor::Block {
+  explicit Block(const nn::ParamStore<float>& store) : grads(store) {}
+  nn::Tape<float> tape;
+  nn::GradBuffer<float> grads;
+  nn::Buffer<float> norm, in, logp, adv;
+  nn::Buffer<int32_t> act;
+  double policy_sum = 0.0, entropy_sum = 0.0, kl_sum = 0.0, clipped = 0.0;
+};
+
 nn::NetworkBytes PpoActor::bytes_for(const PpoConfig& c, const TaskShape& s) {
   nn::ParamCount<float> n;
   const int in = actor_input_dim(c, s);
   if (c.feature_norm) nn::LayerNorm<float>::count(n, in);
   nn::Mlp<float>::count(n, actor_mlp(c, in, s.actions));
-  // Values, gradients, Adam's m and v; the state holds the values and the moments.
-  return {n.bytes(4), n.saved_bytes(3)};
+  // Values, gradients, Adam's m and v (and a gradient buffer per update block); the state holds
+  // the values and the moments.
+  return {n.bytes(4 + (c.update_blocks > 1 ? c.update_blocks : 0)), n.saved_bytes(3)};
+}
+
+int64_t PpoActor::allocated_bytes() const {
+  return store_.allocated_bytes() + opt_.allocated_bytes() + blocks_.grad_bytes();
 }
 
 PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t seed)
@@ -52,7 +68,11 @@ PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t see
            rng::StreamKey::make(seed, rng::stream_id("ppo.actor.init"), 0, 0)),
       opt_(store_, adam(config.lr_actor, config.adam_eps)),
       in_norm_(in_dim_, rl::RunningNormOptions::obs_norm()),
-      in_pending_(in_dim_, rl::RunningNormOptions::obs_norm()) {}
+      in_pending_(in_dim_, rl::RunningNormOptions::obs_norm()) {
+  blocks_.make(config_.update_blocks, store_, [this](int k) { compute_block(k); });
+}
+
+PpoActor::~PpoActor() = default;
 
 nn::CMatMap<float> PpoActor::logits_rows(int begin, int end, const float* input,
                                          nn::Workspace<float>& ws) const {
@@ -108,38 +128,55 @@ void PpoActor::act_rows(int begin, int end, const float* input, rng::StreamKey k
   }
 }
 
+PpoActor::RowTerms PpoActor::row_terms(nn::Tape<float>& t, const float* input, int rows,
+                                       const int32_t* actions, const float* old_log_probs,
+                                       const float* advantages, float* norm_scratch) const {
+  const auto clip = static_cast<float>(config_.clip);
+  const float* xin = normalized(input, rows, norm_scratch);
+  nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
+  if (in_ln_) x = in_ln_->forward(t, x);
+  nn::Var logits = net_.forward(t, x);
+  std::span<const int32_t> acts(actions, static_cast<size_t>(rows));
+  RowTerms r;
+  r.logp = t.categorical_log_prob(logits, acts);
+  nn::Var old = t.input(nn::CMatMap<float>(old_log_probs, rows, 1));
+  nn::Var adv = t.input(nn::CMatMap<float>(advantages, rows, 1));
+  r.ratio = t.exp(t.sub(r.logp, old));
+  nn::Var s1 = t.mul(r.ratio, adv);
+  nn::Var s2 = t.mul(t.clamp(r.ratio, 1.0f - clip, 1.0f + clip), adv);
+  r.surrogate = t.minimum(s1, s2);
+  r.entropy = t.categorical_entropy(logits);
+  return r;
+}
+
+void PpoActor::add_kl_and_clipped(const nn::Tape<float>& t, const RowTerms& terms, int rows,
+                                  const float* old_log_probs, double* kl, double* clipped) const {
+  const auto clip = static_cast<float>(config_.clip);
+  auto lp = t.value(terms.logp);
+  auto rv = t.value(terms.ratio);
+  for (int r = 0; r < rows; ++r) {
+    *kl += static_cast<double>(old_log_probs[r]) - lp(r, 0);
+    *clipped += std::abs(rv(r, 0) - 1.0f) > clip ? 1.0 : 0.0;
+  }
+}
+
 ActorStats PpoActor::compute_gradients(const float* input, int rows, const int32_t* actions,
                                        const float* old_log_probs, const float* advantages) {
   store_.zero_grad();
   tape_.reset();
   nn::Tape<float>& t = tape_;
-  const auto clip = static_cast<float>(config_.clip);
-  const float* xin = normalized(input, rows, mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
-  nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
-  if (in_ln_) x = in_ln_->forward(t, x);
-  nn::Var logits = net_.forward(t, x);
-  std::span<const int32_t> acts(actions, static_cast<size_t>(rows));
-  nn::Var logp = t.categorical_log_prob(logits, acts);
-  nn::Var old = t.input(nn::CMatMap<float>(old_log_probs, rows, 1));
-  nn::Var adv = t.input(nn::CMatMap<float>(advantages, rows, 1));
-  nn::Var ratio = t.exp(t.sub(logp, old));
-  nn::Var s1 = t.mul(ratio, adv);
-  nn::Var s2 = t.mul(t.clamp(ratio, 1.0f - clip, 1.0f + clip), adv);
-  nn::Var policy_loss = t.scale(t.mean(t.minimum(s1, s2)), -1.0f);
-  nn::Var entropy = t.mean(t.categorical_entropy(logits));
+  const RowTerms terms = row_terms(t, input, rows, actions, old_log_probs, advantages,
+                                   mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
+  nn::Var policy_loss = t.scale(t.mean(terms.surrogate), -1.0f);
+  nn::Var entropy = t.mean(terms.entropy);
   nn::Var loss = t.sub(policy_loss, t.scale(entropy, static_cast<float>(config_.entropy_coef)));
   t.backward(loss);
 
   ActorStats st;
   st.policy_loss = t.scalar(policy_loss);
   st.entropy = t.scalar(entropy);
-  auto lp = t.value(logp);
-  auto rv = t.value(ratio);
   double kl = 0.0, clipped = 0.0;
-  for (int r = 0; r < rows; ++r) {
-    kl += static_cast<double>(old_log_probs[r]) - lp(r, 0);
-    clipped += std::abs(rv(r, 0) - 1.0f) > clip ? 1.0 : 0.0;
-  }
+  add_kl_and_clipped(t, terms, rows, old_log_probs, &kl, &clipped);
   st.approx_kl = rows ? kl / rows : 0.0;
   st.clip_fraction = rows ? clipped / rows : 0.0;
   st.minibatches = 1;
@@ -154,13 +191,97 @@ double PpoActor::apply_gradients() {
   return norm;
 }
 
-ActorStats PpoActor::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update) {
+// The loss of compute_gradients on block k's rows of the current minibatch, each row's terms
+// over the whole minibatch's `minibatch_rows` (so that the blocks' gradients add up to the
+// minibatch's), into the block's own gradient buffer.
+void PpoActor::compute_block(int k) {
+  rl::RolloutBuffer& buffer = blocks_.rollout();
+  const int64_t minibatch_rows = blocks_.minibatch_rows();
+  Block& b = blocks_.block(k);
+  b.grads.zero();
+  b.policy_sum = b.entropy_sum = b.kl_sum = b.clipped = 0.0;
+  const std::span<const int32_t> idx = blocks_.rows(k);
+  const int rows = static_cast<int>(idx.size());
+  if (rows == 0) return;
+  const size_t n = idx.size();
+  float* in = b.in.ensure(n * in_dim_);
+  float* logp_old = b.logp.ensure(n);
+  float* adv = b.adv.ensure(n);
+  int32_t* act = b.act.ensure(n);
+  rl::gather_rows(buffer.obs(0), in_dim_, idx, in);
+  rl::gather_rows(buffer.log_probs(0), 1, idx, logp_old);
+  rl::gather_rows(buffer.advantages(), 1, idx, adv);
+  rl::gather_rows(buffer.actions(0), 1, idx, act);
+  nn::Tape<float>& t = b.tape;
+  t.reset();
+  const RowTerms terms = row_terms(t, in, rows, act, logp_old, adv, b.norm.ensure(n * in_dim_));
+  const auto inv_m = static_cast<float>(1.0 / static_cast<double>(minibatch_rows));
+  nn::Var surrogate = t.sum(terms.surrogate);
+  nn::Var entropy = t.sum(terms.entropy);
+  nn::Var loss = t.sub(t.scale(surrogate, -inv_m),
+                       t.scale(entropy, static_cast<float>(config_.entropy_coef) * inv_m));
+  t.backward(loss, 1.0f, &b.grads);
+  b.policy_sum = -static_cast<double>(t.scalar(surrogate));
+  b.entropy_sum = t.scalar(entropy);
+  add_kl_and_clipped(t, terms, rows, logp_old, &b.kl_sum, &b.clipped);
+}
+
+// Sums of the minibatches' statistics; train() averages them.
+ActorStats PpoActor::train_in_blocks(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                                     const BlockRunner& run) {
+  ActorStats total;
+  for (int epoch = 0; epoch < config_.epochs; ++epoch) {
+    sampler_->shuffle(seed, update, static_cast<uint64_t>(epoch));
+    for (int m = 0; m < sampler_->minibatch_count(); ++m) {
+      std::span<const int32_t> idx = sampler_->minibatch(m);
+      blocks_.run_minibatch(idx, buffer, sampler_->max_minibatch_size(), run);
+      store_.reduce_grads(blocks_.grads());
+      const auto rows = static_cast<int64_t>(idx.size());
+      double policy = 0.0, entropy = 0.0, kl = 0.0, clipped = 0.0;
+      for (const auto& b : blocks_.blocks()) {  // in block order
+        policy += b->policy_sum;
+        entropy += b->entropy_sum;
+        kl += b->kl_sum;
+        clipped += b->clipped;
+      }
+      const double n = static_cast<double>(rows);
+      total.policy_loss += policy / n;
+      total.entropy += entropy / n;
+      total.approx_kl += kl / n;
+      total.clip_fraction += clipped / n;
+      total.grad_norm += apply_gradients();
+      total.minibatches += 1;
+    }
+  }
+  return total;
+}
+
+ActorStats PpoActor::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                           const BlockRunner& run) {
   const int64_t samples = buffer.samples();
   ActorStats total;
   if (samples == 0) return total;
   if (!sampler_ || sampler_->samples() != samples ||
       sampler_->minibatch_count() != config_.minibatches)
     sampler_.emplace(samples, config_.minibatches);
+  if (config_.update_blocks > 1) {
+    total = train_in_blocks(buffer, seed, update, run);
+  } else {
+    train_one_tape(buffer, seed, update, total);
+  }
+  if (total.minibatches > 0) {
+    const double k = static_cast<double>(total.minibatches);
+    total.policy_loss /= k;
+    total.entropy /= k;
+    total.approx_kl /= k;
+    total.clip_fraction /= k;
+    total.grad_norm /= k;
+  }
+  return total;
+}
+
+void PpoActor::train_one_tape(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                              ActorStats& total) {
   const size_t max_rows = static_cast<size_t>(sampler_->max_minibatch_size());
   float* in = mb_input_.ensure(max_rows * in_dim_);
   float* logp = mb_logp_.ensure(max_rows);
@@ -184,15 +305,6 @@ ActorStats PpoActor::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t up
       total.minibatches += 1;
     }
   }
-  if (total.minibatches > 0) {
-    const double k = static_cast<double>(total.minibatches);
-    total.policy_loss /= k;
-    total.entropy /= k;
-    total.approx_kl /= k;
-    total.clip_fraction /= k;
-    total.grad_norm /= k;
-  }
-  return total;
 }
 
 void PpoActor::save_state(StateDict& dict, std::string_view prefix) const {

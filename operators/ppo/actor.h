@@ -5,15 +5,19 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string_view>
+#include <vector>
 
 #include "base/counter_rng.h"
 #include "base/state_dict.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
 #include "operators/ppo/config.h"
+#include "operators/ppo/update_blocks.h"
 #include "operators/rl/minibatch.h"
 #include "operators/rl/rollout_buffer.h"
 #include "operators/rl/running_norm.h"
@@ -34,13 +38,15 @@ class PpoActor {
   // Parameters initialised from counter streams keyed by (seed, "ppo.actor.init").
   PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
   PpoActor(const PpoActor&) = delete;
+  ~PpoActor();
 
-  // Validation's memory estimate: held = its parameters, their gradients and Adam's two moments;
-  // saved = the parameters and moments save_state copies. Not counted: the tape and minibatch
-  // scratch, which the first update sizes for its minibatch.
+  // Validation's memory estimate: held = its parameters, their gradients and Adam's two moments
+  // (and with update_blocks > 1 one gradient buffer per block); saved = the parameters and
+  // moments save_state copies. Not counted: the tapes and minibatch scratch, which the first
+  // update sizes for its minibatch.
   static nn::NetworkBytes bytes_for(const PpoConfig& config, const TaskShape& shape);
   // The held bytes, measured on this object.
-  int64_t allocated_bytes() const { return store_.allocated_bytes() + opt_.allocated_bytes(); }
+  int64_t allocated_bytes() const;
   PpoActor& operator=(const PpoActor&) = delete;
 
   int input_dim() const { return in_dim_; }
@@ -65,8 +71,11 @@ class PpoActor {
   double apply_gradients();
   // PPO epochs over a filled rollout buffer whose obs slots hold actor inputs and whose
   // advantages are computed. Minibatch permutations come from (seed, "rl.minibatch", update,
-  // epoch), identical to the critic's. Reads the buffer only.
-  ActorStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update);
+  // epoch), identical to the critic's. Reads the buffer only. With update_blocks > 1 each
+  // minibatch's gradient is computed in fixed env blocks (update_blocks.h) run by `run`; the
+  // buffer's env count must be a multiple of update_blocks.
+  ActorStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                   const BlockRunner& run = run_blocks_in_order);
 
   // Input normalisation (config().normalize_inputs): folds raw input rows into pending
   // statistics; commit_input_stats() makes them live (call after the update that used the
@@ -100,6 +109,27 @@ class PpoActor {
   nn::Buffer<float> mb_input_, mb_logp_, mb_adv_;
   nn::Buffer<int32_t> mb_actions_;
   std::optional<rl::MinibatchSampler> sampler_;  // sized at the first train()
+
+  // The per-row terms of the loss on `rows` minibatch rows, put on tape t: log-probabilities,
+  // ratios, min(r A, clip(r) A) and entropies. compute_gradients takes their means, an update
+  // block their sums over the minibatch's row count.
+  struct RowTerms {
+    nn::Var logp, ratio, surrogate, entropy;
+  };
+  RowTerms row_terms(nn::Tape<float>& t, const float* input, int rows, const int32_t* actions,
+                     const float* old_log_probs, const float* advantages,
+                     float* norm_scratch) const;
+  // Adds the rows' old_logp - logp to *kl and the count of ratios outside the clip to *clipped.
+  void add_kl_and_clipped(const nn::Tape<float>& t, const RowTerms& terms, int rows,
+                          const float* old_log_probs, double* kl, double* clipped) const;
+
+  // update_blocks > 1: one tape, gradient buffer and scratch per env block.
+  struct Block;
+  UpdateBlocks<Block> blocks_;
+  void compute_block(int k);  // block k of blocks_'s current minibatch
+  ActorStats train_in_blocks(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                             const BlockRunner& run);
+  void train_one_tape(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update, ActorStats& total);
 };
 
 }  // namespace mf::ppo

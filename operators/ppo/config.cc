@@ -14,6 +14,7 @@ std::string PpoConfig::check() const {
   if (!(value_coef > 0)) return "value_coef must be > 0";
   if (epochs < 1) return "epochs must be >= 1";
   if (minibatches < 1) return "minibatches must be >= 1";
+  if (update_blocks < 1) return "update_blocks must be >= 1";
   if (!(gamma >= 0 && gamma <= 1)) return "gamma must be in [0, 1]";
   if (!(gae_lambda >= 0 && gae_lambda <= 1)) return "gae_lambda must be in [0, 1]";
   return "";

@@ -61,6 +61,10 @@ struct PpoConfig {
   double max_grad_norm = 10.0;  // <= 0 disables clipping
   int epochs = 10;
   int minibatches = 1;
+  // Gradients of each minibatch in this many fixed blocks of envs, added in block order
+  // (update_blocks.h): the blocks run on the executor's threads with the same bits for any
+  // thread count. Must divide the env count. 1: one tape over the minibatch.
+  int update_blocks = 1;
   double gamma = 0.99;
   double gae_lambda = 0.95;
   bool normalize_advantages = true;

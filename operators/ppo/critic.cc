@@ -37,13 +37,28 @@ nn::Var huber_elementwise(nn::Tape<float>& t, nn::Var err, float d) {
 
 }  // namespace
 
+// One env block of the update (update_blocks > 1): its tape, gradient buffer, scratch and the
+// sums of its rows' statistics.
+struct PpoCritic::Block {
+  explicit Block(const nn::ParamStore<float>& store) : grads(store) {}
+  nn::Tape<float> tape;
+  nn::GradBuffer<float> grads;
+  nn::Buffer<float> norm, in, ret, val, targets;
+  double loss_sum = 0.0, clipped = 0.0;
+};
+
 nn::NetworkBytes PpoCritic::bytes_for(const PpoConfig& c, const TaskShape& s) {
   nn::ParamCount<float> n;
   const int in = critic_input_dim(c, s);
   if (c.feature_norm) nn::LayerNorm<float>::count(n, in);
   nn::Mlp<float>::count(n, critic_mlp(c, in));
-  // Values, gradients, Adam's m and v; the state holds the values and the moments.
-  return {n.bytes(4), n.saved_bytes(3)};
+  // Values, gradients, Adam's m and v (and a gradient buffer per update block); the state holds
+  // the values and the moments.
+  return {n.bytes(4 + (c.update_blocks > 1 ? c.update_blocks : 0)), n.saved_bytes(3)};
+}
+
+int64_t PpoCritic::allocated_bytes() const {
+  return store_.allocated_bytes() + opt_.allocated_bytes() + blocks_.grad_bytes();
 }
 
 PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed)
@@ -58,7 +73,11 @@ PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t s
       opt_(store_, adam(config.lr_critic, config.adam_eps)),
       norm_(1, rl::RunningNormOptions::value_norm()),
       in_norm_(in_dim_, rl::RunningNormOptions::obs_norm()),
-      in_pending_(in_dim_, rl::RunningNormOptions::obs_norm()) {}
+      in_pending_(in_dim_, rl::RunningNormOptions::obs_norm()) {
+  blocks_.make(config_.update_blocks, store_, [this](int k) { compute_block(k); });
+}
+
+PpoCritic::~PpoCritic() = default;
 
 void PpoCritic::values_rows(int begin, int end, const float* input, float* values,
                             nn::Workspace<float>& ws) const {
@@ -79,44 +98,56 @@ void PpoCritic::values_rows(int begin, int end, const float* input, float* value
   for (int k = 0; k < end - begin; ++k) values[begin + k] = v(k, 0);
 }
 
-CriticStats PpoCritic::compute_gradients(const float* input, int rows, const float* returns,
-                                         const float* old_values) {
-  store_.zero_grad();
-  tape_.reset();
-  nn::Tape<float>& t = tape_;
-  float* targets = mb_targets_.ensure(static_cast<size_t>(rows));
+PpoCritic::RowTerms PpoCritic::row_terms(nn::Tape<float>& t, const float* input, int rows,
+                                         const float* returns, const float* old_values,
+                                         float* targets, float* norm_scratch) const {
   if (config_.use_value_norm)
     norm_.normalize(returns, targets, rows);
   else
     std::copy(returns, returns + rows, targets);
   const auto d = static_cast<float>(config_.huber_delta);
-  const float* xin = normalized(input, rows, mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
+  const float* xin = normalized(input, rows, norm_scratch);
   nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
   if (in_ln_) x = in_ln_->forward(t, x);
   nn::Var v = net_.forward(t, x);
   nn::Var target = t.input(nn::CMatMap<float>(targets, rows, 1));
-  nn::Var h = huber_elementwise(t, t.sub(target, v), d);
-  nn::Var h_unclipped = h, h_clipped{};
+  RowTerms r;
+  r.loss = huber_elementwise(t, t.sub(target, v), d);
+  r.unclipped = r.loss;
   if (config_.use_value_clip) {
     const auto c = static_cast<float>(config_.value_clip);
     nn::Var old = t.input(nn::CMatMap<float>(old_values, rows, 1));
     nn::Var vc = t.add(old, t.clamp(t.sub(v, old), -c, c));
-    h_clipped = huber_elementwise(t, t.sub(target, vc), d);
-    h = t.maximum(h, h_clipped);
+    r.clipped = huber_elementwise(t, t.sub(target, vc), d);
+    r.loss = t.maximum(r.loss, r.clipped);
   }
-  nn::Var loss = t.scale(t.mean(h), static_cast<float>(config_.value_coef));
+  return r;
+}
+
+double PpoCritic::clipped_rows(const nn::Tape<float>& t, const RowTerms& terms, int rows) const {
+  if (!config_.use_value_clip) return 0.0;
+  // Rows where the clipped loss is strictly the larger one (the value left the clip range on
+  // the wrong side, so its gradient is cut).
+  auto hu = t.value(terms.unclipped);
+  auto hc = t.value(terms.clipped);
+  double n = 0.0;
+  for (int r = 0; r < rows; ++r) n += hc(r, 0) > hu(r, 0) ? 1.0 : 0.0;
+  return n;
+}
+
+CriticStats PpoCritic::compute_gradients(const float* input, int rows, const float* returns,
+                                         const float* old_values) {
+  store_.zero_grad();
+  tape_.reset();
+  nn::Tape<float>& t = tape_;
+  const RowTerms terms =
+      row_terms(t, input, rows, returns, old_values, mb_targets_.ensure(static_cast<size_t>(rows)),
+                mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
+  nn::Var loss = t.scale(t.mean(terms.loss), static_cast<float>(config_.value_coef));
   t.backward(loss);
   CriticStats st;
   st.value_loss = t.scalar(loss);
-  if (config_.use_value_clip) {
-    // Rows where the clipped loss is strictly the larger one (the value left the clip range on
-    // the wrong side, so its gradient is cut).
-    auto hu = t.value(h_unclipped);
-    auto hc = t.value(h_clipped);
-    double n_clip = 0.0;
-    for (int r = 0; r < rows; ++r) n_clip += hc(r, 0) > hu(r, 0) ? 1.0 : 0.0;
-    st.clip_fraction = rows ? n_clip / rows : 0.0;
-  }
+  if (config_.use_value_clip) st.clip_fraction = rows ? clipped_rows(t, terms, rows) / rows : 0.0;
   st.minibatches = 1;
   return st;
 }
@@ -129,7 +160,37 @@ double PpoCritic::apply_gradients() {
   return norm;
 }
 
-CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update) {
+// The loss of compute_gradients on block k's rows of the current minibatch, each row's term
+// over the whole minibatch's `minibatch_rows`, into the block's own gradient buffer.
+void PpoCritic::compute_block(int k) {
+  rl::RolloutBuffer& buffer = blocks_.rollout();
+  const int64_t minibatch_rows = blocks_.minibatch_rows();
+  Block& b = blocks_.block(k);
+  b.grads.zero();
+  b.loss_sum = b.clipped = 0.0;
+  const std::span<const int32_t> idx = blocks_.rows(k);
+  const int rows = static_cast<int>(idx.size());
+  if (rows == 0) return;
+  const size_t n = idx.size();
+  float* in = b.in.ensure(n * in_dim_);
+  float* ret = b.ret.ensure(n);
+  float* val = b.val.ensure(n);
+  float* targets = b.targets.ensure(n);
+  rl::gather_rows(buffer.critic_input(0), in_dim_, idx, in);
+  rl::gather_rows(buffer.returns(), 1, idx, ret);
+  rl::gather_rows(buffer.values(0), 1, idx, val);
+  nn::Tape<float>& t = b.tape;
+  t.reset();
+  const RowTerms terms = row_terms(t, in, rows, ret, val, targets, b.norm.ensure(n * in_dim_));
+  nn::Var sum = t.sum(terms.loss);
+  const auto scale = static_cast<float>(config_.value_coef / static_cast<double>(minibatch_rows));
+  t.backward(t.scale(sum, scale), 1.0f, &b.grads);
+  b.loss_sum = config_.value_coef * static_cast<double>(t.scalar(sum));
+  b.clipped = clipped_rows(t, terms, rows);
+}
+
+CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                             const BlockRunner& run) {
   const int64_t samples = buffer.samples();
   CriticStats total;
   if (samples == 0) return total;
@@ -140,6 +201,44 @@ CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t 
   if (!sampler_ || sampler_->samples() != samples ||
       sampler_->minibatch_count() != config_.minibatches)
     sampler_.emplace(samples, config_.minibatches);
+  if (config_.update_blocks > 1)
+    train_in_blocks(buffer, seed, update, run, total);
+  else
+    train_one_tape(buffer, seed, update, total);
+  if (total.minibatches > 0) {
+    const double k = static_cast<double>(total.minibatches);
+    total.value_loss /= k;
+    total.grad_norm /= k;
+    total.clip_fraction /= k;
+  }
+  return total;
+}
+
+void PpoCritic::train_in_blocks(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                                const BlockRunner& run, CriticStats& total) {
+  for (int epoch = 0; epoch < config_.epochs; ++epoch) {
+    sampler_->shuffle(seed, update, static_cast<uint64_t>(epoch));
+    for (int m = 0; m < sampler_->minibatch_count(); ++m) {
+      std::span<const int32_t> idx = sampler_->minibatch(m);
+      blocks_.run_minibatch(idx, buffer, sampler_->max_minibatch_size(), run);
+      store_.reduce_grads(blocks_.grads());
+      const auto rows = static_cast<int64_t>(idx.size());
+      double loss = 0.0, clipped = 0.0;
+      for (const auto& b : blocks_.blocks()) {  // in block order
+        loss += b->loss_sum;
+        clipped += b->clipped;
+      }
+      const double n = static_cast<double>(rows);
+      total.value_loss += loss / n;
+      total.clip_fraction += config_.use_value_clip ? clipped / n : 0.0;
+      total.grad_norm += apply_gradients();
+      total.minibatches += 1;
+    }
+  }
+}
+
+void PpoCritic::train_one_tape(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                               CriticStats& total) {
   const size_t max_rows = static_cast<size_t>(sampler_->max_minibatch_size());
   float* in = mb_input_.ensure(max_rows * in_dim_);
   float* ret = mb_returns_.ensure(max_rows);
@@ -159,13 +258,6 @@ CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t 
       total.minibatches += 1;
     }
   }
-  if (total.minibatches > 0) {
-    const double k = static_cast<double>(total.minibatches);
-    total.value_loss /= k;
-    total.grad_norm /= k;
-    total.clip_fraction /= k;
-  }
-  return total;
 }
 
 void PpoCritic::save_state(StateDict& dict, std::string_view prefix) const {

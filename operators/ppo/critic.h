@@ -7,13 +7,17 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string_view>
+#include <vector>
 
 #include "base/state_dict.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
 #include "operators/ppo/config.h"
+#include "operators/ppo/update_blocks.h"
 #include "operators/rl/minibatch.h"
 #include "operators/rl/rollout_buffer.h"
 #include "operators/rl/running_norm.h"
@@ -31,13 +35,15 @@ class PpoCritic {
  public:
   PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t seed);
   PpoCritic(const PpoCritic&) = delete;
+  ~PpoCritic();
 
-  // Validation's memory estimate: held = its parameters, their gradients and Adam's two moments;
-  // saved = the parameters and moments save_state copies. Not counted: the tape and minibatch
-  // scratch, which the first update sizes for its minibatch.
+  // Validation's memory estimate: held = its parameters, their gradients and Adam's two moments
+  // (and with update_blocks > 1 one gradient buffer per block); saved = the parameters and
+  // moments save_state copies. Not counted: the tapes and minibatch scratch, which the first
+  // update sizes for its minibatch.
   static nn::NetworkBytes bytes_for(const PpoConfig& config, const TaskShape& shape);
   // The held bytes, measured on this object.
-  int64_t allocated_bytes() const { return store_.allocated_bytes() + opt_.allocated_bytes(); }
+  int64_t allocated_bytes() const;
   PpoCritic& operator=(const PpoCritic&) = delete;
 
   int input_dim() const { return in_dim_; }
@@ -57,8 +63,10 @@ class PpoCritic {
                                 const float* old_values);
   double apply_gradients();
   // Folds all returns of the buffer into the normaliser once, then runs the PPO epochs with the
-  // same minibatch permutations as the actor. Reads the buffer only.
-  CriticStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update);
+  // same minibatch permutations as the actor. Reads the buffer only. With update_blocks > 1
+  // each minibatch's gradient is computed in fixed env blocks run by `run` (update_blocks.h).
+  CriticStats train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                    const BlockRunner& run = run_blocks_in_order);
 
   // Input normalisation (config().normalize_inputs): folds raw input rows into pending
   // statistics; commit_input_stats() makes them live (call after the update that used the
@@ -91,6 +99,26 @@ class PpoCritic {
   const float* normalized(const float* input, int64_t rows, float* scratch) const;
   nn::Buffer<float> mb_input_, mb_returns_, mb_values_, mb_targets_;
   std::optional<rl::MinibatchSampler> sampler_;
+
+  // The per-row loss on `rows` minibatch rows, put on tape t (targets: the returns normalised
+  // when ValueNorm is on): Huber, or the larger of it and the clipped one. compute_gradients takes
+  // the mean, an update block the sum over the minibatch's row count.
+  struct RowTerms {
+    nn::Var loss, unclipped, clipped;
+  };
+  RowTerms row_terms(nn::Tape<float>& t, const float* input, int rows, const float* returns,
+                     const float* old_values, float* targets, float* norm_scratch) const;
+  // Rows whose clipped loss is strictly the larger (0 without value clipping).
+  double clipped_rows(const nn::Tape<float>& t, const RowTerms& terms, int rows) const;
+
+  // update_blocks > 1: one tape, gradient buffer and scratch per env block.
+  struct Block;
+  UpdateBlocks<Block> blocks_;
+  void compute_block(int k);  // block k of blocks_'s current minibatch
+  void train_in_blocks(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                       const BlockRunner& run, CriticStats& total);
+  void train_one_tape(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
+                      CriticStats& total);
 };
 
 }  // namespace mf::ppo

@@ -1,6 +1,7 @@
 #include "plugins/ppo_common/ppo_plugin.h"
 
 #include <array>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,11 @@ std::vector<ParamSpec> ppo_params(const P&... extra) {
   return params_of(
       int_param("epochs", 10, "PPO epochs per update").range(1, 1000),
       int_param("minibatches", 1, "minibatches per epoch").range(1, 4096),
+      int_param("update_blocks", 1,
+                "compute each minibatch's gradient in this many fixed blocks of envs on the "
+                "executor's threads, added in block order (same numbers for any thread count; "
+                "must divide the env's envs; 1: one tape, the default)")
+          .range(1, 4096),
       bool_param("feature_norm", false,
                  "LayerNorm on the network input (MAPPO's feature normalisation; off by default, "
                  "see docs/learning.md)"),
@@ -48,6 +54,11 @@ Result<ppo::PpoConfig> base_config(const ResourceContext& ctx, const EnvShape& e
   net.layers = static_cast<int>(ctx.param_int("layers"));
   c.epochs = static_cast<int>(ctx.param_int("epochs"));
   c.minibatches = static_cast<int>(ctx.param_int("minibatches"));
+  c.update_blocks = static_cast<int>(ctx.param_int("update_blocks"));
+  if (env.envs % c.update_blocks != 0)
+    return Status::error("parameter 'update_blocks' (" + std::to_string(c.update_blocks) +
+                         ") must divide the env's envs (" + std::to_string(env.envs) +
+                         "): each block is a fixed set of whole envs");
   c.max_grad_norm = ctx.param_double("max_grad_norm");
   c.feature_norm = ctx.param_bool("feature_norm");
   c.normalize_inputs = ctx.param_bool("normalize_inputs");
@@ -273,7 +284,9 @@ class UpdateOp : public Operator {
     const int64_t rows = static_cast<int64_t>(b.config().rows());
     for (int t = 0; t < b.steps_stored(); ++t) n.observe_inputs(Res::inputs(b, t), rows);
     n.set_lr(net_->lr_at(ctx.tick().episode));
-    const auto s = n.train(b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode));
+    const auto s = n.train(
+        b, ctx.tick().seed, static_cast<uint64_t>(ctx.tick().episode),
+        [](int blocks, const std::function<void(int)>& fn) { kit::for_each_block(blocks, fn); });
     n.commit_input_stats();
     net_->count_gradient_steps(s.minibatches);
     int k = 0;

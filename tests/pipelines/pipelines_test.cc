@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "tests/pipelines/pipeline_env.h"
+#include "tools/train/open_check.h"
 
 namespace mf::test {
 namespace {
@@ -67,6 +68,10 @@ TEST(ShippedPipelines, PpoResourcesRefuseAMissingOrWrongEnv) {
   }
 }
 
+std::string pipeline_path(const std::string& file) {
+  return std::string(MF_SOURCE_DIR) + "/pipelines/" + file;
+}
+
 // Found by the pipeline fuzzer: an int network parameter given 1e30 was refused, but the memory
 // pass then sized the network from it anyway, converting the float to int64 out of range
 // (undefined behaviour, caught by UBSan). A refused value is reported and nothing is sized from
@@ -86,8 +91,8 @@ TEST(ShippedPipelines, AnOutOfRangeFloatForAnIntParameterIsOneDiagnosticAndNotSi
       Override o;
       ASSERT_TRUE(parse_override(std::string(c.param) + "=" + value, &o));
       options.sets.push_back(o);
-      const LoadResult r = load_pipeline_file(std::string(MF_SOURCE_DIR) + "/pipelines/" + c.file,
-                                              PipelineEnv::get().registry, options);
+      const LoadResult r =
+          load_pipeline_file(pipeline_path(c.file), PipelineEnv::get().registry, options);
       std::string pointer = "/" + std::string(c.param);
       for (char& ch : pointer)
         if (ch == '.') ch = '/';
@@ -110,9 +115,9 @@ struct RunOutput {
   StateDict state;  // every resource and stateful node
 };
 
-RunOutput run(const std::string& file, int threads) {
+RunOutput run(const std::string& file, int threads, const std::vector<std::string>& sets = {}) {
   RunOutput out;
-  LoadResult r = load_shipped(file);
+  LoadResult r = load_shipped(file, sets);
   EXPECT_TRUE(r.ok()) << diagnostics_text(r);
   if (!r.ok()) return out;
   RuntimeOptions ro;
@@ -133,9 +138,10 @@ RunOutput run(const std::string& file, int threads) {
   return out;
 }
 
-void expect_thread_independent(const std::string& file, int64_t expected_rows) {
-  RunOutput one = run(file, 1);
-  RunOutput two = run(file, 2);
+void expect_thread_independent(const std::string& file, int64_t expected_rows,
+                               const std::vector<std::string>& sets = {}) {
+  RunOutput one = run(file, 1, sets);
+  RunOutput two = run(file, 2, sets);
   ASSERT_EQ(one.num_rows, expected_rows) << file;
   ASSERT_EQ(one.columns, two.columns);
   ASSERT_EQ(one.num_rows, two.num_rows);
@@ -160,6 +166,38 @@ TEST(PpoSmoke, MappoLogsIdenticalEpisodesWithOneAndTwoThreads) {
 
 TEST(PpoSmoke, IppoLogsIdenticalEpisodesWithOneAndTwoThreads) {
   expect_thread_independent("ippo_smoke.json", 8 * 4);
+}
+
+// The update in 4 fixed env blocks on the executor's threads (update_blocks): the same bits
+// with 1 and 2 threads, for the actor and the critic.
+const std::vector<std::string> kFourBlocks = {"resources.actor.params.update_blocks=4",
+                                              "resources.critic.params.update_blocks=4"};
+
+TEST(PpoSmoke, MappoInFourUpdateBlocksLogsIdenticalEpisodesWithOneAndTwoThreads) {
+  expect_thread_independent("mappo_smoke.json", 8 * 4, kFourBlocks);
+}
+
+TEST(PpoSmoke, IppoInFourUpdateBlocksLogsIdenticalEpisodesWithOneAndTwoThreads) {
+  expect_thread_independent("ippo_smoke.json", 8 * 4, kFourBlocks);
+}
+
+// Blocks are sets of whole envs: a count that does not divide the envs is refused at
+// validation, naming the resource's parameter.
+TEST(PpoSmoke, UpdateBlocksThatDoNotDivideTheEnvsAreRefused) {
+  LoadOptions options = shipped_options();
+  options.passes.push_back(train::check_opens);  // as every marlflow command loads
+  Override o;
+  ASSERT_TRUE(parse_override("resources.critic.params.update_blocks=3", &o));
+  options.sets.push_back(o);
+  const LoadResult r =
+      load_pipeline_file(pipeline_path("mappo_smoke.json"), PipelineEnv::get().registry, options);
+  EXPECT_FALSE(r.ok());
+  bool named = false;
+  for (const auto& d : r.diagnostics)
+    named = named || (d.pointer.rfind("/resources/critic", 0) == 0 &&
+                      d.message.find("parameter 'update_blocks' (3) must divide the env's envs "
+                                     "(8)") != std::string::npos);
+  EXPECT_TRUE(named) << diagnostics_text(r);
 }
 
 TEST(PpoSmoke, TrainingChangesTheActor) {
