@@ -50,6 +50,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(hwy 1.0 REQUIRED)
 find_package(Threads REQUIRED)
 # MPI is optional: without it marlflow is the same program but for `mpirun` (tools/dist).
 # The C API through the CXX component (the project has no C language); MPI's deprecated C++

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <ctime>
 
+#include "operators/nn/simd.h"
+
 namespace mf::bench {
 
 MlpBenchProblem::MlpBenchProblem(int batch, uint64_t seed) : x_(batch, 18), labels_(batch) {
@@ -70,11 +72,12 @@ NnBenchResult run_nn_bench(int repeats) {
 }
 
 std::string nn_bench_json(const NnBenchResult& r) {
-  char b[256];
+  char b[320];
   std::snprintf(b, sizeof b,
-                "{\"bench\": \"nn\", \"mlp_step_us_b192\": %.3f, \"mlp_step_us_b1200\": %.3f, "
-                "\"mlp_forward_us_b96\": %.3f}",
-                r.mlp_step_us_b192, r.mlp_step_us_b1200, r.mlp_forward_us_b96);
+                "{\"bench\": \"nn\", \"simd_target\": \"%s\", \"mlp_step_us_b192\": %.3f, "
+                "\"mlp_step_us_b1200\": %.3f, \"mlp_forward_us_b96\": %.3f}",
+                nn::simd::target().c_str(), r.mlp_step_us_b192, r.mlp_step_us_b1200,
+                r.mlp_forward_us_b96);
   return b;
 }
 

@@ -3,10 +3,11 @@
 # installs only what is missing.
 set -euo pipefail
 packages=(build-essential cmake ninja-build git pkg-config
-  libeigen3-dev libtbb-dev nlohmann-json3-dev libcli11-dev libxxhash-dev
+  libeigen3-dev libtbb-dev nlohmann-json3-dev libcli11-dev libxxhash-dev libhwy-dev
   libgtest-dev googletest libbenchmark-dev
   gnuplot-nox chromium libpng-dev
   libopenmpi-dev openmpi-bin)
+# libhwy-dev (Google Highway) holds the nn kernels' SIMD targets, chosen at run time.
 # gnuplot-nox draws the comparison's figures (SVG and cairo PNG terminals); chromium renders
 # report.html headless in its test; libpng-dev lets tests decode PNG figures and screenshots.
 # Open MPI (libopenmpi-dev, and openmpi-bin for mpirun) spreads `marlflow compare` over processes

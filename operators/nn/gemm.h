@@ -1,8 +1,9 @@
 // Small-matrix GEMM for the nn hot path: C (M x N, row-major, ldc) = or += A' B (+ bias, ReLU),
 // where B is row-major K x N (ldb) and A'(i, p) = A[i * sai + p * sap], so A' may be a matrix
-// or the transpose of one without copying. The float AVX-512 path is a register-blocked
-// broadcast kernel with no packing (the right trade at widths 16-128 and hundreds of rows);
-// other types and targets use Eigen. Single-threaded, allocation-free.
+// or the transpose of one without copying. float runs a register-blocked broadcast kernel with
+// no packing (the right trade at widths 16-128 and hundreds of rows), dispatched at run time to
+// the best SIMD target with the same bits on every target (gemm_kernels.cc); double (tests and
+// gradient checks) uses Eigen. Single-threaded, allocation-free.
 #pragma once
 
 #include <cstddef>

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -141,8 +142,53 @@ TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
   Out nn = run("bench nn --repeats 1 --json");
   ASSERT_EQ(nn.code, 0) << nn.text;
   EXPECT_EQ(last_line_keys(nn.text),
-            (std::vector<std::string>{"bench", "mlp_step_us_b192", "mlp_step_us_b1200",
-                                      "mlp_forward_us_b96"}));
+            (std::vector<std::string>{"bench", "simd_target", "mlp_step_us_b192",
+                                      "mlp_step_us_b1200", "mlp_forward_us_b96"}));
+}
+
+// The SIMD targets `marlflow --version` lists ("SIMD kernels: BEST (available: A, B, ...)").
+std::vector<std::string> simd_targets_of_version() {
+  const std::string text = run("--version").text;
+  const std::string from = "(available: ";
+  const size_t a = text.find(from), b = text.find(')', a);
+  std::vector<std::string> names;
+  if (a == std::string::npos || b == std::string::npos) return names;
+  std::stringstream list(text.substr(a + from.size(), b - a - from.size()));
+  for (std::string n; std::getline(list, n, ',');) names.push_back(n.substr(n[0] == ' ' ? 1 : 0));
+  return names;
+}
+
+// --version names the chosen SIMD target and the available ones; --simd (or MF_SIMD) runs the
+// kernels on another, which the run's manifest records; one that is not available is refused.
+TEST(Cli, VersionNamesTheSimdTargetAndSimdForcesAnother) {
+  const Out v = run("--version");
+  ASSERT_EQ(v.code, 0) << v.text;
+  EXPECT_NE(v.text.find("marlflow "), std::string::npos) << v.text;
+  const std::vector<std::string> targets = simd_targets_of_version();
+  ASSERT_FALSE(targets.empty()) << v.text;
+  EXPECT_NE(v.text.find("SIMD kernels: " + targets[0] + " (available: "), std::string::npos)
+      << v.text;
+  const std::string smoke = MF_SOURCE_DIR "/pipelines/mappo_smoke.json";
+  for (const std::string& how : {std::string("--simd "), std::string("env MF_SIMD=")}) {
+    const std::string& want = targets.back();  // the least target: the farthest from the default
+    const std::string out = ::testing::TempDir() + "mf_cli_simd_run";
+    std::filesystem::remove_all(out);
+    const std::string cmd =
+        how == "--simd " ? "--simd " + want + " train " + smoke : "train " + smoke;
+    const std::string prefix = how == "--simd " ? "" : "MF_SIMD=" + want + " ";
+    const std::string full = std::string(MF_BINARY_DIR) + "/tools/marlflow " + cmd +
+                             " --quiet --no-eval --out " + out + " 2>&1";
+    ASSERT_EQ(std::system((prefix + full).c_str()), 0) << prefix + full;
+    std::ifstream f(out + "/manifest.json");
+    const auto m = nlohmann::json::parse(f);
+    EXPECT_EQ(m.at("simd_target"), want) << how;
+    EXPECT_EQ(m.at("simd_available").get<std::vector<std::string>>(), targets) << how;
+  }
+  const Out bad = run("--simd avx9000 validate " + kDemo);
+  EXPECT_EQ(bad.code, 1) << bad.text;
+  EXPECT_NE(bad.text.find("SIMD target 'avx9000' is not available here (best, " + targets[0]),
+            std::string::npos)
+      << bad.text;
 }
 
 }  // namespace

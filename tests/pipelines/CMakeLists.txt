@@ -1,7 +1,8 @@
 # Shipped pipelines: validation of every file, MAPPO / IPPO smoke runs (thread-count
 # independence) and an IPPO -> MAPPO swap. Learning through the graph is tests/learning.
 set(mf_pipeline_test_libs mf_graph mf_core_ops mf_env_ops mf_curriculum_ops mf_metrics_ops
-  mf_policy_ops mf_train)  # mf_train: the evaluation pipeline check of load_shipped
+  mf_policy_ops mf_train mf_nn)  # mf_train: the evaluation pipeline check of load_shipped;
+# mf_nn: the SIMD target switch (operators/nn/simd.h)
 mf_add_test(pipelines_test SOURCES pipelines_test.cc pipeline_env.cc LIBS ${mf_pipeline_test_libs})
 mf_add_test(ppo_pipeline_test SOURCES ppo_pipeline_test.cc pipeline_env.cc
   LIBS ${mf_pipeline_test_libs})

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "operators/nn/simd.h"
 #include "tests/pipelines/pipeline_env.h"
 #include "tools/train/open_check.h"
 
@@ -138,26 +139,35 @@ RunOutput run(const std::string& file, int threads, const std::vector<std::strin
   return out;
 }
 
+// `b` logged the same episodes as `a`, bit for bit, and ended with the same tensors under the
+// given key prefixes (all of them when none is given).
+void expect_same_run(const RunOutput& a, const RunOutput& b, const std::string& what,
+                     const std::vector<std::string>& prefixes = {}) {
+  ASSERT_EQ(a.columns, b.columns) << what;
+  ASSERT_EQ(a.num_rows, b.num_rows) << what;
+  ASSERT_EQ(a.rows.size(), b.rows.size()) << what;
+  EXPECT_EQ(std::memcmp(a.rows.data(), b.rows.data(), a.rows.size() * sizeof(double)), 0)
+      << what << ": the episode logs differ";
+  int tensors = 0;
+  for (const auto& [key, t] : a.state.tensors) {
+    bool wanted = prefixes.empty();
+    for (const std::string& p : prefixes) wanted = wanted || key.rfind(p, 0) == 0;
+    if (!wanted) continue;
+    auto it = b.state.tensors.find(key);
+    ASSERT_NE(it, b.state.tensors.end()) << what << ": " << key;
+    EXPECT_TRUE(t.bitwise_equal(it->second)) << what << ": " << key;
+    ++tensors;
+  }
+  EXPECT_GT(tensors, 0) << what;
+}
+
 void expect_thread_independent(const std::string& file, int64_t expected_rows,
                                const std::vector<std::string>& sets = {}) {
   RunOutput one = run(file, 1, sets);
   RunOutput two = run(file, 2, sets);
   ASSERT_EQ(one.num_rows, expected_rows) << file;
-  ASSERT_EQ(one.columns, two.columns);
-  ASSERT_EQ(one.num_rows, two.num_rows);
-  ASSERT_EQ(one.rows.size(), two.rows.size());
-  EXPECT_EQ(std::memcmp(one.rows.data(), two.rows.data(), one.rows.size() * sizeof(double)), 0)
-      << file << ": episode logs differ between 1 and 2 threads";
   // The trained networks too.
-  int tensors = 0;
-  for (const auto& [key, t] : one.state.tensors) {
-    if (key.rfind("resources.actor.", 0) != 0 && key.rfind("resources.critic.", 0) != 0) continue;
-    auto it = two.state.tensors.find(key);
-    ASSERT_NE(it, two.state.tensors.end()) << key;
-    EXPECT_TRUE(t.bitwise_equal(it->second)) << file << ": " << key;
-    ++tensors;
-  }
-  EXPECT_GT(tensors, 0);
+  expect_same_run(one, two, file + ", 1 and 2 threads", {"resources.actor.", "resources.critic."});
 }
 
 TEST(PpoSmoke, MappoLogsIdenticalEpisodesWithOneAndTwoThreads) {
@@ -166,6 +176,37 @@ TEST(PpoSmoke, MappoLogsIdenticalEpisodesWithOneAndTwoThreads) {
 
 TEST(PpoSmoke, IppoLogsIdenticalEpisodesWithOneAndTwoThreads) {
   expect_thread_independent("ippo_smoke.json", 8 * 4);
+}
+
+// Every SIMD target of the dispatched kernels (forced through the dispatch mask, simd::use)
+// gives the same episode logs and trained networks: the kernels compute the same bits on every
+// target. (Code outside the dispatched kernels is compiled once for the build's -march, so this
+// is one binary's guarantee; docs/performance.md says what differs across builds.)
+// Every SIMD target of the dispatched kernels (forced through the dispatch mask, simd::use)
+// gives the same episode logs and state: the kernels compute the same bits on every target.
+// (Code outside the dispatched kernels is compiled once for the build's -march, so this is one
+// binary's guarantee; docs/performance.md says what differs across builds.)
+void expect_simd_target_independent(const std::string& file, int64_t expected_rows) {
+  const std::vector<std::string> targets = nn::simd::available();
+  ASSERT_GE(targets.size(), 1u);
+  struct BestTargetAfterwards {  // also when an assertion ends the test early
+    ~BestTargetAfterwards() { (void)nn::simd::use("best"); }
+  } restore;
+  ASSERT_TRUE(nn::simd::use(targets[0]).ok());
+  const RunOutput best = run(file, 2);
+  ASSERT_EQ(best.num_rows, expected_rows) << file;
+  for (size_t k = 1; k < targets.size(); ++k) {
+    ASSERT_TRUE(nn::simd::use(targets[k]).ok()) << targets[k];
+    expect_same_run(best, run(file, 2), file + ": " + targets[0] + " and " + targets[k]);
+  }
+}
+
+TEST(PpoSmoke, MappoLogsIdenticalEpisodesOnEverySimdTarget) {
+  expect_simd_target_independent("mappo_smoke.json", 8 * 4);
+}
+
+TEST(PpoSmoke, IppoLogsIdenticalEpisodesOnEverySimdTarget) {
+  expect_simd_target_independent("ippo_smoke.json", 8 * 4);
 }
 
 // The update in 4 fixed env blocks on the executor's threads (update_blocks): the same bits

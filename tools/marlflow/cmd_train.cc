@@ -28,6 +28,7 @@
 
 #include "graph/plugin_loader.h"
 #include "graph/report.h"
+#include "operators/nn/simd.h"
 #include "tools/marlflow/commands.h"
 #include "tools/train/checkpoint.h"
 #include "tools/train/evaluator.h"
@@ -189,6 +190,8 @@ ojson manifest_json(int threads) {
   m["cxx_flags"] = MF_CXX_FLAGS;
   m["build_type"] = MF_BUILD_TYPE;
   m["cpu_model"] = cpu_model();
+  m["simd_target"] = nn::simd::target();  // the kernels' target: same bits on every one
+  m["simd_available"] = nn::simd::available();
   m["hardware_threads"] = static_cast<int64_t>(::sysconf(_SC_NPROCESSORS_ONLN));
   m["threads"] = threads;
   char host[256] = {0};
@@ -928,6 +931,12 @@ void add_train_command(CLI::App& app) {
                   "metrics.csv, no checkpoint, no final files): a simulated kill")
       ->group("");  // hidden
   cmd->callback([args] { run_train(*args); });
+}
+
+std::string version_text() {
+  return std::string("marlflow ") + MF_GIT_REVISION + (MF_GIT_DIRTY != 0 ? " (dirty)" : "") + "\n" +
+         MF_CXX_COMPILER_ID + " " + __VERSION__ + ", " + MF_BUILD_TYPE + ": " + MF_CXX_FLAGS +
+         "\nSIMD kernels: " + nn::simd::describe();
 }
 
 }  // namespace mf::cli

@@ -43,6 +43,9 @@ LoadResult load_pipeline(const PipelineArgs& args);
 // `marlflow bench <x>` with: bench_command(app)->add_subcommand("x", "...").
 CLI::App* bench_command(CLI::App& app);
 
+// `marlflow --version`: revision, compiler and flags, and the SIMD target the kernels chose.
+std::string version_text();
+
 // Thrown from a subcommand callback to exit with a code (caught in main).
 struct Exit {
   int code;

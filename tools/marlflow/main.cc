@@ -3,6 +3,7 @@
 #include <cstring>
 #include <iostream>
 
+#include "operators/nn/simd.h"
 #include "tools/dist/dist.h"
 #include "tools/marlflow/commands.h"
 
@@ -25,6 +26,17 @@ bool runs_on_ranks(int argc, char** argv) {
 int run(int argc, char** argv) {
   CLI::App app{"marlflow: dataflow pipelines for cooperative multi-agent RL"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", [] { return mf::cli::version_text(); });
+  // Before any subcommand runs: the kernels' target is process-wide.
+  app.add_option_function<std::string>(
+         "--simd",
+         [](const std::string& name) {
+           if (mf::Status s = mf::nn::simd::use(name); !s.ok())
+             throw CLI::ValidationError("--simd", s.message());
+         },
+         "run the SIMD kernels on this target instead of the best one (benchmarks; the numbers "
+         "are the same on every target)")
+      ->envname("MF_SIMD");
   mf::cli::add_all_commands(app);
   try {
     app.parse(argc, argv);

@@ -207,9 +207,10 @@ Result<std::string> inline_svg(const Figure& fig) {
   return prefix_ids(text, prefix);
 }
 
-constexpr const char* kManifestFacts[] = {
-    "marlflow_revision", "dirty",     "compiler",         "compiler_version", "cxx_flags",
-    "build_type",        "cpu_model", "hardware_threads", "threads",          "hostname"};
+constexpr const char* kManifestFacts[] = {"marlflow_revision", "dirty",       "compiler",
+                                          "compiler_version",  "cxx_flags",   "build_type",
+                                          "cpu_model",         "simd_target", "hardware_threads",
+                                          "threads",           "hostname"};
 constexpr const char* kSummaryFacts[] = {"env_steps", "train_s", "env_steps_per_s",
                                          "gradient_steps"};
 
