@@ -12,7 +12,11 @@
 //
 // eigen_unary_fixed: applies an Eigen array expression to 64-byte-aligned data only (directly
 // when the output is aligned, else through an aligned stack chunk), so element i always takes
-// the packet path when i < 16 floor(n / 16) and the scalar path otherwise.
+// the packet path when i < P floor(n / P) and the scalar path otherwise, P being the build's
+// packet size (16 floats with AVX-512, 8 with AVX2): fixed for one build, not across builds.
+//
+// exp_fixed: float e^x through the dispatched kernel of vector_math.h, one formula for every
+// element on every target and in every build.
 #pragma once
 
 #include <Eigen/Core>
@@ -20,6 +24,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
+
+#include "operators/nn/vector_math.h"
 
 namespace mf::nn {
 
@@ -74,6 +81,18 @@ inline void eigen_unary_fixed(const T* x, T* y, size_t n, F f) {
     Eigen::Map<A, Eigen::Aligned64> ba(buf, static_cast<Eigen::Index>(m));
     ba = f(Eigen::Map<const A, Eigen::Aligned64>(buf, static_cast<Eigen::Index>(m)));
     std::memcpy(y + i, buf, m * sizeof(T));
+  }
+}
+
+// y[i] = e^x[i] (y may equal x). float: the dispatched kernel of vector_math.h, the same bits on
+// every SIMD target and for every element (Eigen's exp differs between AVX2 and AVX-512 builds,
+// and between its vector and scalar elements); double (gradient checks): Eigen.
+template <class T>
+inline void exp_fixed(const T* x, T* y, size_t n) {
+  if constexpr (std::is_same_v<T, float>) {
+    kernels::exp_f32(x, y, n);
+  } else {
+    eigen_unary_fixed(x, y, n, [](const auto& a) { return a.exp(); });
   }
 }
 

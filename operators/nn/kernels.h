@@ -1,6 +1,6 @@
 // Small fused kernels shared by the tape and the forward-only module paths (internal). The
-// transcendental activations run through eigen_unary_fixed, so their bits do not depend on the
-// address of y (see fixed_order.h).
+// transcendental activations run through exp_fixed and eigen_unary_fixed, so their bits do not
+// depend on the address of y (see fixed_order.h).
 #pragma once
 
 #include <algorithm>
@@ -26,14 +26,22 @@ inline void apply_act(T* y, size_t n, Act act, T alpha) {
     case Act::kTanh:
       eigen_unary_fixed(y, y, n, [](const auto& a) { return a.tanh(); });
       break;
-    case Act::kSigmoid:
-      eigen_unary_fixed(y, y, n, [](const auto& a) { return T(1) / (T(1) + (-a).exp()); });
+    case Act::kSigmoid:  // 1 / (1 + e^-y)
+      for (size_t i = 0; i < n; ++i) y[i] = -y[i];
+      exp_fixed(y, y, n);
+      for (size_t i = 0; i < n; ++i) y[i] = T(1) / (T(1) + y[i]);
       break;
-    case Act::kElu:
-      eigen_unary_fixed(y, y, n, [alpha](const auto& a) {
-        return (a > T(0)).select(a, alpha * (a.exp() - T(1)));
-      });
+    case Act::kElu: {  // y > 0 ? y : alpha (e^y - 1), e^y in chunks of stack scratch
+      constexpr size_t kChunk = 256;
+      T e[kChunk];
+      for (size_t i0 = 0; i0 < n; i0 += kChunk) {
+        const size_t m = std::min(kChunk, n - i0);
+        exp_fixed(y + i0, e, m);
+        for (size_t i = 0; i < m; ++i)
+          y[i0 + i] = y[i0 + i] > T(0) ? y[i0 + i] : alpha * (e[i] - T(1));
+      }
       break;
+    }
   }
 }
 

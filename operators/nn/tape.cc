@@ -140,7 +140,7 @@ void softmax_rows(const T* x, int N, int C, T* p, T* lse) {
     for (int c = 0; c < C; ++c) pr[c] = xr[c] - mx;
     lse[r] = mx;
   }
-  eigen_unary_fixed(p, p, static_cast<size_t>(N) * C, [](const auto& a) { return a.exp(); });
+  exp_fixed(p, p, static_cast<size_t>(N) * C);
   for (int r = 0; r < N; ++r) {
     T* pr = p + static_cast<size_t>(r) * C;
     T sum = 0;
@@ -675,7 +675,7 @@ template <class T>
 Var Tape<T>::exp(Var x) {
   Var v = unary(Op::kExp, x);
   Node& n = node(v);
-  eigen_unary_fixed(node(x).val, n.val, n.size(), [](const auto& a) { return a.exp(); });
+  exp_fixed(node(x).val, n.val, n.size());
   return v;
 }
 

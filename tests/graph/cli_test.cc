@@ -300,6 +300,36 @@ TEST(Cli, ValidateCountsTheMemoryOfResourcesAndOfTheEvaluation) {
 
 // Issue 13 row 3: `train` aborted on a --set value that is not UTF-8 (plain `validate` said ok);
 // it is refused like any bad override, before the run directory is made.
+// The SHA-256 of a file, by coreutils' sha256sum.
+std::string sha256_of(const std::string& path) {
+  FILE* p = popen(("sha256sum '" + path + "'").c_str(), "r");
+  if (p == nullptr) return "";
+  std::array<char, 65> hex{};
+  const size_t n = fread(hex.data(), 1, 64, p);
+  pclose(p);
+  return std::string(hex.data(), n);
+}
+
+// The numbers themselves, pinned: metrics.csv of mappo_smoke and ippo_smoke, seed 1, byte for
+// byte. Every SIMD target of a build computes the same bits (PpoSmoke.*OnEverySimdTarget), and
+// builds for AVX2 and for AVX-512 agree (docs/performance.md), so these hashes hold on every
+// x86-64 machine with FMA; a machine, compiler or change that moves any number fails here. A
+// change that means to move numbers updates the pins and says so.
+TEST(Cli, SmokeTrainingGivesThePinnedBytesOnEveryMachine) {
+  const std::vector<std::pair<std::string, std::string>> pins = {
+      {"mappo_smoke", "311007f607004ad37b227492d1031312c83560f69e247d6c24beccc7a341ea77"},
+      {"ippo_smoke", "11a0ce3f68f5f97e49c0fb5a8c345bcb8ffaa61c7f4b095264b103310d5dd8cb"}};
+  for (const auto& [pipeline, sha] : pins) {
+    const std::string out = ::testing::TempDir() + "mf_cli_pinned_" + pipeline;
+    std::filesystem::remove_all(out);
+    const Out o = run("train " MF_SOURCE_DIR "/pipelines/" + pipeline +
+                      ".json --seed 1 --quiet --no-eval --out " + out);
+    ASSERT_EQ(o.code, 0) << o.text;
+    EXPECT_EQ(sha256_of(out + "/metrics.csv"), sha)
+        << pipeline << ": metrics.csv moved (" << run("--version").text << ")";
+  }
+}
+
 TEST(Cli, TrainRefusesASetValueThatIsNotUtf8BeforeMakingTheRunDirectory) {
   const std::string out = ::testing::TempDir() + "mf_cli_utf8_run";
   std::filesystem::remove_all(out);
