@@ -44,8 +44,12 @@ struct ActionSpace {
 struct EnvShape {
   static constexpr std::string_view kInterfaceId = "mf.env_shape";
 
-  int agents = 0;                      // N
-  int envs = 0;                        // E
+  int agents = 0;  // N
+  int envs = 0;    // E
+  // Data-parallel training: these E envs are envs [first_env, first_env + E) of the job's
+  // job_envs (one process: 0 and E).
+  int first_env = 0;
+  int job_envs = 0;
   int episode_length = 0;              // steps before truncation (max_cycles)
   int obs_width = 0;                   // floats per agent observation row
   std::vector<ObsSegment> obs_layout;  // in offset order, tiling [0, obs_width)

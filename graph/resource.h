@@ -21,6 +21,7 @@
 
 #include "base/state_dict.h"
 #include "base/status.h"
+#include "graph/collective.h"
 #include "graph/contract.h"
 #include "graph/env_shape.h"
 
@@ -47,6 +48,8 @@ struct ResourceContext {
   const nlohmann::json* params = nullptr;  // resolved, defaults filled in
   uint64_t seed = 0;                       // pipeline seed
   int threads = 1;                         // executor threads
+  // The ranks of the data-parallel job this process is one of; null in a single process.
+  Collective* collective = nullptr;
   std::string pipeline_name;
   std::string pipeline_dir;                  // directory of the pipeline file ("" if none)
   const nlohmann::json* pipeline = nullptr;  // the whole resolved pipeline (read only)

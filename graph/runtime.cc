@@ -18,6 +18,7 @@ Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline>
   const Pipeline& p = *pipeline;
   rt->threads_ = options.threads.value_or(p.threads);
   if (rt->threads_ < 1) rt->threads_ = 1;
+  rt->collective_ = options.collective;
   if (options.trace) {
     rt->trace_ = std::make_unique<TraceRecorder>(rt->threads_ + 1);
     rt->trace_->reserve(options.trace_reserve);
@@ -39,6 +40,7 @@ Result<std::unique_ptr<Runtime>> Runtime::create(std::shared_ptr<const Pipeline>
     ctx.params = &rs.params;
     ctx.seed = p.seed;
     ctx.threads = rt->threads_;
+    ctx.collective = options.collective.get();
     ctx.pipeline_name = p.name;
     ctx.pipeline_dir = p.dir;
     ctx.pipeline = &p.canonical;

@@ -13,6 +13,7 @@
 
 #include "base/state_dict.h"
 #include "base/status.h"
+#include "graph/collective.h"
 #include "graph/executor.h"
 #include "graph/pipeline.h"
 #include "graph/plugin_swap.h"
@@ -28,6 +29,9 @@ struct RuntimeOptions {
   ExecutorKind executor = ExecutorKind::kTbb;
   bool trace = false;              // record a Chrome trace
   size_t trace_reserve = 1 << 16;  // events reserved per thread slot
+  // The ranks of a data-parallel job this process is one of (null: a single process); the
+  // runtime keeps it alive and hands it to every resource (ResourceContext::collective).
+  std::shared_ptr<Collective> collective;
 };
 
 class Runtime {
@@ -96,6 +100,7 @@ class Runtime {
   void bind_dependencies(ResourceContext& ctx) const;
   std::shared_ptr<const Pipeline> pipeline_;
   int threads_ = 1;
+  std::shared_ptr<Collective> collective_;  // outlives the resources' channels
   std::vector<std::unique_ptr<Resource>> resources_;
   std::vector<ResourceContext> resource_contexts_;  // what each resource was opened with
   std::vector<std::shared_ptr<const ResourceEntry>> resource_entries_;  // live entries

@@ -266,6 +266,9 @@ Result<env::SpreadConfig> spread_config(const nlohmann::json& params) {
     c.max_cycles = params.at("max_cycles").get<int>();
     c.local_ratio = params.at("local_ratio").get<double>();
     c.continuous = params.at("continuous").get<bool>();
+    // Absent in hand-written parameter objects of older callers: one process.
+    c.first_env = params.value("first_env", 0);
+    c.job_envs = params.value("job_envs", 0);
   } catch (const nlohmann::json::exception& e) {
     return Status::error(std::string("env.simple_spread parameters: ") + e.what());
   }
@@ -288,7 +291,70 @@ Status SimpleSpreadResource::open(const ResourceContext& ctx) {
 const void* SimpleSpreadResource::find_interface(std::string_view id) const {
   if (id == EnvShape::kInterfaceId) return env_ ? &shape_ : nullptr;
   if (id == CounterSource::kInterfaceId) return static_cast<const CounterSource*>(this);
+  if (id == EnvRowsState::kInterfaceId)
+    return env_ ? static_cast<const EnvRowsState*>(this) : nullptr;
   return nullptr;
+}
+
+Result<StateDict> SimpleSpreadResource::merge_ranks(const std::vector<StateDict>& ranks) const {
+  if (ranks.empty()) return Status::error("no rank states to merge");
+  StateDict job = ranks.front();
+  for (size_t r = 1; r < ranks.size(); ++r) {
+    const StateDict& d = ranks[r];
+    if (d.scalars != job.scalars || d.strings != job.strings)
+      return Status::error("rank " + std::to_string(r) + "'s env state differs from rank 0's " +
+                           "beyond its env rows");
+    for (const auto& [k, v] : d.ints) {
+      auto it = job.ints.find(k);
+      if (it == job.ints.end()) return Status::error("rank 0's env state has no '" + k + "'");
+      if (k == "envs" || k == "env_steps")
+        it->second += v;
+      else if (it->second != v)
+        return Status::error("rank " + std::to_string(r) + "'s env '" + k +
+                             "' differs from rank 0's");
+    }
+  }
+  for (auto& [name, t] : job.tensors) {
+    Shape shape = t.shape();
+    std::vector<const Tensor*> parts;
+    for (const StateDict& d : ranks) {
+      auto it = d.tensors.find(name);
+      if (it == d.tensors.end() || it->second.dtype() != t.dtype() || it->second.rank() < 1)
+        return Status::error("env tensor '" + name + "' is missing or differs between ranks");
+      parts.push_back(&it->second);
+    }
+    shape[0] = 0;
+    for (const Tensor* p : parts) shape[0] += p->dim(0);
+    Tensor joined(t.dtype(), shape);
+    size_t at = 0;
+    for (const Tensor* p : parts) {
+      std::memcpy(joined.data<std::byte>() + at, p->data<std::byte>(), p->bytes());
+      at += p->bytes();
+    }
+    t = std::move(joined);
+  }
+  return job;
+}
+
+Result<StateDict> SimpleSpreadResource::rank_part(const StateDict& job) const {
+  const int64_t first = shape_.first_env, envs = shape_.envs;
+  StateDict part = job;
+  for (auto& [name, t] : part.tensors) {
+    if (t.rank() < 1 || t.dim(0) != shape_.job_envs)
+      return Status::error("env tensor '" + name + "' has " +
+                           std::to_string(t.rank() ? t.dim(0) : 0) + " rows, not the job's " +
+                           std::to_string(shape_.job_envs) + " envs");
+    Shape shape = t.shape();
+    shape[0] = envs;
+    Tensor rows(t.dtype(), shape);
+    const size_t row_bytes = t.bytes() / static_cast<size_t>(t.dim(0));
+    std::memcpy(rows.data<std::byte>(),
+                t.data<std::byte>() + static_cast<size_t>(first) * row_bytes, rows.bytes());
+    t = std::move(rows);
+  }
+  part.ints["envs"] = envs;
+  if (auto it = part.ints.find("env_steps"); it != part.ints.end() && first != 0) it->second = 0;
+  return part;
 }
 
 EnvShape simple_spread_shape(const env::SpreadConfig& config) {
@@ -296,6 +362,8 @@ EnvShape simple_spread_shape(const env::SpreadConfig& config) {
   EnvShape s;
   s.agents = n;
   s.envs = config.envs;
+  s.first_env = config.first_env;
+  s.job_envs = config.job_envs == 0 ? config.envs : config.job_envs;
   s.episode_length = config.max_cycles;
   // Offsets as observe_kernel in simple_spread.cc writes them.
   s.obs_layout = {
@@ -419,8 +487,17 @@ Status register_env_operators(Registry& reg) {
     rc.params = params_of(
         int_param("agents", 3, "N: agents (and landmarks) per env").range(1, 64),
         int_param("envs", 1, "E: parallel environments").range(1, 1 << 20),
-        int_param("max_cycles", 25, "steps per episode (truncation)").range(1, 1000000), lr, cont);
-    rc.provides = {std::string(EnvShape::kInterfaceId), std::string(CounterSource::kInterfaceId)};
+        int_param("max_cycles", 25, "steps per episode (truncation)").range(1, 1000000), lr, cont,
+        int_param("first_env", 0,
+                  "the job's index of env 0 (data-parallel training sets it per rank): the "
+                  "random streams of env e are keyed by first_env + e")
+            .range(0, 1 << 20),
+        int_param("job_envs", 0,
+                  "the envs of the whole data-parallel job (0: envs); first_env + envs <= "
+                  "job_envs")
+            .range(0, 1 << 20));
+    rc.provides = {std::string(EnvShape::kInterfaceId), std::string(CounterSource::kInterfaceId),
+                   std::string(EnvRowsState::kInterfaceId)};
     rc.static_env_shape = [](const nlohmann::json& params) -> Result<EnvShape> {
       auto c = spread_config(params);
       if (!c.ok()) return c.status();

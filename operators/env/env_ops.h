@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "graph/collective.h"
 #include "graph/env_shape.h"
 #include "graph/registry.h"
 #include "graph/report.h"
@@ -36,7 +37,7 @@ EnvShape simple_spread_shape(const env::SpreadConfig& config);
 // env_steps x agents, episodes = env_steps / max_cycles (simple_spread only truncates); counted
 // per env row by env.step (no shared counter on the hot path).
 // Provides mf.env_shape (simple_spread_shape of its parameters) and mf.counter_source.
-class SimpleSpreadResource : public Resource, public CounterSource {
+class SimpleSpreadResource : public Resource, public CounterSource, public EnvRowsState {
  public:
   Status open(const ResourceContext& ctx) override;
   Status save_state(StateDict& out) const override;
@@ -51,6 +52,11 @@ class SimpleSpreadResource : public Resource, public CounterSource {
   bool is_open() const { return env_ != nullptr; }
 
   void add_counters(std::map<std::string, int64_t>& out) const override;
+  // Data-parallel checkpoints: every tensor of save_state has one row per env; "envs" and
+  // "env_steps" add up over the ranks (rank_part gives the whole count to the rank of env 0);
+  // the rest is the same on every rank.
+  Result<StateDict> merge_ranks(const std::vector<StateDict>& ranks) const override;
+  Result<StateDict> rank_part(const StateDict& job) const override;
   // Rows [b, e) took one step (called by env.step; shards own disjoint rows).
   void count_steps(int b, int e) {
     for (int r = b; r < e; ++r) ++row_steps_[static_cast<size_t>(r)];

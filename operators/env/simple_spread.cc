@@ -78,6 +78,7 @@ double contact_penetration(double v) {
 SimpleSpread::SimpleSpread(const SpreadConfig& config)
     : n_(config.agents),
       e_(config.envs),
+      first_env_(config.first_env),
       max_cycles_(config.max_cycles),
       local_ratio_(config.local_ratio),
       continuous_(config.continuous) {
@@ -116,6 +117,11 @@ std::string SimpleSpread::validate(const SpreadConfig& c) {
   if (c.agents < 1) return "agents must be >= 1 (got " + std::to_string(c.agents) + ")";
   if (c.envs < 1) return "envs must be >= 1 (got " + std::to_string(c.envs) + ")";
   if (c.max_cycles < 1) return "max_cycles must be >= 1 (got " + std::to_string(c.max_cycles) + ")";
+  const int job = c.job_envs == 0 ? c.envs : c.job_envs;
+  if (c.first_env < 0 || static_cast<int64_t>(c.first_env) + c.envs > job)
+    return "envs [first_env, first_env + envs) = [" + std::to_string(c.first_env) + ", " +
+           std::to_string(static_cast<int64_t>(c.first_env) + c.envs) +
+           ") must lie inside the job's job_envs = " + std::to_string(job);
   if (std::string m = check_local_ratio(c.local_ratio); !m.empty()) return m;
   return "";
 }
@@ -159,15 +165,15 @@ void SimpleSpread::reset_rows(int begin, int end, uint64_t seed, uint64_t episod
   for (int e = begin; e < end; ++e) {
     for (int i = 0; i < n; ++i) {
       const size_t q = static_cast<size_t>(e) * n + i;
-      px_[q] = -1.0 + 2.0 * key.uniform(e, i, 0);
-      py_[q] = -1.0 + 2.0 * key.uniform(e, i, 1);
+      px_[q] = -1.0 + 2.0 * key.uniform(first_env_ + e, i, 0);
+      py_[q] = -1.0 + 2.0 * key.uniform(first_env_ + e, i, 1);
       vx_[q] = 0.0;
       vy_[q] = 0.0;
     }
     for (int k = 0; k < n; ++k) {
       const size_t q = static_cast<size_t>(e) * n + k;
-      lx_[q] = -1.0 + 2.0 * key.uniform(e, n + k, 0);
-      ly_[q] = -1.0 + 2.0 * key.uniform(e, n + k, 1);
+      lx_[q] = -1.0 + 2.0 * key.uniform(first_env_ + e, n + k, 0);
+      ly_[q] = -1.0 + 2.0 * key.uniform(first_env_ + e, n + k, 1);
     }
   }
   clear_outputs(begin, end);

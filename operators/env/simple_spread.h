@@ -22,6 +22,10 @@ struct SpreadConfig {
   int max_cycles = 25;
   double local_ratio = 0.5;
   bool continuous = false;
+  // Env e here is env first_env + e of a data-parallel job of job_envs envs (0: envs), the
+  // index its random streams are keyed by; one process holds envs [0, envs) of envs envs.
+  int first_env = 0;
+  int job_envs = 0;
 };
 
 // Plain checkpoint of everything that determines future behaviour (derived outputs excluded).
@@ -77,8 +81,8 @@ class SimpleSpread {
   static std::string check_local_ratio(double r);
 
   // Counter-based reset: p = -1 + 2u with u = StreamKey::make(seed, stream_id("env.reset"),
-  // episode, 0).uniform(env, entity, axis); entity = agent i, then landmark N + k; axis 0 = x,
-  // 1 = y. Velocities and step counters become 0. Outputs of the reset rows are cleared.
+  // episode, 0).uniform(first_env + env, entity, axis); entity = agent i, then landmark N + k; axis
+  // 0 = x, 1 = y. Velocities and step counters become 0. Outputs of the reset rows are cleared.
   void reset(uint64_t seed, uint64_t episode);
   void reset_rows(int begin, int end, uint64_t seed, uint64_t episode);
   // PettingZoo's reset(seed=s) exactly (SeedSequence + PCG64 + U(-1,1), spec section 8).
@@ -148,6 +152,7 @@ class SimpleSpread {
 
   int n_;
   int e_;
+  int first_env_;
   int max_cycles_;
   double local_ratio_;
   bool continuous_;

@@ -1,6 +1,7 @@
 #include "operators/ppo/actor.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 
@@ -40,7 +41,8 @@ struct PpoActor::Block {
   nn::GradBuffer<float> grads;
   nn::Buffer<float> norm, in, logp, adv;
   nn::Buffer<int32_t> act;
-  double policy_sum = 0.0, entropy_sum = 0.0, kl_sum = 0.0, clipped = 0.0;
+  enum Sum { kPolicy, kEntropy, kKl, kClipped };
+  std::array<double, 4> sums{};  // over the block's rows, by Sum
 };
 
 nn::NetworkBytes PpoActor::bytes_for(const PpoConfig& c, const TaskShape& s) {
@@ -74,6 +76,10 @@ PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t see
 
 PpoActor::~PpoActor() = default;
 
+void PpoActor::set_ranks(int rank, int size, Collective::Channel* channel) {
+  blocks_.set_ranks(rank, size, channel);
+}
+
 nn::CMatMap<float> PpoActor::logits_rows(int begin, int end, const float* input,
                                          nn::Workspace<float>& ws) const {
   const size_t n_in = static_cast<size_t>(end - begin) * in_dim_;
@@ -92,7 +98,8 @@ nn::CMatMap<float> PpoActor::logits_rows(int begin, int end, const float* input,
 }
 
 void PpoActor::act_rows(int begin, int end, const float* input, rng::StreamKey key, bool greedy,
-                        int32_t* actions, float* log_probs, nn::Workspace<float>& ws) const {
+                        int32_t* actions, float* log_probs, nn::Workspace<float>& ws,
+                        int first_env) const {
   if (end <= begin) return;
   nn::CMatMap<float> logits = logits_rows(begin, end, input, ws);
   const int a_n = shape_.actions, n = shape_.agents;
@@ -112,7 +119,8 @@ void PpoActor::act_rows(int begin, int end, const float* input, rng::StreamKey k
         if (l[a] > l[pick]) pick = a;
     } else {
       const int r = begin + k;
-      const double u = key.uniform(static_cast<uint64_t>(r / n), static_cast<uint64_t>(r % n), 0);
+      const double u =
+          key.uniform(static_cast<uint64_t>(first_env + r / n), static_cast<uint64_t>(r % n), 0);
       double cum = 0.0;
       pick = a_n - 1;  // the last action absorbs rounding
       for (int a = 0; a < a_n; ++a) {
@@ -199,7 +207,7 @@ void PpoActor::compute_block(int k) {
   const int64_t minibatch_rows = blocks_.minibatch_rows();
   Block& b = blocks_.block(k);
   b.grads.zero();
-  b.policy_sum = b.entropy_sum = b.kl_sum = b.clipped = 0.0;
+  b.sums.fill(0.0);
   const std::span<const int32_t> idx = blocks_.rows(k);
   const int rows = static_cast<int>(idx.size());
   if (rows == 0) return;
@@ -221,9 +229,9 @@ void PpoActor::compute_block(int k) {
   nn::Var loss = t.sub(t.scale(surrogate, -inv_m),
                        t.scale(entropy, static_cast<float>(config_.entropy_coef) * inv_m));
   t.backward(loss, 1.0f, &b.grads);
-  b.policy_sum = -static_cast<double>(t.scalar(surrogate));
-  b.entropy_sum = t.scalar(entropy);
-  add_kl_and_clipped(t, terms, rows, logp_old, &b.kl_sum, &b.clipped);
+  b.sums[Block::kPolicy] = -static_cast<double>(t.scalar(surrogate));
+  b.sums[Block::kEntropy] = t.scalar(entropy);
+  add_kl_and_clipped(t, terms, rows, logp_old, &b.sums[Block::kKl], &b.sums[Block::kClipped]);
 }
 
 // Sums of the minibatches' statistics; train() averages them.
@@ -239,10 +247,10 @@ ActorStats PpoActor::train_in_blocks(rl::RolloutBuffer& buffer, uint64_t seed, u
       const auto rows = static_cast<int64_t>(idx.size());
       double policy = 0.0, entropy = 0.0, kl = 0.0, clipped = 0.0;
       for (const auto& b : blocks_.blocks()) {  // in block order
-        policy += b->policy_sum;
-        entropy += b->entropy_sum;
-        kl += b->kl_sum;
-        clipped += b->clipped;
+        policy += b->sums[Block::kPolicy];
+        entropy += b->sums[Block::kEntropy];
+        kl += b->sums[Block::kKl];
+        clipped += b->sums[Block::kClipped];
       }
       const double n = static_cast<double>(rows);
       total.policy_loss += policy / n;

@@ -54,12 +54,14 @@ class PpoActor {
   const PpoConfig& config() const { return config_; }
 
   // Acting on agent rows [begin, end) of `input` (full-batch base pointer, row r = e*N + i).
-  // Stochastic: row r samples with u = key.uniform(e, i, 0) (inverse CDF). greedy: argmax.
+  // Stochastic: row r samples with u = key.uniform(first_env + e, i, 0) (inverse CDF; first_env:
+  // the job's index of env 0, data-parallel training). greedy: argmax.
   // log_probs (may be null) receives log pi(a | o). Reads parameters only; uses ws as scratch,
   // so concurrent calls on disjoint rows with distinct workspaces are safe. No allocation once
   // ws has seen the block size.
   void act_rows(int begin, int end, const float* input, rng::StreamKey key, bool greedy,
-                int32_t* actions, float* log_probs, nn::Workspace<float>& ws) const;
+                int32_t* actions, float* log_probs, nn::Workspace<float>& ws,
+                int first_env = 0) const;
   // Logits of rows [begin, end) (for tests and diagnostics); valid until ws is reused.
   nn::CMatMap<float> logits_rows(int begin, int end, const float* input,
                                  nn::Workspace<float>& ws) const;
@@ -85,6 +87,9 @@ class PpoActor {
   const rl::RunningNorm& input_norm() const { return in_norm_; }
 
   void set_lr(double lr) { opt_.set_lr(lr); }
+  // Data-parallel training: rank `rank` of `size` computes its share of the update blocks
+  // (UpdateBlocks::set_ranks; size divides update_blocks).
+  void set_ranks(int rank, int size, Collective::Channel* channel);
   nn::ParamStore<float>& params() { return store_; }
   const nn::ParamStore<float>& params() const { return store_; }
   nn::Adam<float>& optimizer() { return opt_; }

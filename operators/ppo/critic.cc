@@ -1,5 +1,6 @@
 #include "operators/ppo/critic.h"
 
+#include <array>
 #include <cstdio>
 #include <string>
 
@@ -44,7 +45,8 @@ struct PpoCritic::Block {
   nn::Tape<float> tape;
   nn::GradBuffer<float> grads;
   nn::Buffer<float> norm, in, ret, val, targets;
-  double loss_sum = 0.0, clipped = 0.0;
+  enum Sum { kLoss, kClipped };
+  std::array<double, 2> sums{};  // over the block's rows, by Sum
 };
 
 nn::NetworkBytes PpoCritic::bytes_for(const PpoConfig& c, const TaskShape& s) {
@@ -78,6 +80,10 @@ PpoCritic::PpoCritic(const PpoConfig& config, const TaskShape& shape, uint64_t s
 }
 
 PpoCritic::~PpoCritic() = default;
+
+void PpoCritic::set_ranks(int rank, int size, Collective::Channel* channel) {
+  blocks_.set_ranks(rank, size, channel);
+}
 
 void PpoCritic::values_rows(int begin, int end, const float* input, float* values,
                             nn::Workspace<float>& ws) const {
@@ -167,7 +173,7 @@ void PpoCritic::compute_block(int k) {
   const int64_t minibatch_rows = blocks_.minibatch_rows();
   Block& b = blocks_.block(k);
   b.grads.zero();
-  b.loss_sum = b.clipped = 0.0;
+  b.sums.fill(0.0);
   const std::span<const int32_t> idx = blocks_.rows(k);
   const int rows = static_cast<int>(idx.size());
   if (rows == 0) return;
@@ -185,8 +191,8 @@ void PpoCritic::compute_block(int k) {
   nn::Var sum = t.sum(terms.loss);
   const auto scale = static_cast<float>(config_.value_coef / static_cast<double>(minibatch_rows));
   t.backward(t.scale(sum, scale), 1.0f, &b.grads);
-  b.loss_sum = config_.value_coef * static_cast<double>(t.scalar(sum));
-  b.clipped = clipped_rows(t, terms, rows);
+  b.sums[Block::kLoss] = config_.value_coef * static_cast<double>(t.scalar(sum));
+  b.sums[Block::kClipped] = clipped_rows(t, terms, rows);
 }
 
 CriticStats PpoCritic::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t update,
@@ -225,8 +231,8 @@ void PpoCritic::train_in_blocks(rl::RolloutBuffer& buffer, uint64_t seed, uint64
       const auto rows = static_cast<int64_t>(idx.size());
       double loss = 0.0, clipped = 0.0;
       for (const auto& b : blocks_.blocks()) {  // in block order
-        loss += b->loss_sum;
-        clipped += b->clipped;
+        loss += b->sums[Block::kLoss];
+        clipped += b->sums[Block::kClipped];
       }
       const double n = static_cast<double>(rows);
       total.value_loss += loss / n;

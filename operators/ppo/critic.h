@@ -76,6 +76,9 @@ class PpoCritic {
   const rl::RunningNorm& input_norm() const { return in_norm_; }
 
   void set_lr(double lr) { opt_.set_lr(lr); }
+  // Data-parallel training: rank `rank` of `size` computes its share of the update blocks
+  // (UpdateBlocks::set_ranks; size divides update_blocks).
+  void set_ranks(int rank, int size, Collective::Channel* channel);
   nn::ParamStore<float>& params() { return store_; }
   const nn::ParamStore<float>& params() const { return store_; }
   nn::Adam<float>& optimizer() { return opt_; }

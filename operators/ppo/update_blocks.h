@@ -2,18 +2,20 @@
 // rows are split by the env they come from, block k holding the rows of envs
 // [k E/B, (k+1) E/B) in minibatch order; each block's loss (its rows' terms over the whole
 // minibatch's row count) goes into its own gradient buffer, and the buffers are added in block
-// order. The order of every sum is fixed by B alone, so any number of threads (and, later, of
-// processes owning whole blocks) gives the same bits. B = 1 is the one-tape update.
+// order. The order of every sum is fixed by B alone, so any number of threads, and of processes
+// owning whole blocks (set_ranks), gives the same bits. B = 1 is the one-tape update.
 #pragma once
 
 #include <algorithm>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <memory>
 #include <optional>
 #include <span>
 #include <vector>
 
+#include "graph/collective.h"
 #include "operators/nn/params.h"
 #include "operators/rl/rollout_buffer.h"
 
@@ -66,8 +68,9 @@ class EnvBlockSplit {
 };
 
 // The blocks of one network's update (a Block type with a `grads` GradBuffer built from the
-// store), the split of the current minibatch and the rollout it comes from; run_minibatch calls
-// `compute(k)` for every block through the runner, compute reading rollout() and rows(k).
+// store and a std::array<double, K> `sums` of its rows' statistics), the split of the current
+// minibatch and the rollout it comes from; run_minibatch calls `compute(k)` for every block through
+// the runner, compute reading rollout() and rows(k).
 template <class Block>
 class UpdateBlocks {
  public:
@@ -79,6 +82,20 @@ class UpdateBlocks {
       grads_.push_back(&blocks_.back()->grads);
     }
     compute_ = std::move(compute);
+  }
+  // Data-parallel training: this process is rank `rank` of `size` (which divides the blocks). It
+  // computes blocks [rank n / size, (rank + 1) n / size) of every minibatch, and `channel` then
+  // gives every rank every block's gradient and sums, so that every rank adds the same n buffers
+  // in block order.
+  void set_ranks(int rank, int size, Collective::Channel* channel) {
+    const int per = static_cast<int>(blocks_.size()) / size;
+    first_block_ = rank * per;
+    ranks_ = size;
+    channel_ = channel;
+    local_compute_ = [this](int k) { compute_(first_block_ + k); };
+    const size_t bytes = block_bytes() * static_cast<size_t>(per);
+    send_.resize(bytes);
+    received_.resize(bytes * static_cast<size_t>(size));
   }
   // The gradient buffers' bytes (what the memory estimate adds for the blocks).
   int64_t grad_bytes() const {
@@ -96,7 +113,13 @@ class UpdateBlocks {
     split_->split(idx);
     rollout_ = &buffer;
     minibatch_rows_ = static_cast<int64_t>(idx.size());
-    run(static_cast<int>(blocks_.size()), compute_);
+    if (ranks_ == 1) {
+      run(static_cast<int>(blocks_.size()), compute_);
+      return;
+    }
+    const int per = static_cast<int>(blocks_.size()) / ranks_;
+    run(per, local_compute_);
+    exchange(per);
   }
   Block& block(int k) { return *blocks_[static_cast<size_t>(k)]; }
   const std::vector<std::unique_ptr<Block>>& blocks() const { return blocks_; }  // block order
@@ -112,6 +135,32 @@ class UpdateBlocks {
   std::function<void(int)> compute_;
   rl::RolloutBuffer* rollout_ = nullptr;
   int64_t minibatch_rows_ = 0;
+
+  // One block's gradient floats, then its sums.
+  size_t block_bytes() const {
+    return blocks_.front()->grads.size() * sizeof(float) + sizeof(blocks_.front()->sums);
+  }
+  // This rank's `per` blocks out, every rank's in (its own come back unchanged).
+  void exchange(int per) {
+    const size_t bb = block_bytes(), g = blocks_.front()->grads.size() * sizeof(float);
+    for (int j = 0; j < per; ++j) {
+      Block& b = *blocks_[static_cast<size_t>(first_block_ + j)];
+      std::byte* out = send_.data() + static_cast<size_t>(j) * bb;
+      std::memcpy(out, b.grads.data(), g);
+      std::memcpy(out + g, b.sums.data(), sizeof(b.sums));
+    }
+    channel_->allgather(send_.data(), send_.size(), received_.data());
+    for (size_t k = 0; k < blocks_.size(); ++k) {
+      Block& b = *blocks_[k];
+      const std::byte* in = received_.data() + k * bb;
+      std::memcpy(b.grads.data(), in, g);
+      std::memcpy(b.sums.data(), in + g, sizeof(b.sums));
+    }
+  }
+  int ranks_ = 1, first_block_ = 0;
+  Collective::Channel* channel_ = nullptr;
+  std::function<void(int)> local_compute_;
+  std::vector<std::byte> send_, received_;
 };
 
 }  // namespace mf::ppo

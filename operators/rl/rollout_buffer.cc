@@ -66,6 +66,62 @@ RolloutBuffer::RolloutBuffer(const RolloutConfig& c)
   dn_last_.assign(rows_, 0.0f);
 }
 
+// Widths are floats (ints, flags) per agent row or env row of one step.
+template <class Self, class F>
+void RolloutBuffer::for_each_input(Self& b, F&& f) {
+  const RolloutConfig& c = b.config_;
+  f(b.obs_, c.obs_dim, true);
+  f(b.state_, c.state_dim, false);
+  f(b.critic_, c.critic_dim, true);
+  f(b.actor_h_, c.actor_hidden_dim, true);
+  f(b.critic_h_, c.critic_hidden_dim, true);
+  f(b.actions_, 1, true);
+  f(b.log_probs_, 1, true);
+  f(b.values_, 1, true);
+  f(b.rewards_, 1, true);
+  f(b.trunc_values_, 1, true);
+  f(b.terminated_, 1, false);
+  f(b.truncated_, 1, false);
+}
+
+size_t RolloutBuffer::packed_bytes(int steps, int envs) const {
+  size_t bytes = 0;
+  const size_t e = static_cast<size_t>(envs), n = static_cast<size_t>(config_.agents);
+  for_each_input(*this, [&](const auto& v, int width, bool per_agent) {
+    bytes += static_cast<size_t>(steps) * (per_agent ? e * n : e) * static_cast<size_t>(width) *
+             sizeof(v[0]);
+  });
+  return bytes + e * n * sizeof(float);  // last_values
+}
+
+void RolloutBuffer::pack(std::byte* out) const {
+  const size_t T = static_cast<size_t>(count_);
+  const size_t e = static_cast<size_t>(config_.envs);
+  // Steps 0 .. T-1 of a field are contiguous, as are the rows of one step.
+  for_each_input(*this, [&](const auto& v, int width, bool per_agent) {
+    const size_t n = T * (per_agent ? rows_ : e) * static_cast<size_t>(width) * sizeof(v[0]);
+    if (n > 0) std::memcpy(out, v.data(), n);
+    out += n;
+  });
+  std::memcpy(out, last_values_.data(), rows_ * sizeof(float));
+}
+
+void RolloutBuffer::unpack_block(const std::byte* in, int first_env, int envs, int steps) {
+  const size_t N = static_cast<size_t>(config_.agents);
+  const size_t src_e = static_cast<size_t>(envs), dst_e = static_cast<size_t>(config_.envs);
+  const size_t e0 = static_cast<size_t>(first_env);
+  for_each_input(*this, [&](auto& v, int width, bool per_agent) {
+    const size_t w = static_cast<size_t>(width) * (per_agent ? N : 1);
+    const size_t src = src_e * w * sizeof(v[0]);
+    for (int t = 0; t < steps && src > 0; ++t) {
+      std::memcpy(v.data() + static_cast<size_t>(t) * dst_e * w + e0 * w, in, src);
+      in += src;
+    }
+  });
+  std::memcpy(last_values_.data() + e0 * N, in, src_e * N * sizeof(float));
+  count_ = steps;
+}
+
 int64_t RolloutBuffer::bytes_for(const RolloutConfig& c) {
   // As the constructor, in 4-byte words (floats and int32) and bytes (the two flag arrays):
   // per step and row the five wide inputs and nine scalars, per step and env the state and the

@@ -10,6 +10,7 @@
 // is used); compute_advantages() denormalises them with the given RunningNorm.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -124,6 +125,15 @@ class RolloutBuffer {
   // Advantage normalisation over all stored samples (or per agent).
   void normalize_advantages(bool per_agent = false, float epsilon = 1e-8f);
 
+  // Data-parallel training (every rank holds a buffer of its own envs, the learners one of the
+  // job's envs): pack() writes the stored steps' inputs (everything but advantages and returns)
+  // in packed_bytes() bytes; unpack_block() copies such bytes, packed by a buffer of `envs` envs
+  // with the same steps and widths, into envs [first_env, first_env + envs) of this one and
+  // marks `steps` steps stored.
+  size_t packed_bytes(int steps, int envs) const;
+  void pack(std::byte* out) const;
+  void unpack_block(const std::byte* in, int first_env, int envs, int steps);
+
   // Gathers agent samples s in [0, samples()), s = t*E*N + e*N + i, into mb (the env state row of
   // each sample goes to mb.state). idx.size() must not exceed the minibatch's max rows.
   void gather(std::span<const int32_t> idx, RolloutMinibatch& mb) const;
@@ -140,6 +150,9 @@ class RolloutBuffer {
   static const float* at(const std::vector<float>& v, int t, size_t stride) {
     return stride == 0 ? nullptr : v.data() + static_cast<size_t>(t) * stride;
   }
+  // f(vector, width, per_agent_row) for each field pack() writes, in its order.
+  template <class Self, class F>
+  static void for_each_input(Self& b, F&& f);
   const float* values_in_return_scale(const RunningNorm* value_norm, const float** trunc,
                                       const float** last);
 

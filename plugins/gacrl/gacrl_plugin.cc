@@ -691,7 +691,7 @@ class UpdateActorOp : public Operator {
   }
   Status process(ProcessContext& ctx) override {
     MF_RETURN_IF_ERROR(ro_->check_filled(ctx.node_id()));
-    rl::RolloutBuffer& b = ro_->buffer();
+    rl::RolloutBuffer& b = ro_->job_buffer();
     gacrl::ActorLearner& a = actor_->learner();
     const TickInfo& t = ctx.tick();
     a.set_lr(actor_->lr_at(t.episode));
@@ -733,7 +733,7 @@ class UpdateCriticOp : public Operator {
   }
   Status process(ProcessContext& ctx) override {
     MF_RETURN_IF_ERROR(ro_->check_filled(ctx.node_id()));
-    rl::RolloutBuffer& b = ro_->buffer();
+    rl::RolloutBuffer& b = ro_->job_buffer();
     gacrl::CriticLearner& c = critic_->learner();
     const TickInfo& t = ctx.tick();
     c.set_lr(critic_->lr_at(t.episode));

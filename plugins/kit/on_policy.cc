@@ -55,6 +55,31 @@ Status RolloutResource::open(const ResourceContext& ctx) {
   gamma_ = static_cast<float>(ctx.param_double("gamma"));
   lambda_ = static_cast<float>(ctx.param_double("gae_lambda"));
   normalize_ = ctx.param_bool("normalize_advantages");
+  job_envs_ = shape.value().job_envs;
+  if (ctx.collective == nullptr || ctx.collective->size() == 1) return Status();
+  // Rank r holds envs [r E, (r+1) E) of the job's R E.
+  ranks_ = ctx.collective->size();
+  if (job_envs_ != envs_ * ranks_ || shape.value().first_env != ctx.collective->rank() * envs_)
+    return Status::error(
+        name_ + ": rank " + std::to_string(ctx.collective->rank()) + " of " +
+        std::to_string(ranks_) + " holds envs [" + std::to_string(shape.value().first_env) + ", " +
+        std::to_string(shape.value().first_env + envs_) + ") of " + std::to_string(job_envs_) +
+        "; data-parallel training needs every rank's envs, in rank order, "
+        "in blocks of one size");
+  channel_ = ctx.collective->open_channel();
+  return Status();
+}
+
+Status RolloutResource::gather_job() {
+  if (!job_) return Status();
+  const int T = buffer_->steps_stored();
+  const size_t bytes = buffer_->packed_bytes(T, envs_);
+  send_.resize(bytes);
+  received_.resize(bytes * static_cast<size_t>(ranks_));
+  buffer_->pack(send_.data());
+  channel_->allgather(send_.data(), bytes, received_.data());
+  for (int r = 0; r < ranks_; ++r)
+    job_->unpack_block(received_.data() + static_cast<size_t>(r) * bytes, r * envs_, envs_, T);
   return Status();
 }
 
@@ -70,6 +95,11 @@ Status RolloutResource::configure(int actor_dim, int critic_dim) {
   c.critic_dim = critic_dim;
   if (std::string e = c.check(); !e.empty()) return Status::error(name_ + ": " + e);
   buffer_ = std::make_unique<rl::RolloutBuffer>(c);
+  if (ranks_ > 1) {
+    c.envs = job_envs_;
+    if (std::string e = c.check(); !e.empty()) return Status::error(name_ + ": " + e);
+    job_ = std::make_unique<rl::RolloutBuffer>(c);
+  }
   return Status();
 }
 
@@ -139,8 +169,10 @@ Status compute_advantages(const std::string& who, RolloutResource& rollout,
       last[r0 + i] = tr[e] ? 0.0f : next_values[r0 + i];
     }
   }
-  b.compute_advantages(rollout.gamma(), rollout.lambda(), value_norm_of(critic));
-  if (rollout.normalize()) b.normalize_advantages();
+  MF_RETURN_IF_ERROR(rollout.gather_job());
+  rl::RolloutBuffer& job = rollout.job_buffer();
+  job.compute_advantages(rollout.gamma(), rollout.lambda(), value_norm_of(critic));
+  if (rollout.normalize()) job.normalize_advantages();
   return Status();
 }
 
@@ -164,7 +196,7 @@ class AdvantagesOp : public Operator {
   }
   Status process(ProcessContext& ctx) override {
     MF_RETURN_IF_ERROR(compute_advantages(ctx.node_id(), *ro_, ctx.in(kNextValues).f32(), critic_));
-    ctx.out(kReady).i32()[0] = ro_->buffer().steps_stored();
+    ctx.out(kReady).i32()[0] = ro_->job_buffer().steps_stored();
     return Status();
   }
 

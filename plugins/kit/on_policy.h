@@ -1,12 +1,13 @@
 // On-policy pieces any actor-critic plugin reuses: a rollout resource of one episode sized by
-// its env dependency, the ports of a store operator, and an advantages operator (bootstrap + GAE + normalisation). Neither
-// knows the critic's type: the advantages node reaches the value normaliser through
-// ValueNormSource, an interface any critic resource can provide (or not: raw values).
+// its env dependency, the ports of a store operator, and an advantages operator (bootstrap + GAE +
+// normalisation). Neither knows the critic's type: the advantages node reaches the value normaliser
+// through ValueNormSource, an interface any critic resource can provide (or not: raw values).
 #pragma once
 
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "graph/contract_builder.h"
 #include "graph/operator.h"
@@ -37,7 +38,13 @@ class RolloutResource : public Resource {
   // Allocates the buffer for these input widths (once; again only if they change).
   Status configure(int actor_dim, int critic_dim);
   bool configured() const { return buffer_ != nullptr; }
+  // The rollout of this process's envs (what store operators write).
   rl::RolloutBuffer& buffer() { return *buffer_; }
+  // The rollout the learners read: every env of the job. In one process that is buffer(); in a
+  // data-parallel job (ResourceContext::collective) gather_job() fills it from every rank's
+  // buffer(), in the job's env order, so that every rank updates on the same rows.
+  rl::RolloutBuffer& job_buffer() { return job_ ? *job_ : *buffer_; }
+  Status gather_job();
   int envs() const { return envs_; }
   int agents() const { return agents_; }
   const std::string& name() const { return name_; }
@@ -62,6 +69,11 @@ class RolloutResource : public Resource {
   float gamma_ = 0.99f, lambda_ = 0.95f;
   bool normalize_ = true;
   std::unique_ptr<rl::RolloutBuffer> buffer_;
+  // Data-parallel only: the job's rollout, the channel it is gathered over, its staging bytes.
+  std::unique_ptr<rl::RolloutBuffer> job_;
+  std::unique_ptr<Collective::Channel> channel_;
+  int ranks_ = 1, job_envs_ = 0;
+  std::vector<std::byte> send_, received_;
 };
 
 // The ports of an on-policy store operator (PPO's, GACRL's): derive the operator from it and

@@ -55,10 +55,14 @@ Result<ppo::PpoConfig> base_config(const ResourceContext& ctx, const EnvShape& e
   c.epochs = static_cast<int>(ctx.param_int("epochs"));
   c.minibatches = static_cast<int>(ctx.param_int("minibatches"));
   c.update_blocks = static_cast<int>(ctx.param_int("update_blocks"));
-  if (env.envs % c.update_blocks != 0)
+  if (env.job_envs % c.update_blocks != 0)
     return Status::error("parameter 'update_blocks' (" + std::to_string(c.update_blocks) +
-                         ") must divide the env's envs (" + std::to_string(env.envs) +
+                         ") must divide the env's envs (" + std::to_string(env.job_envs) +
                          "): each block is a fixed set of whole envs");
+  if (const int ranks = ctx.collective ? ctx.collective->size() : 1; c.update_blocks % ranks != 0)
+    return Status::error("parameter 'update_blocks' (" + std::to_string(c.update_blocks) +
+                         ") must be a multiple of the job's " + std::to_string(ranks) +
+                         " ranks: each rank computes whole blocks");
   c.max_grad_norm = ctx.param_double("max_grad_norm");
   c.feature_norm = ctx.param_bool("feature_norm");
   c.normalize_inputs = ctx.param_bool("normalize_inputs");
@@ -104,6 +108,15 @@ std::string shape_text(const ppo::NetConfig& n) {
   return "hidden " + std::to_string(n.hidden) + " x " + std::to_string(n.layers) + " layers";
 }
 
+// Data-parallel training: the network computes its rank's share of the update blocks and
+// exchanges them over its own channel (the actor's and the critic's updates run at once).
+template <class Net>
+void join_ranks(const ResourceContext& ctx, Net& net, std::unique_ptr<Collective::Channel>& ch) {
+  if (ctx.collective == nullptr || ctx.collective->size() == 1) return;
+  ch = ctx.collective->open_channel();
+  net.set_ranks(ctx.collective->rank(), ctx.collective->size(), ch.get());
+}
+
 class ActorResource : public kit::NetworkOf<ppo::PpoActor> {
  public:
   explicit ActorResource(ppo::CriticKind kind) : kind_(kind) {}
@@ -121,11 +134,13 @@ class ActorResource : public kit::NetworkOf<ppo::PpoActor> {
     auto c = actor_config(ctx, env(), kind_);
     if (!c.ok()) return c.status();
     make_net(c.value(), task_of(env()), init_seed());
+    join_ranks(ctx, net(), channel_);
     return Status();
   }
 
  private:
   ppo::CriticKind kind_;
+  std::unique_ptr<Collective::Channel> channel_;
 };
 
 class CriticResource : public kit::NetworkOf<ppo::PpoCritic>, public kit::ValueNormSource {
@@ -150,11 +165,13 @@ class CriticResource : public kit::NetworkOf<ppo::PpoCritic>, public kit::ValueN
     // An IPPO -> MAPPO swap loads the other kind's critic, whose input differs: rebuilt.
     set_variant("critic_kind", kind_name(kind_), "critic");
     make_net(c.value(), task_of(env()), init_seed());
+    join_ranks(ctx, net(), channel_);
     return Status();
   }
 
  private:
   ppo::CriticKind kind_;
+  std::unique_ptr<Collective::Channel> channel_;
 };
 
 // ---- operators ------------------------------------------------------------------------------
@@ -189,7 +206,7 @@ class ActOp : public Operator {
         rng::StreamKey::make(t.seed, rng::stream_id("ppo.act"), static_cast<uint64_t>(t.episode),
                              static_cast<uint64_t>(t.step));
     a.act_rows(b->begin, b->end, rows_.input(), key, greedy_, ctx.out(kActions).i32(),
-               ctx.out(kLogProbs).f32(), *b->ws);
+               ctx.out(kLogProbs).f32(), *b->ws, res_->env().first_env);
     return Status();
   }
 
@@ -279,7 +296,7 @@ class UpdateOp : public Operator {
   }
   Status process(ProcessContext& ctx) override {
     MF_RETURN_IF_ERROR(ro_->check_filled(ctx.node_id()));
-    rl::RolloutBuffer& b = ro_->buffer();
+    rl::RolloutBuffer& b = ro_->job_buffer();
     auto& n = net_->net();
     const int64_t rows = static_cast<int64_t>(b.config().rows());
     for (int t = 0; t < b.steps_stored(); ++t) n.observe_inputs(Res::inputs(b, t), rows);

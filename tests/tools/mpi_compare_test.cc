@@ -184,9 +184,7 @@ TEST_F(MpiCompare, ARankThatStopsAnsweringIsNamedAndEndsTheJob) {
 }
 
 TEST_F(MpiCompare, OtherCommandsRefuseToRunAsSeveralRanks) {
-  CliOutcome r = mf::testing::run_marlflow(
-      {"train", pipeline("mappo_smoke.json"), "--out", (tmp_ / "run").string()}, scratch(),
-      mpirun(2));
+  CliOutcome r = mf::testing::run_marlflow({"eval", (tmp_ / "run").string()}, scratch(), mpirun(2));
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("error: this command runs as one process, not as 2 MPI ranks"),
             std::string::npos)

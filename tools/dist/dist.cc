@@ -7,6 +7,7 @@
 #include <cstring>
 #include <iostream>
 #include <list>
+#include <thread>
 
 #if MF_HAVE_MPI
 #include <mpi.h>
@@ -21,6 +22,7 @@ World g_world;
 
 #if MF_HAVE_MPI
 bool g_mpi = false;       // MPI_Init was called
+int g_thread_level = 0;   // what MPI_Init_thread provided
 bool g_released = false;  // release_peers: every peer knows the job is over
 
 struct Pending {
@@ -74,8 +76,11 @@ Status init(int* argc, char*** argv) {
                        "libopenmpi-dev when it was configured): build it with MPI, or run it "
                        "without mpirun");
 #else
+  // MULTIPLE for data-parallel training (collective() refuses less); compare and sweep call MPI
+  // from one thread and work with any level.
   int provided = 0;
-  MPI_Init_thread(argc, argv, MPI_THREAD_FUNNELED, &provided);
+  MPI_Init_thread(argc, argv, MPI_THREAD_MULTIPLE, &provided);
+  g_thread_level = provided;
   g_mpi = true;
   MPI_Comm_rank(MPI_COMM_WORLD, &g_world.rank);
   MPI_Comm_size(MPI_COMM_WORLD, &g_world.size);
@@ -170,6 +175,85 @@ std::optional<Message> receive() {
   return m;
 #else
   return std::nullopt;
+#endif
+}
+
+#if MF_HAVE_MPI
+namespace {
+
+class MpiChannel : public Collective::Channel {
+ public:
+  MpiChannel(MPI_Comm comm, int index, std::chrono::milliseconds timeout)
+      : comm_(comm), index_(index), timeout_(timeout) {}
+  ~MpiChannel() override {
+    if (g_mpi) MPI_Comm_free(&comm_);
+  }
+  void allgather(const void* in, size_t bytes, void* out) override {
+    if (bytes > static_cast<size_t>(INT32_MAX))
+      abort_job("error: a data-parallel exchange of " + std::to_string(bytes) +
+                    " bytes is above MPI's 2^31 - 1 per rank",
+                1);
+    MPI_Request request = MPI_REQUEST_NULL;
+    const int n = static_cast<int>(bytes);
+    MPI_Iallgather(in, n, MPI_BYTE, out, n, MPI_BYTE, comm_, &request);
+    // Poll, so that a peer that never joins ends the job instead of hanging it; spin for the
+    // first millisecond (an exchange between live ranks is that fast), then sleep between polls.
+    const auto start = std::chrono::steady_clock::now();
+    for (int done = 0;;) {
+      MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+      if (done) return;
+      const auto waited = std::chrono::steady_clock::now() - start;
+      if (waited > timeout_) {
+        const World& w = world();
+        abort_job("error: rank " + std::to_string(w.rank) + " of " + std::to_string(w.size) + " (" +
+                      w.places[static_cast<size_t>(w.rank)] + ") waited " +
+                      seconds_text(std::chrono::duration_cast<std::chrono::milliseconds>(waited)) +
+                      " s for the other ranks in exchange " + std::to_string(index_) +
+                      " of the data-parallel training (the limit is " + seconds_text(timeout_) +
+                      " s, --rank-timeout): a rank has stopped, hung or lost its connection",
+                  1);
+      }
+      if (waited > std::chrono::milliseconds(1))
+        std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
+  }
+
+ private:
+  MPI_Comm comm_;
+  int index_;
+  std::chrono::milliseconds timeout_;
+};
+
+class MpiCollective : public Collective {
+ public:
+  explicit MpiCollective(std::chrono::milliseconds timeout) : timeout_(timeout) {}
+  int rank() const override { return world().rank; }
+  int size() const override { return world().size; }
+  std::unique_ptr<Channel> open_channel() override {
+    MPI_Comm comm;
+    MPI_Comm_dup(MPI_COMM_WORLD, &comm);
+    return std::make_unique<MpiChannel>(comm, opened_++, timeout_);
+  }
+
+ private:
+  std::chrono::milliseconds timeout_;
+  int opened_ = 0;
+};
+
+}  // namespace
+#endif
+
+Result<std::shared_ptr<Collective>> collective(std::chrono::milliseconds timeout) {
+#if MF_HAVE_MPI
+  if (!g_mpi || g_world.size == 1) return std::shared_ptr<Collective>();
+  if (g_thread_level < MPI_THREAD_MULTIPLE)
+    return Status::error(
+        "this MPI library gives no MPI_THREAD_MULTIPLE, which data-parallel training needs "
+        "(the actor's and the critic's updates exchange their blocks at the same time)");
+  return std::shared_ptr<Collective>(std::make_shared<MpiCollective>(timeout));
+#else
+  (void)timeout;
+  return std::shared_ptr<Collective>();
 #endif
 }
 

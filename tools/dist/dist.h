@@ -9,11 +9,13 @@
 #pragma once
 
 #include <chrono>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "base/status.h"
+#include "graph/collective.h"
 
 namespace mf::dist {
 
@@ -55,6 +57,13 @@ void send(int to, int tag, std::string text);
 // The next message that has arrived from any rank, or nothing. Messages from one rank arrive in
 // the order it sent them.
 std::optional<Message> receive();
+
+// The ranks of this job as a Collective, for data-parallel training (null without MPI, or with
+// one rank). Its channels are duplicates of the world communicator; an allgather that has not
+// completed after `timeout` (a rank died, hung or lost its connection) ends the job, naming the
+// rank that waited. Needs MPI_THREAD_MULTIPLE (init asks for it): the actor's and the critic's
+// channels are used at once from the executor's threads; an error when MPI does not give it.
+Result<std::shared_ptr<Collective>> collective(std::chrono::milliseconds timeout);
 
 // The environment for a child process of this rank, without the launcher's variables (OMPI_*,
 // PMIX_*), so that the child runs as a plain process and never as a rank of this job.

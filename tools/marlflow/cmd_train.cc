@@ -29,8 +29,10 @@
 #include "graph/plugin_loader.h"
 #include "graph/report.h"
 #include "operators/nn/simd.h"
+#include "tools/dist/dist.h"
 #include "tools/marlflow/commands.h"
 #include "tools/train/checkpoint.h"
+#include "tools/train/data_parallel.h"
 #include "tools/train/evaluator.h"
 #include "tools/train/run_dir.h"
 #include "tools/train/train_session.h"
@@ -110,6 +112,7 @@ struct TrainArgs {
   bool quiet = false;
   bool no_eval = false;
   bool force = false;
+  double rank_timeout_s = 60;  // data-parallel training: the longest wait for a peer rank
 };
 
 struct Swap {
@@ -194,6 +197,7 @@ ojson manifest_json(int threads) {
   m["simd_available"] = nn::simd::available();
   m["hardware_threads"] = static_cast<int64_t>(::sysconf(_SC_NPROCESSORS_ONLN));
   m["threads"] = threads;
+  m["ranks"] = dist::world().size;  // data-parallel training: the processes of the job
   char host[256] = {0};
   if (::gethostname(host, sizeof host - 1) != 0) host[0] = '\0';
   m["hostname"] = std::string(host);
@@ -265,8 +269,10 @@ ojson tail_means(const std::string& csv_path, int64_t* rows_used) {
 
 class Progress {
  public:
-  Progress(bool quiet, const TrainSession& s)
+  // `ranks`: the processes of a data-parallel job, each stepping as many envs as this one.
+  Progress(bool quiet, const TrainSession& s, int ranks = 1)
       : quiet_(quiet),
+        ranks_(ranks),
         tty_(::isatty(2) != 0),
         start_episode_(s.next_episode()),
         start_secs_(s.train_seconds()) {}
@@ -279,9 +285,9 @@ class Progress {
         now - last_print_ < (tty_ ? std::chrono::milliseconds(100) : std::chrono::seconds(5)))
       return;
     last_print_ = now;
-    const train::Counters c = s.counters();
+    const int64_t env_steps = s.counters().env_steps * ranks_;
     const double secs = s.train_seconds();
-    const double sps = secs > 0 ? static_cast<double>(c.env_steps) / secs : 0.0;
+    const double sps = secs > 0 ? static_cast<double>(env_steps) / secs : 0.0;
     const int64_t k = s.next_episode(), total = s.total_episodes();
     const double here = static_cast<double>(k - start_episode_);
     const double eta =
@@ -303,7 +309,7 @@ class Progress {
                   "episode %lld/%lld  env steps %lld  %.0f steps/s  ETA %.0f s  raw_return %.3f  "
                   "landmarks_covered %.3f",
                   static_cast<long long>(k), static_cast<long long>(total),
-                  static_cast<long long>(c.env_steps), sps, eta, ret, cov);
+                  static_cast<long long>(env_steps), sps, eta, ret, cov);
     if (tty_)
       std::fprintf(stderr, "\r%s\033[K%s", line, last ? "\n" : "");
     else
@@ -322,7 +328,9 @@ class Progress {
       if (r.columns()[i] == name) return static_cast<int>(i);
     return -1;
   }
-  bool quiet_, tty_;
+  bool quiet_;
+  int64_t ranks_;
+  bool tty_;
   bool printed_ = false;
   int64_t start_episode_;
   double start_secs_;
@@ -364,7 +372,31 @@ struct RunStart {
   std::vector<Swap> swaps;
   std::optional<int> threads;
   std::shared_ptr<const Pipeline> pipeline;
+  // Data-parallel training: this rank's pipeline (its block of the envs) and the job's ranks.
+  std::shared_ptr<const Pipeline> rank_pipeline;
+  std::shared_ptr<Collective> collective;
 };
+
+// Data-parallel training (mpirun -np R marlflow train): this rank's pipeline (`file` with `sets`
+// and its block of the envs) and the job's collective. Refusals come before anything is written.
+void join_ranks(const TrainArgs& args, RunStart& rs, const std::string& file,
+                std::vector<std::string> sets) {
+  const dist::World& w = dist::world();
+  if (w.size == 1) return;
+  if (!rs.swaps.empty())
+    fail("--swap-at: data-parallel training (" + std::to_string(w.size) +
+         " MPI ranks) does not hot-swap plugins; train as one process");
+  auto shard = train::rank_sets(*rs.pipeline, w.rank, w.size);
+  if (!shard.ok()) fail(shard.status().message());
+  sets.insert(sets.end(), shard.value().begin(), shard.value().end());
+  LoadResult r = load_with(file, rs.pipeline->seed, sets);
+  if (!r.ok()) fail("the pipeline of rank " + std::to_string(w.rank) + " (its envs) does not load");
+  rs.rank_pipeline = r.pipeline;
+  auto c = dist::collective(
+      std::chrono::milliseconds(static_cast<int64_t>(args.rank_timeout_s * 1000.0)));
+  if (!c.ok()) fail(c.status().message());
+  rs.collective = c.value();
+}
 
 // --resume RUN_DIR: the recorded pipeline, seed, --set and --swap-at, checked against run.json.
 RunStart reopen_run(const TrainArgs& args) {
@@ -394,6 +426,7 @@ RunStart reopen_run(const TrainArgs& args) {
     rs.threads = run["threads"].get<int>();
   for (const auto& s : run.value("swap_at", ojson::array()))
     rs.swaps.push_back(Swap{s.at("episode").get<int64_t>(), s.at("plugin").get<std::string>()});
+  join_ranks(args, rs, pipeline_file, sets);
   return rs;
 }
 
@@ -408,7 +441,17 @@ RunStart start_run(const TrainArgs& args) {
   LoadResult r = load_with(args.pipeline->file, args.pipeline->seed, args.pipeline->sets);
   if (!r.ok()) throw Exit{1};
   rs.pipeline = r.pipeline;
+  join_ranks(args, rs, args.pipeline->file, args.pipeline->sets);
   return rs;
+}
+
+// Checkpoints every K schedule episodes: --checkpoint-every, else as recorded in run.json on a
+// resume, else episodes / 10.
+int64_t checkpoint_every(const TrainArgs& args, const RunStart& rs) {
+  int64_t every =
+      args.resume.empty() ? args.checkpoint_every : rs.run.value("checkpoint_every", int64_t{0});
+  if (!args.resume.empty() && args.checkpoint_every > 0) every = args.checkpoint_every;
+  return every <= 0 ? std::max<int64_t>(1, rs.pipeline->schedule.episodes / 10) : every;
 }
 
 // Swap planning, before anything is written: each swap's episode range and plugin (loaded), then
@@ -600,24 +643,33 @@ class TrainRun {
     const Pipeline& pipeline = *rs.pipeline;
     train::SessionOptions so;
     so.threads = rs.threads;
-    auto made = TrainSession::create(rs.pipeline, so);
+    so.collective = rs.collective;
+    auto made = TrainSession::create(rs.rank_pipeline ? rs.rank_pipeline : rs.pipeline, so);
     if (!made.ok()) fail(made.status().message());
     session_ = std::move(made.value());
+    if (rs.collective) exchange_.emplace(rs.collective, *session_);
     check(dir_.write_json(RunFile::kManifest, manifest_json(session_->runtime().threads())));
-    log_ = find_reporter(session_->runtime());
-    if (log_ == nullptr) fail("pipeline '" + pipeline.name + "' has no episode log resource");
+    local_log_ = find_reporter(session_->runtime());
+    if (local_log_ == nullptr) fail("pipeline '" + pipeline.name + "' has no episode log resource");
+    log_ = exchange_ ? &job_log_ : local_log_;
     update_log_.emplace(*session_);
     current_ = pipeline.plugins.size() == 1 ? pipeline.plugins.front() : "";
-    int64_t every = rs.run.value("checkpoint_every", int64_t{0});
-    if (!args.resume.empty() && args.checkpoint_every > 0) every = args.checkpoint_every;
-    every_ = every <= 0 ? std::max<int64_t>(1, pipeline.schedule.episodes / 10) : every;
+    every_ = checkpoint_every(args, rs);
   }
 
   // Resume: the newest usable checkpoint (falling back past a missing, corrupt or non-finite
   // one, or one metrics.csv or losses.csv is shorter than), the swaps before it, its state,
   // metrics.csv and losses.csv cut to its lengths. Orphan temp files of a killed write go first.
-  // Returns the byte counts to continue from (0: write from the start).
+  // Returns the byte counts to continue from (0: write from the start). In a data-parallel job
+  // the other ranks then load the same checkpoint (train_other_rank).
   ResumePoint resume_from_checkpoint() {
+    const ResumePoint at = resume_here();
+    if (exchange_) exchange_->allgather(resumed_from_);
+    return at;
+  }
+
+ private:
+  ResumePoint resume_here() {
     for (const std::string& f : dir_.remove_orphan_temp_files())
       std::cerr << "removed " << f << " (the temp file of a write that was killed)\n";
     const std::string csv_path = dir_.file(RunFile::kMetrics);
@@ -681,7 +733,13 @@ class TrainRun {
     while (next_swap_ < rs_.swaps.size() && rs_.swaps[next_swap_].episode < at)
       apply_swap(rs_.swaps[next_swap_++], false);
     StateDict extra;
+    if (exchange_) {  // the job's state: this rank's envs of it
+      auto part = exchange_->rank_state(*session_, state);
+      check(part.status(), "checkpoint '" + chosen + "'");
+      state = std::move(part).value();
+    }
     check(session_->load_state(state, &extra), "checkpoint '" + chosen + "'");
+    resumed_from_ = chosen;
     wall_before_ = extra.scalars.count("wall_seconds") ? extra.scalars.at("wall_seconds") : 0.0;
     // Only rows written after the chosen checkpoint are cut, never rows it covers.
     fs::resize_file(csv_path, static_cast<uintmax_t>(at_bytes.metrics_bytes));
@@ -701,11 +759,12 @@ class TrainRun {
     return at_bytes;
   }
 
+ public:
   // The episodes left: swaps at their episodes, metrics.csv and losses.csv rows, progress,
   // checkpoints.
   void train(const ResumePoint& from) {
     MetricsCsv csv(dir_.file(RunFile::kMetrics), from.metrics_bytes);
-    if (csv.bytes() == 0) csv.write(csv_header(*log_));
+    if (csv.bytes() == 0) csv.write(csv_header(*local_log_));  // the job log's columns too
     std::optional<LossesCsv> losses;
     if (!update_log_->empty())
       losses.emplace(dir_.file(RunFile::kLosses), from.losses_bytes, *update_log_);
@@ -717,8 +776,9 @@ class TrainRun {
       checkpoint(csv.bytes(), losses ? std::optional<int64_t>(losses->bytes()) : std::nullopt);
     };
     log_->clear();
+    local_log_->clear();
     TrainSession& session = *session_;
-    Progress progress(args_.quiet, session);
+    Progress progress(args_.quiet, session, exchange_ ? exchange_->ranks() : 1);
     while (!session.done()) {
       if (next_swap_ < rs_.swaps.size() &&
           rs_.swaps[next_swap_].episode == session.next_episode()) {
@@ -734,6 +794,11 @@ class TrainRun {
                                  ? "\nthe last good checkpoint, " + latest.value() + ", is kept"
                                  : "\nno checkpoint was written yet"));
       }
+      bool stop = StopSignals::pending() != 0;
+      if (exchange_) {  // every rank's rows of the episode; a signal at any rank stops all
+        stop = exchange_->merge_logs(*local_log_, stop, job_log_);
+        local_log_->clear();
+      }
       csv.write_rows(*log_);
       if (losses) losses->write_row(session, session.next_episode() - 1);
       progress.update(session, log_, session.done());
@@ -742,11 +807,12 @@ class TrainRun {
         close();
         progress.interrupt();
         std::cerr << "halted after episode " << args_.halt_after << " (--halt-after-episode)\n";
+        dist::release_peers();  // every rank halts here
         throw Exit{kHaltExitCode};
       }
       const bool due = session.next_episode() % every_ == 0 || session.done();
       if (due) checkpoint_now();
-      if (StopSignals::pending() != 0) {
+      if (stop) {
         if (!due) checkpoint_now();
         close();
         progress.interrupt();
@@ -761,13 +827,15 @@ class TrainRun {
   void write_summary(const std::string& hash) {
     const Pipeline& pipeline = *rs_.pipeline;
     TrainSession& session = *session_;
-    const train::Counters c = session.counters();
+    const train::Counters c =
+        exchange_ ? exchange_->job_counters(session.counters()) : session.counters();
     ojson summary;
     summary["pipeline"] = pipeline.name;
     summary["pipeline_hash"] = hash;
     if (!rs_.swaps.empty()) summary["final_plugin"] = current_;
     summary["seed"] = pipeline.seed;
     summary["threads"] = session.runtime().threads();
+    summary["ranks"] = exchange_ ? exchange_->ranks() : 1;
     summary["schedule_episodes"] = session.next_episode();
     summary["episodes"] = c.episodes;
     summary["env_steps"] = c.env_steps;
@@ -796,8 +864,9 @@ class TrainRun {
       for (const auto& l : lines.value()) std::cerr << "  " << l.text() << "\n";
     }
     current_ = s.plugin;
-    update_log_->rebind(*session_);             // losses.csv keeps its columns
-    log_ = find_reporter(session_->runtime());  // the log is not a plugin's, but look again
+    update_log_->rebind(*session_);  // losses.csv keeps its columns
+    // The log is not a plugin's, but look again (no swaps in data-parallel training).
+    log_ = local_log_ = find_reporter(session_->runtime());
     if (log_ == nullptr) fail("the episode log is gone after the swap to " + s.plugin);
     // Written at the first swap, so `marlflow eval` on a later checkpoint of an unfinished run
     // finds what ran.
@@ -805,7 +874,9 @@ class TrainRun {
   }
 
   [[noreturn]] void stop_interrupted() {
-    const int sig = StopSignals::pending();
+    // In a data-parallel job the signal may have reached another rank only.
+    const int sig = StopSignals::pending() != 0 ? StopSignals::pending() : SIGTERM;
+    dist::release_peers();  // every rank stops after this episode
     std::cerr << "interrupted by " << (sig == SIGINT ? "SIGINT" : "SIGTERM")
               << " after schedule episode " << session_->next_episode() << "/"
               << session_->total_episodes() << ": checkpoint "
@@ -834,7 +905,13 @@ class TrainRun {
     if (losses_bytes) extra.ints["losses_csv_bytes"] = *losses_bytes;
     extra.scalars["wall_seconds"] = wall_seconds();
     const std::string path = dir_.checkpoint_path(session_->next_episode());
-    check(session_->save_checkpoint(path, &extra));
+    if (exchange_) {  // the job's state, with every rank's envs
+      auto job = exchange_->job_state(*session_, &extra);
+      check(job.status(), "checkpoint " + path);
+      check(train::write_checkpoint(path, job.value()));
+    } else {
+      check(session_->save_checkpoint(path, &extra));
+    }
     check(dir_.commit_checkpoint(path));
   }
 
@@ -874,19 +951,85 @@ class TrainRun {
   std::shared_ptr<const Pipeline> final_;
   std::chrono::steady_clock::time_point wall0_;
   std::unique_ptr<TrainSession> session_;
-  EpisodeReporter* log_ = nullptr;
-  std::optional<UpdateLog> update_log_;  // losses.csv's columns
+  std::optional<train::RankExchange> exchange_;  // data-parallel training only
+  train::JobLog job_log_;                        // there: the job's rows of the episode
+  EpisodeReporter* local_log_ = nullptr;         // the session's episode log
+  EpisodeReporter* log_ = nullptr;               // the rows written: job_log_ or local_log_
+  std::string resumed_from_;                     // the checkpoint a resume loaded ("" none)
+  std::optional<UpdateLog> update_log_;          // losses.csv's columns
   std::string current_;  // the plugin running now ("" unless the pipeline lists exactly one)
   size_t next_swap_ = 0;
   int64_t every_ = 1;
   double wall_before_ = 0;  // wall seconds of earlier processes of this run
 };
 
+// A rank other than 0 of a data-parallel job: its envs' episodes, in step with rank 0's TrainRun
+// (the same exchanges at the same points: resume, every episode's log, the checkpoints, the
+// counters); rank 0 writes every file and evaluates.
+void train_other_rank(const TrainArgs& args, RunStart& rs) {
+  const int rank = dist::world().rank;
+  auto failed = [&](const Status& st) {
+    if (!st.ok()) fail("rank " + std::to_string(rank) + ": " + st.message());
+  };
+  train::SessionOptions so;
+  so.threads = rs.threads;
+  so.collective = rs.collective;
+  auto made = TrainSession::create(rs.rank_pipeline, so);
+  failed(made.status());
+  TrainSession& session = *made.value();
+  train::RankExchange exchange(rs.collective, session);
+  EpisodeReporter* log = find_reporter(session.runtime());
+  if (log == nullptr) fail("pipeline '" + rs.pipeline->name + "' has no episode log resource");
+  if (!args.resume.empty()) {
+    const std::string chosen = exchange.allgather("").front();  // rank 0's choice
+    if (!chosen.empty()) {
+      auto job = train::read_checkpoint(chosen);
+      failed(job.status());
+      auto part = exchange.rank_state(session, job.value());
+      failed(part.status());
+      failed(session.load_state(part.value()));
+    }
+  }
+  const int64_t every = checkpoint_every(args, rs);
+  train::JobLog job_log;
+  log->clear();
+  while (!session.done()) {
+    failed(session.run_episode());
+    const bool stop = exchange.merge_logs(*log, StopSignals::pending() != 0, job_log);
+    log->clear();
+    if (args.halt_after >= 0 && session.next_episode() == args.halt_after) {
+      dist::release_peers();
+      throw Exit{kHaltExitCode};
+    }
+    const bool due = session.next_episode() % every == 0 || session.done();
+    if (due) failed(exchange.job_state(session, nullptr).status());
+    if (stop) {
+      if (!due) failed(exchange.job_state(session, nullptr).status());
+      dist::release_peers();
+      const int sig = StopSignals::pending() != 0 ? StopSignals::pending() : SIGTERM;
+      throw Exit{128 + sig};
+    }
+  }
+  exchange.job_counters(session.counters());
+}
+
 void run_train(const TrainArgs& args) {
   const auto wall0 = std::chrono::steady_clock::now();
   registry();
   const bool resuming = !args.resume.empty();
   RunStart rs = resuming ? reopen_run(args) : start_run(args);
+  const dist::World& world = dist::world();
+  if (world.rank != 0) {
+    StopSignals signals;
+    train_other_rank(args, rs);
+    return;
+  }
+  if (world.size > 1 && !args.quiet) {
+    std::cerr << "data-parallel training over " << world.size
+              << " MPI ranks, each stepping its block of the envs:\n";
+    for (int r = 0; r < world.size; ++r)
+      std::cerr << "  rank " << r << ": " << world.places[static_cast<size_t>(r)] << "\n";
+  }
   std::shared_ptr<const Pipeline> final_pipeline =
       plan_swaps(rs.pipeline, rs.swaps, PluginLoader::global());
   const std::string hash = train::pipeline_hash(rs.pipeline->canonical);
@@ -926,6 +1069,10 @@ void add_train_command(CLI::App& app) {
                   "state that fits; repeatable");
   cmd->add_flag("--quiet", args->quiet, "no progress line");
   cmd->add_flag("--no-eval", args->no_eval, "skip the final evaluation");
+  cmd->add_option("--rank-timeout", args->rank_timeout_s,
+                  "data-parallel training (mpirun -np R marlflow train): end the job when a rank "
+                  "waits longer than this many seconds for the others (one died or hung)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--halt-after-episode", args->halt_after,
                   "for tests: exit with code 75 once K schedule episodes are done (their rows in "
                   "metrics.csv, no checkpoint, no final files): a simulated kill")

@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 #include <cstring>
 #include <iostream>
+#include <vector>
 
 #include "operators/nn/simd.h"
 #include "tools/dist/dist.h"
@@ -13,14 +14,19 @@ void add_all_commands(CLI::App& app);  // generated from cmd_*.cc
 
 namespace {
 
-// The commands that spread their work over the ranks of an MPI job. Every other command is one
-// process's work: R ranks would each do all of it, into the same files.
+// The commands that spread their work over the ranks of an MPI job: compare and sweep (their
+// runs), train (its envs, data-parallel), bench exchange. Every other command is one process's
+// work: R ranks would each do all of it, into the same files.
 bool runs_on_ranks(int argc, char** argv) {
-  for (int i = 1; i < argc; ++i) {
-    if (argv[i][0] == '-') continue;
-    return std::strcmp(argv[i], "compare") == 0 || std::strcmp(argv[i], "sweep") == 0;
-  }
-  return false;
+  std::vector<const char*> words;  // the command and its subcommand
+  for (int i = 1; i < argc && words.size() < 2; ++i)
+    if (argv[i][0] != '-') words.push_back(argv[i]);
+  auto is = [&](size_t k, const char* name) {
+    return words.size() > k && std::strcmp(words[k], name) == 0;
+  };
+  // bench exchange measures the exchange between ranks.
+  return is(0, "compare") || is(0, "sweep") || is(0, "train") ||
+         (is(0, "bench") && is(1, "exchange"));
 }
 
 int run(int argc, char** argv) {
@@ -62,8 +68,9 @@ int main(int argc, char** argv) {
   if (world.size > 1 && !runs_on_ranks(argc, argv)) {
     if (world.rank == 0)
       std::cerr << "error: this command runs as one process, not as " << world.size
-                << " MPI ranks: only `marlflow compare` and `marlflow sweep` spread their runs "
-                   "over the ranks of an mpirun job (docs/cli.md)\n";
+                << " MPI ranks: only `marlflow compare` and `marlflow sweep` (their runs) and "
+                   "`marlflow train` (its envs) spread over the ranks of an mpirun job "
+                   "(docs/cli.md)\n";
     mf::dist::release_peers();  // every rank refuses alike: none waits on another
     mf::dist::finish(1);
     return 1;

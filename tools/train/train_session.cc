@@ -15,6 +15,7 @@ Result<std::unique_ptr<TrainSession>> TrainSession::create(std::shared_ptr<const
   RuntimeOptions ro;
   ro.threads = options.threads;
   ro.executor = options.executor;
+  ro.collective = options.collective;
   auto rt = Runtime::create(pipeline, ro);
   if (!rt.ok()) return rt.status();
   std::unique_ptr<TrainSession> s(new TrainSession());

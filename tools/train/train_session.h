@@ -38,6 +38,9 @@ struct SessionOptions {
   // episodes), in the f32 state of every resource its nodes write (the parameters). The error
   // names the graph, node and port or resource and tensor, the tick and the element. Read only.
   bool check_finite = true;
+  // The ranks of the data-parallel job this session is one of (null: a single process); see
+  // RuntimeOptions::collective.
+  std::shared_ptr<Collective> collective;
 };
 
 class TrainSession {
