@@ -122,6 +122,28 @@ void RolloutBuffer::unpack_block(const std::byte* in, int first_env, int envs, i
   count_ = steps;
 }
 
+size_t RolloutBuffer::packed_result_bytes() const {
+  return 2 * static_cast<size_t>(count_) * rows_ * sizeof(float);
+}
+
+void RolloutBuffer::pack_results(std::byte* out) const {
+  const size_t n = static_cast<size_t>(count_) * rows_ * sizeof(float);
+  std::memcpy(out, advantages_.data(), n);
+  std::memcpy(out + n, returns_.data(), n);
+}
+
+void RolloutBuffer::unpack_results_block(const std::byte* in, int first_env, int envs, int steps) {
+  const size_t N = static_cast<size_t>(config_.agents);
+  const size_t src = static_cast<size_t>(envs) * N, dst = rows_;
+  const size_t at = static_cast<size_t>(first_env) * N;
+  for (std::vector<float>* v : {&advantages_, &returns_})
+    for (int t = 0; t < steps; ++t) {
+      std::memcpy(v->data() + static_cast<size_t>(t) * dst + at, in, src * sizeof(float));
+      in += src * sizeof(float);
+    }
+  count_ = steps;
+}
+
 int64_t RolloutBuffer::bytes_for(const RolloutConfig& c) {
   // As the constructor, in 4-byte words (floats and int32) and bytes (the two flag arrays):
   // per step and row the five wide inputs and nine scalars, per step and env the state and the

@@ -126,13 +126,17 @@ class RolloutBuffer {
   void normalize_advantages(bool per_agent = false, float epsilon = 1e-8f);
 
   // Data-parallel training (every rank holds a buffer of its own envs, the learners one of the
-  // job's envs): pack() writes the stored steps' inputs (everything but advantages and returns)
-  // in packed_bytes() bytes; unpack_block() copies such bytes, packed by a buffer of `envs` envs
-  // with the same steps and widths, into envs [first_env, first_env + envs) of this one and
-  // marks `steps` steps stored.
+  // job's envs, where the rank's own rows and every rank's results are needed): pack() writes the
+  // stored steps' inputs (everything but advantages and returns) in packed_bytes() bytes;
+  // unpack_block() copies such bytes, packed by a buffer of `envs` envs with the same steps and
+  // widths, into envs [first_env, first_env + envs) of this one and marks `steps` steps stored.
   size_t packed_bytes(int steps, int envs) const;
   void pack(std::byte* out) const;
   void unpack_block(const std::byte* in, int first_env, int envs, int steps);
+  // The same for the stored steps' advantages and returns (after compute_advantages).
+  size_t packed_result_bytes() const;
+  void pack_results(std::byte* out) const;
+  void unpack_results_block(const std::byte* in, int first_env, int envs, int steps);
 
   // Gathers agent samples s in [0, samples()), s = t*E*N + e*N + i, into mb (the env state row of
   // each sample goes to mb.state). idx.size() must not exceed the minibatch's max rows.

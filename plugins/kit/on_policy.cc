@@ -66,21 +66,25 @@ Status RolloutResource::open(const ResourceContext& ctx) {
         std::to_string(shape.value().first_env + envs_) + ") of " + std::to_string(job_envs_) +
         "; data-parallel training needs every rank's envs, in rank order, "
         "in blocks of one size");
+  first_env_ = shape.value().first_env;
   channel_ = ctx.collective->open_channel();
   return Status();
 }
 
-Status RolloutResource::gather_job() {
-  if (!job_) return Status();
+void RolloutResource::gather_job() {
+  if (!job_) return;
   const int T = buffer_->steps_stored();
-  const size_t bytes = buffer_->packed_bytes(T, envs_);
-  send_.resize(bytes);
+  rows_.resize(buffer_->packed_bytes(T, envs_));
+  buffer_->pack(rows_.data());
+  job_->unpack_block(rows_.data(), first_env_, envs_, T);
+  const size_t bytes = buffer_->packed_result_bytes();
+  results_.resize(bytes);
   received_.resize(bytes * static_cast<size_t>(ranks_));
-  buffer_->pack(send_.data());
-  channel_->allgather(send_.data(), bytes, received_.data());
+  buffer_->pack_results(results_.data());
+  channel_->allgather(results_.data(), bytes, received_.data());
   for (int r = 0; r < ranks_; ++r)
-    job_->unpack_block(received_.data() + static_cast<size_t>(r) * bytes, r * envs_, envs_, T);
-  return Status();
+    job_->unpack_results_block(received_.data() + static_cast<size_t>(r) * bytes, r * envs_, envs_,
+                               T);
 }
 
 Status RolloutResource::configure(int actor_dim, int critic_dim) {
@@ -169,10 +173,10 @@ Status compute_advantages(const std::string& who, RolloutResource& rollout,
       last[r0 + i] = tr[e] ? 0.0f : next_values[r0 + i];
     }
   }
-  MF_RETURN_IF_ERROR(rollout.gather_job());
-  rl::RolloutBuffer& job = rollout.job_buffer();
-  job.compute_advantages(rollout.gamma(), rollout.lambda(), value_norm_of(critic));
-  if (rollout.normalize()) job.normalize_advantages();
+  // GAE is per env row: this rank's envs here give the bits of the job's.
+  b.compute_advantages(rollout.gamma(), rollout.lambda(), value_norm_of(critic));
+  rollout.gather_job();
+  if (rollout.normalize()) rollout.job_buffer().normalize_advantages();
   return Status();
 }
 

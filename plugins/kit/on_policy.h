@@ -40,11 +40,13 @@ class RolloutResource : public Resource {
   bool configured() const { return buffer_ != nullptr; }
   // The rollout of this process's envs (what store operators write).
   rl::RolloutBuffer& buffer() { return *buffer_; }
-  // The rollout the learners read: every env of the job. In one process that is buffer(); in a
-  // data-parallel job (ResourceContext::collective) gather_job() fills it from every rank's
-  // buffer(), in the job's env order, so that every rank updates on the same rows.
+  // The rollout the learners read: every env of the job. In one process that is buffer(). In a
+  // data-parallel job (ResourceContext::collective) gather_job(), after the advantages of
+  // buffer(), puts this rank's rows in their place and every rank's advantages and returns in
+  // theirs: the normalisations see the job's, and the update blocks this rank computes read
+  // only its own envs' rows.
   rl::RolloutBuffer& job_buffer() { return job_ ? *job_ : *buffer_; }
-  Status gather_job();
+  void gather_job();
   int envs() const { return envs_; }
   int agents() const { return agents_; }
   const std::string& name() const { return name_; }
@@ -72,8 +74,8 @@ class RolloutResource : public Resource {
   // Data-parallel only: the job's rollout, the channel it is gathered over, its staging bytes.
   std::unique_ptr<rl::RolloutBuffer> job_;
   std::unique_ptr<Collective::Channel> channel_;
-  int ranks_ = 1, job_envs_ = 0;
-  std::vector<std::byte> send_, received_;
+  int ranks_ = 1, first_env_ = 0, job_envs_ = 0;
+  std::vector<std::byte> rows_, results_, received_;
 };
 
 // The ports of an on-policy store operator (PPO's, GACRL's): derive the operator from it and

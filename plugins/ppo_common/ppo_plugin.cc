@@ -59,13 +59,18 @@ Result<ppo::PpoConfig> base_config(const ResourceContext& ctx, const EnvShape& e
     return Status::error("parameter 'update_blocks' (" + std::to_string(c.update_blocks) +
                          ") must divide the env's envs (" + std::to_string(env.job_envs) +
                          "): each block is a fixed set of whole envs");
-  if (const int ranks = ctx.collective ? ctx.collective->size() : 1; c.update_blocks % ranks != 0)
+  const int ranks = ctx.collective ? ctx.collective->size() : 1;
+  if (c.update_blocks % ranks != 0)
     return Status::error("parameter 'update_blocks' (" + std::to_string(c.update_blocks) +
                          ") must be a multiple of the job's " + std::to_string(ranks) +
                          " ranks: each rank computes whole blocks");
   c.max_grad_norm = ctx.param_double("max_grad_norm");
   c.feature_norm = ctx.param_bool("feature_norm");
   c.normalize_inputs = ctx.param_bool("normalize_inputs");
+  if (ranks > 1 && c.normalize_inputs)
+    return Status::error(
+        "parameter 'normalize_inputs' is not supported in data-parallel "
+        "training: its running statistics would need every rank's inputs");
   return c;
 }
 

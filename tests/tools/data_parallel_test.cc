@@ -170,6 +170,16 @@ TEST(DataParallel, UpdateBlocksThatAreNotAMultipleOfTheRanksAreRefusedNamingTheP
       << t.error;
 }
 
+TEST(DataParallel, InputNormalisationIsRefusedNamingTheParameter) {
+  const auto collectives = testing::thread_ranks(2);
+  std::vector<std::string> sets = with_blocks(rank_sets(0, 2, 8), 2);
+  sets.push_back("resources.actor.params.normalize_inputs=true");
+  const Trained t = train("mappo_smoke.json", sets, 1, collectives[0]);
+  EXPECT_NE(t.error.find("parameter 'normalize_inputs' is not supported in data-parallel"),
+            std::string::npos)
+      << t.error;
+}
+
 TEST(DataParallel, EnvsOutOfRankOrderAreRefusedNamingTheRollout) {
   const auto collectives = testing::thread_ranks(2);
   // Rank 0 holding the job's second half.
