@@ -38,9 +38,16 @@ ResourceContract RolloutResource::contract(std::string type_key) {
     c.agents = s.agents;
     c.obs_dim = s.obs_width + s.agents;
     c.critic_dim = s.state_width + s.agents;
-    return {{rl::RolloutBuffer::bytes_for(c), "rollout (T = " + std::to_string(c.steps) +
-                                                  ", E = " + std::to_string(c.envs) +
-                                                  ", N = " + std::to_string(c.agents) + ")"}};
+    std::vector<MemoryPart> parts = {
+        {rl::RolloutBuffer::bytes_for(c), "rollout (T = " + std::to_string(c.steps) +
+                                              ", E = " + std::to_string(c.envs) +
+                                              ", N = " + std::to_string(c.agents) + ")"}};
+    if (s.job_envs > s.envs) {  // a rank of a data-parallel job: the job's rollout too
+      c.envs = s.job_envs;
+      parts.push_back({rl::RolloutBuffer::bytes_for(c),
+                       "the job's rollout (E = " + std::to_string(c.envs) + ")"});
+    }
+    return parts;
   };
   return rc;
 }

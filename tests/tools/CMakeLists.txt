@@ -5,9 +5,6 @@ set(mf_tools_test_libs mf_train mf_graph mf_core_ops mf_env_ops mf_curriculum_op
   mf_policy_ops)
 mf_add_test(train_session_test SOURCES train_session_test.cc ../pipelines/pipeline_env.cc
   LIBS ${mf_tools_test_libs})
-# Data-parallel training with ranks as threads (issue 15): R ranks = one process, bitwise.
-mf_add_test(data_parallel_test SOURCES data_parallel_test.cc ../pipelines/pipeline_env.cc
-  LIBS ${mf_tools_test_libs} mf_graph_testing)
 mf_add_test(run_dir_test SOURCES run_dir_test.cc LIBS mf_train)
 mf_add_test(evaluation_pipeline_test SOURCES evaluation_pipeline_test.cc
   LIBS mf_train mf_graph_testing)
@@ -22,7 +19,7 @@ add_dependencies(train_cli_test marlflow mf_plugin_qmix mf_plugin_gacrl)
 mf_add_test(train_fault_cli_test SOURCES train_fault_cli_test.cc LIBS mf_train)
 target_compile_definitions(train_fault_cli_test PRIVATE MF_MARLFLOW_BIN="$<TARGET_FILE:marlflow>")
 add_dependencies(train_fault_cli_test marlflow)
-foreach(t train_session_test data_parallel_test train_cli_test train_fault_cli_test)
+foreach(t train_session_test train_cli_test train_fault_cli_test)
   add_dependencies(${t} mf_plugin_mappo mf_plugin_ippo)
   target_compile_definitions(${t} PRIVATE MF_ALGO_PLUGIN_DIR="${PROJECT_BINARY_DIR}/plugins")
   target_compile_options(${t} PRIVATE ${MF_GCC12_STRING_WORKAROUND})

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "tests/tools/cli_process.h"
+#include "tests/tools/mpi_job.h"
 
 namespace {
 
@@ -23,15 +24,8 @@ using mf::testing::CliOutcome;
 using mf::testing::read_file;
 using nlohmann::json;
 
-std::string pipeline(const std::string& name) {
-  return std::string(MF_SOURCE_DIR) + "/pipelines/" + name;
-}
-
-std::vector<std::string> mpirun(int ranks) {
-  std::vector<std::string> l = {MF_MPIEXEC, "-np", std::to_string(ranks), "--oversubscribe"};
-  if (::geteuid() == 0) l.push_back("--allow-run-as-root");  // CI runs as root
-  return l;
-}
+using mf::testing::mpirun;
+using mf::testing::pipeline;
 
 class MpiCompare : public ::testing::Test {
  protected:

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "tests/tools/cli_process.h"
+#include "tests/tools/mpi_job.h"
 #include "tools/train/checkpoint.h"
 
 namespace {
@@ -24,15 +25,8 @@ namespace fs = std::filesystem;
 using mf::testing::CliOutcome;
 using mf::testing::read_file;
 
-std::string pipeline(const std::string& name) {
-  return std::string(MF_SOURCE_DIR) + "/pipelines/" + name;
-}
-
-std::vector<std::string> mpirun(int ranks) {
-  std::vector<std::string> l = {MF_MPIEXEC, "-np", std::to_string(ranks), "--oversubscribe"};
-  if (::geteuid() == 0) l.push_back("--allow-run-as-root");  // CI runs as root
-  return l;
-}
+using mf::testing::mpirun;
+using mf::testing::pipeline;
 
 class MpiTrain : public ::testing::Test {
  protected:
@@ -162,7 +156,7 @@ TEST_F(MpiTrain, AKilledRankEndsTheJobNamedAndTheRunResumesToTheSameBytes) {
   const pid_t job = mf::testing::spawn_marlflow(
       train_args("mappo_smoke.json", "killed", 2, kEpisodes, {}), s, mpirun(2));
   // Rank 0 names rank 1's pid first thing.
-  const std::regex line("  rank 1: [^\n]*, pid ([0-9]+)");
+  const std::regex line("  rank 1: [^\n]*, pid ([0-9]+)\n");  // the whole line: every digit
   pid_t rank1 = -1;
   for (int i = 0; i < 6000 && rank1 < 0; ++i) {
     std::smatch m;
