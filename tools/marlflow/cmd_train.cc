@@ -820,7 +820,9 @@ class TrainRun {
       }
     }
     // A signal during the last episode: its checkpoint is written, the final evaluation is not.
-    if (StopSignals::pending() != 0) stop_interrupted();
+    // (In a data-parallel job the loop has acted on it already, with every rank; a later one
+    // stops the evaluation, after the ranks' last exchange.)
+    if (!exchange_ && StopSignals::pending() != 0) stop_interrupted();
   }
 
   // summary.json (and eval.csv through the final evaluation).
