@@ -165,8 +165,15 @@ TEST_F(MpiTrain, AKilledRankEndsTheJobNamedAndTheRunResumesToTheSameBytes) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_GT(rank1, 0) << read_file(s.string() + ".err");
-  // Into the training: a few checkpoints written.
-  for (int i = 0; i < 6000 && !fs::exists(tmp_ / "killed/checkpoints/episode-000003.ckpt"); ++i)
+  // Into the training: LATEST past episode 3 (polling for one checkpoint file could miss it:
+  // only the newest two are kept).
+  const std::regex latest_episode("episode-([0-9]+)\\.ckpt");
+  auto past_episode_3 = [&] {
+    std::smatch m;
+    const std::string latest = read_file(tmp_ / "killed/checkpoints/LATEST");
+    return std::regex_search(latest, m, latest_episode) && std::stol(m[1].str()) >= 3;
+  };
+  for (int i = 0; i < 6000 && !past_episode_3(); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_EQ(::kill(rank1, SIGKILL), 0);
   CliOutcome killed = mf::testing::wait_marlflow(job, s);
