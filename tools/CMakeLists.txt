@@ -46,29 +46,23 @@ foreach(f ${mf_cmd_cmake})
 endforeach()
 install(TARGETS marlflow RUNTIME DESTINATION bin)
 
-# Build facts for `marlflow train`'s manifest.json, taken at configure time.
+# Build facts for `marlflow train`'s manifest.json. The git revision is taken at every build
+# (tools/git_revision.cmake writes build/.../git_revision.h only when it changes); the
+# compiler and flags are fixed at configure time.
 find_package(Git QUIET)
-set(mf_git_revision "unknown")
-set(mf_git_dirty 0)
-if(GIT_FOUND)
-  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-    OUTPUT_VARIABLE mf_git_out RESULT_VARIABLE mf_git_rc OUTPUT_STRIP_TRAILING_WHITESPACE
-    ERROR_QUIET)
-  if(mf_git_rc EQUAL 0)
-    set(mf_git_revision "${mf_git_out}")
-    execute_process(COMMAND ${GIT_EXECUTABLE} status --porcelain --untracked-files=no
-      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE mf_git_status ERROR_QUIET)
-    if(NOT "${mf_git_status}" STREQUAL "")
-      set(mf_git_dirty 1)
-    endif()
-  endif()
-endif()
+set(mf_git_header "${CMAKE_CURRENT_BINARY_DIR}/generated/git_revision.h")
+add_custom_target(mf_git_revision
+  COMMAND ${CMAKE_COMMAND} -DGIT_EXECUTABLE=${GIT_EXECUTABLE} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DOUT=${mf_git_header} -P ${CMAKE_CURRENT_SOURCE_DIR}/git_revision.cmake
+  BYPRODUCTS ${mf_git_header}
+  COMMENT "marlflow: git revision")
+add_dependencies(marlflow mf_git_revision)
+target_include_directories(marlflow PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
 string(TOUPPER "${CMAKE_BUILD_TYPE}" mf_build_type_upper)
 get_directory_property(mf_dir_options COMPILE_OPTIONS)
 list(JOIN mf_dir_options " " mf_dir_options)
 set(mf_cxx_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${mf_build_type_upper}} ${mf_dir_options}")
 string(STRIP "${mf_cxx_flags}" mf_cxx_flags)
 set_property(SOURCE marlflow/cmd_train.cc APPEND PROPERTY COMPILE_DEFINITIONS
-  MF_GIT_REVISION="${mf_git_revision}" MF_GIT_DIRTY=${mf_git_dirty}
   MF_CXX_FLAGS="${mf_cxx_flags}" MF_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
   MF_CXX_COMPILER_ID="${CMAKE_CXX_COMPILER_ID}")

@@ -38,12 +38,7 @@
 #include "tools/train/train_session.h"
 #include "tools/train/update_log.h"
 
-#ifndef MF_GIT_REVISION
-#define MF_GIT_REVISION "unknown"
-#endif
-#ifndef MF_GIT_DIRTY
-#define MF_GIT_DIRTY 0
-#endif
+#include "git_revision.h"  // generated at build time: MF_GIT_REVISION, MF_GIT_DIRTY
 #ifndef MF_CXX_FLAGS
 #define MF_CXX_FLAGS ""
 #endif
