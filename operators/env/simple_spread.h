@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "operators/env/step_kernels.h"
+
 namespace mf::env {
 
 struct SpreadConfig {
@@ -54,8 +56,14 @@ inline constexpr int kActions = 5;
 
 // pen = k * softplus(v) with softplus(v) = max(v, 0) + log1p(exp(-|v|)), exactly as the spec,
 // but without transcendental calls where the result is known: k * exp(v) rounds to exactly 0
-// for v < -739, and glibc's log1p(x) returns x for tiny x (v < -40); both are tested.
+// for v < kPenUnderflow, and glibc's log1p(x) returns x for tiny x (v < kLog1pIdentity); both
+// are tested.
 double contact_penetration(double v);
+// k * exp(v) == +0.0 exactly for every v below this: exp(-739) < 500 * 2^-1074, and
+// 0.001 * x rounds to +0 for every x <= 500 * 2^-1074 (exp(v) itself is +0 below -745.2).
+inline constexpr double kPenUnderflow = -739.0;
+// glibc log1p(x) == x for exp(v) with v below this (x < 2^-57).
+inline constexpr double kLog1pIdentity = -40.0;
 
 class SimpleSpread {
  public:
@@ -144,10 +152,9 @@ class SimpleSpread {
   std::string load_state(const SpreadState& state);
 
  private:
-  template <int kN, bool kContinuous>
-  void step_kernel(int begin, int end, const void* actions);
-  template <int kN, typename T>
-  void observe_kernel(int begin, int end, T* obs) const;
+  // Views of the arrays for the dispatched loops (step_kernels.h).
+  kernels::StepArrays step_arrays();
+  kernels::ObserveArrays observe_arrays() const;
   void clear_outputs(int begin, int end);
 
   int n_;

@@ -1,6 +1,8 @@
-// Which SIMD target the nn kernels run on, and restricting them to a lesser one (for
-// benchmarks and the cross-target determinism tests). The kernels pick the best target the CPU
-// supports at first use; every target computes the same bits (gemm_kernels.cc says how).
+// Which SIMD target the dispatched kernels run on, and restricting them to a lesser one (for
+// benchmarks and the cross-target determinism tests). They are the nn kernels (GEMM, exp) and the
+// environment's step and observe loops (operators/env/step_kernels.cc), all dispatched through
+// Highway's one process-wide target mask. The kernels pick the best target the CPU supports at
+// first use; every target computes the same bits (gemm_kernels.cc says how).
 #pragma once
 
 #include <string>

@@ -11,6 +11,7 @@
 
 #include "base/counter_rng.h"
 #include "operators/env/pettingzoo_rng.h"
+#include "operators/nn/simd.h"
 
 namespace mf::env {
 namespace {
@@ -195,93 +196,169 @@ TEST(SimpleSpread, ContactPenetrationMatchesSpecFormula) {
   EXPECT_GT(contact_penetration(-700.0), 0.0);  // tiny, not yet zero
 }
 
+// Runs `body` once on every SIMD target this machine has, forced through the dispatch mask
+// (the step and observe loops are compiled per target, step_kernels.cc); the best target is
+// restored afterwards, also when an assertion ends the body early.
+template <typename Fn>
+void on_every_simd_target(Fn&& body) {
+  const std::vector<std::string> targets = nn::simd::available();
+  ASSERT_FALSE(targets.empty());
+  struct BestTargetAfterwards {
+    ~BestTargetAfterwards() { (void)nn::simd::use("best"); }
+  } restore;
+  for (const std::string& t : targets) {
+    SCOPED_TRACE("SIMD target " + t);
+    ASSERT_TRUE(nn::simd::use(t).ok()) << t;
+    body();
+    if (::testing::Test::HasFatalFailure()) return;
+  }
+}
+
 TEST(SimpleSpread, KernelsMatchPlainReferenceBitForBit) {
-  // N <= 8 use the unrolled kernels, larger N the general one; E = 70 spans partial chunks.
-  for (int n : {1, 2, 3, 5, 7, 8, 9, 12}) {
-    const int envs = 70;
-    SimpleSpread env = make(n, envs);
-    env.reset(1, 0);
-    pack_agents(env, 100 + n, 0.12 * std::sqrt(static_cast<double>(n)));
-    std::vector<RefWorld> ref(envs);
-    for (int e = 0; e < envs; ++e) {
-      ref[e].n = n;
-      ref[e].p.resize(2 * n);
-      ref[e].v.resize(2 * n);
-      ref[e].l.resize(2 * n);
-      env.get_state(e, ref[e].p.data(), ref[e].v.data(), ref[e].l.data());
-    }
-    int contacts = 0;
-    for (int t = 0; t < 20; ++t) {
-      const std::vector<int32_t> a = random_actions(n, envs, t);
-      env.step(a.data());
-      std::vector<double> p(2 * n), v(2 * n);
+  on_every_simd_target([] {
+    // N <= 8 use the unrolled kernels, larger N the general one; E = 70 spans partial chunks.
+    for (int n : {1, 2, 3, 5, 7, 8, 9, 12}) {
+      const int envs = 70;
+      SimpleSpread env = make(n, envs);
+      env.reset(1, 0);
+      pack_agents(env, 100 + n, 0.12 * std::sqrt(static_cast<double>(n)));
+      std::vector<RefWorld> ref(envs);
       for (int e = 0; e < envs; ++e) {
-        ref[e].step(a.data() + e * n, 0.5);
-        env.get_state(e, p.data(), v.data(), nullptr);
-        ASSERT_EQ(p, ref[e].p) << "n=" << n << " e=" << e << " t=" << t;
-        ASSERT_EQ(v, ref[e].v) << "n=" << n << " e=" << e << " t=" << t;
-        ASSERT_EQ(env.global_reward()[e], ref[e].g);
-        ASSERT_EQ(env.colliding_pairs()[e], ref[e].pairs);
-        contacts += ref[e].pairs;
-        for (int i = 0; i < n; ++i) {
-          ASSERT_EQ(env.rewards()[e * n + i], ref[e].rew[i]);
-          ASSERT_EQ(env.local_reward()[e * n + i], ref[e].loc[i]);
+        ref[e].n = n;
+        ref[e].p.resize(2 * n);
+        ref[e].v.resize(2 * n);
+        ref[e].l.resize(2 * n);
+        env.get_state(e, ref[e].p.data(), ref[e].v.data(), ref[e].l.data());
+      }
+      int contacts = 0;
+      for (int t = 0; t < 20; ++t) {
+        const std::vector<int32_t> a = random_actions(n, envs, t);
+        env.step(a.data());
+        std::vector<double> p(2 * n), v(2 * n);
+        for (int e = 0; e < envs; ++e) {
+          ref[e].step(a.data() + e * n, 0.5);
+          env.get_state(e, p.data(), v.data(), nullptr);
+          ASSERT_EQ(p, ref[e].p) << "n=" << n << " e=" << e << " t=" << t;
+          ASSERT_EQ(v, ref[e].v) << "n=" << n << " e=" << e << " t=" << t;
+          ASSERT_EQ(env.global_reward()[e], ref[e].g);
+          ASSERT_EQ(env.colliding_pairs()[e], ref[e].pairs);
+          contacts += ref[e].pairs;
+          for (int i = 0; i < n; ++i) {
+            ASSERT_EQ(env.rewards()[e * n + i], ref[e].rew[i]);
+            ASSERT_EQ(env.local_reward()[e * n + i], ref[e].loc[i]);
+          }
         }
       }
+      if (n >= 2) {
+        EXPECT_GT(contacts, 0) << "n=" << n << ": the test should exercise contacts";
+      }
     }
-    if (n >= 2) {
-      EXPECT_GT(contacts, 0) << "n=" << n << ": the test should exercise contacts";
-    }
-  }
+  });
 }
 
 // Bench-like states (uniform reset, random actions, whole episodes): most contact forces are
 // negligible here, which exercises the exact skipping of absorbed forces.
 TEST(SimpleSpread, KernelsMatchPlainReferenceOverUniformEpisodes) {
-  for (int n : {2, 3, 5, 9}) {
-    for (bool continuous : {false, true}) {
-      const int envs = 300;
-      SimpleSpread env = make(n, envs, 25, 0.5, continuous);
-      std::vector<RefWorld> ref(envs);
-      const rng::StreamKey ck = rng::StreamKey::make(4, rng::stream_id("test.cont"), n, 0);
-      std::vector<float> cact(static_cast<size_t>(envs) * n * 5);
-      for (int ep = 0; ep < 3; ++ep) {
-        env.reset(21, ep);
-        for (int e = 0; e < envs; ++e) {
-          ref[e].n = n;
-          ref[e].p.resize(2 * n);
-          ref[e].v.resize(2 * n);
-          ref[e].l.resize(2 * n);
-          env.get_state(e, ref[e].p.data(), ref[e].v.data(), ref[e].l.data());
-        }
-        for (int t = 0; t < 25; ++t) {
-          const std::vector<int32_t> a = random_actions(n, envs, 1000 * ep + t);
-          if (continuous) {
-            // Mostly in [0, 1], some outside (clipped), some exact zeros differences.
-            for (size_t q = 0; q < cact.size(); ++q) {
-              const float r = ck.uniform_f(ep * 100 + t, q, 0);
-              cact[q] = r < 0.1f ? 0.5f : 1.4f * r - 0.2f;
-            }
-            env.step_continuous(cact.data());
-          } else {
-            env.step(a.data());
-          }
-          std::vector<double> p(2 * n), v(2 * n);
+  on_every_simd_target([] {
+    for (int n : {2, 3, 5, 9}) {
+      for (bool continuous : {false, true}) {
+        const int envs = 300;
+        SimpleSpread env = make(n, envs, 25, 0.5, continuous);
+        std::vector<RefWorld> ref(envs);
+        const rng::StreamKey ck = rng::StreamKey::make(4, rng::stream_id("test.cont"), n, 0);
+        std::vector<float> cact(static_cast<size_t>(envs) * n * 5);
+        for (int ep = 0; ep < 3; ++ep) {
+          env.reset(21, ep);
           for (int e = 0; e < envs; ++e) {
+            ref[e].n = n;
+            ref[e].p.resize(2 * n);
+            ref[e].v.resize(2 * n);
+            ref[e].l.resize(2 * n);
+            env.get_state(e, ref[e].p.data(), ref[e].v.data(), ref[e].l.data());
+          }
+          for (int t = 0; t < 25; ++t) {
+            const std::vector<int32_t> a = random_actions(n, envs, 1000 * ep + t);
             if (continuous) {
-              ref[e].step_continuous(cact.data() + static_cast<size_t>(e) * n * 5, 0.5);
+              // Mostly in [0, 1], some outside (clipped), some exact zeros differences.
+              for (size_t q = 0; q < cact.size(); ++q) {
+                const float r = ck.uniform_f(ep * 100 + t, q, 0);
+                cact[q] = r < 0.1f ? 0.5f : 1.4f * r - 0.2f;
+              }
+              env.step_continuous(cact.data());
             } else {
-              ref[e].step(a.data() + e * n, 0.5);
+              env.step(a.data());
             }
-            env.get_state(e, p.data(), v.data(), nullptr);
-            ASSERT_EQ(p, ref[e].p) << "n=" << n << " e=" << e << " t=" << t;
-            ASSERT_EQ(v, ref[e].v) << "n=" << n << " e=" << e << " t=" << t;
-            ASSERT_EQ(env.global_reward()[e], ref[e].g);
-            ASSERT_EQ(env.colliding_pairs()[e], ref[e].pairs);
+            std::vector<double> p(2 * n), v(2 * n);
+            for (int e = 0; e < envs; ++e) {
+              if (continuous) {
+                ref[e].step_continuous(cact.data() + static_cast<size_t>(e) * n * 5, 0.5);
+              } else {
+                ref[e].step(a.data() + e * n, 0.5);
+              }
+              env.get_state(e, p.data(), v.data(), nullptr);
+              ASSERT_EQ(p, ref[e].p) << "n=" << n << " e=" << e << " t=" << t;
+              ASSERT_EQ(v, ref[e].v) << "n=" << n << " e=" << e << " t=" << t;
+              ASSERT_EQ(env.global_reward()[e], ref[e].g);
+              ASSERT_EQ(env.colliding_pairs()[e], ref[e].pairs);
+            }
           }
         }
       }
     }
+  });
+}
+
+// Every output of the step and both observation kinds have the same bytes on every SIMD target,
+// over whole episodes at several N (unrolled and general kernels, partial chunks).
+TEST(SimpleSpread, EverySimdTargetStepsAndObservesTheSameBytes) {
+  struct Run {
+    std::vector<double> state, rewards, obs64;
+    std::vector<float> obs;
+    std::vector<int32_t> pairs;
+  };
+  auto run = [](int n) {
+    const int envs = 45;
+    SimpleSpread env = make(n, envs, 25, 0.3);
+    Run r;
+    std::vector<double> p(2 * n), v(2 * n), l(2 * n);
+    std::vector<float> obs(static_cast<size_t>(envs) * n * 6 * n);
+    std::vector<double> obs64(obs.size());
+    for (int ep = 0; ep < 2; ++ep) {
+      env.reset(9, ep);
+      for (int t = 0; t < 25; ++t) {
+        const std::vector<int32_t> a = random_actions(n, envs, 100 * ep + t);
+        env.step(a.data());
+        env.observe_rows(0, envs, obs.data());
+        env.observe_f64_rows(0, envs, obs64.data());
+        r.obs.insert(r.obs.end(), obs.begin(), obs.end());
+        r.obs64.insert(r.obs64.end(), obs64.begin(), obs64.end());
+        r.rewards.insert(r.rewards.end(), env.rewards(), env.rewards() + envs * n);
+        r.rewards.insert(r.rewards.end(), env.landmark_nearest_distance(),
+                         env.landmark_nearest_distance() + envs * n);
+        r.rewards.insert(r.rewards.end(), env.global_reward(), env.global_reward() + envs);
+        r.pairs.insert(r.pairs.end(), env.colliding_pairs(), env.colliding_pairs() + envs);
+        for (int e = 0; e < envs; ++e) {
+          env.get_state(e, p.data(), v.data(), l.data());
+          r.state.insert(r.state.end(), p.begin(), p.end());
+          r.state.insert(r.state.end(), v.begin(), v.end());
+        }
+      }
+    }
+    return r;
+  };
+  for (int n : {1, 3, 6, 10}) {
+    const Run best = run(n);
+    on_every_simd_target([&] {
+      const Run got = run(n);
+      ASSERT_EQ(std::memcmp(got.state.data(), best.state.data(), 8 * best.state.size()), 0)
+          << "n=" << n;
+      ASSERT_EQ(std::memcmp(got.rewards.data(), best.rewards.data(), 8 * best.rewards.size()), 0)
+          << "n=" << n;
+      ASSERT_EQ(std::memcmp(got.obs.data(), best.obs.data(), 4 * best.obs.size()), 0) << "n=" << n;
+      ASSERT_EQ(std::memcmp(got.obs64.data(), best.obs64.data(), 8 * best.obs64.size()), 0)
+          << "n=" << n;
+      ASSERT_EQ(got.pairs, best.pairs) << "n=" << n;
+    });
   }
 }
 
