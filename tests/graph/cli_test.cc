@@ -18,8 +18,9 @@ struct Out {
   std::string text;
 };
 
-Out run(const std::string& args) {
-  std::string cmd = std::string(MF_BINARY_DIR) + "/tools/marlflow " + args + " 2>&1";
+// `env`: assignments for the shell to put before the binary, e.g. "MF_SIMD=sse4 ".
+Out run(const std::string& args, const std::string& env = "") {
+  std::string cmd = env + std::string(MF_BINARY_DIR) + "/tools/marlflow " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   if (p == nullptr) return {-1, ""};
   std::string text;
@@ -168,6 +169,18 @@ TEST(Cli, VersionNamesTheSimdTargetAndSimdForcesAnother) {
   ASSERT_FALSE(targets.empty()) << v.text;
   EXPECT_NE(v.text.find("SIMD kernels: " + targets[0] + " (available: "), std::string::npos)
       << v.text;
+  // --simd before --version, or MF_SIMD: the version names the restricted target.
+  for (const Out& restricted : {run("--simd " + targets.back() + " --version"),
+                                run("--version", "MF_SIMD=" + targets.back() + " ")}) {
+    ASSERT_EQ(restricted.code, 0) << restricted.text;
+    EXPECT_NE(restricted.text.find("SIMD kernels: " + targets.back() + " (restricted; available: "),
+              std::string::npos)
+        << restricted.text;
+  }
+  const Out bad_env = run("--version", "MF_SIMD=avx9000 ");
+  EXPECT_EQ(bad_env.code, 1) << bad_env.text;
+  EXPECT_NE(bad_env.text.find("MF_SIMD: SIMD target 'avx9000' is not available"), std::string::npos)
+      << bad_env.text;
   const std::string smoke = MF_SOURCE_DIR "/pipelines/mappo_smoke.json";
   for (const std::string& how : {std::string("--simd "), std::string("env MF_SIMD=")}) {
     const std::string& want = targets.back();  // the least target: the farthest from the default

@@ -1,5 +1,6 @@
 // marlflow: validate, inspect and run dataflow pipelines.
 #include <CLI/CLI.hpp>
+#include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <vector>
@@ -33,7 +34,15 @@ int run(int argc, char** argv) {
   CLI::App app{"marlflow: dataflow pipelines for cooperative multi-agent RL"};
   app.require_subcommand(1);
   app.set_version_flag("--version", [] { return mf::cli::version_text(); });
-  // Before any subcommand runs: the kernels' target is process-wide.
+  // Before any subcommand runs: the kernels' target is process-wide. MF_SIMD (which child
+  // processes inherit) applies first, and --simd as soon as it is parsed, so that a --version
+  // after either names the restricted target.
+  if (const char* env = std::getenv("MF_SIMD"); env != nullptr && *env != '\0') {
+    if (mf::Status s = mf::nn::simd::use(env); !s.ok()) {
+      std::cerr << "error: MF_SIMD: " << s.message() << "\n";
+      return 1;
+    }
+  }
   app.add_option_function<std::string>(
          "--simd",
          [](const std::string& name) {
@@ -41,8 +50,8 @@ int run(int argc, char** argv) {
              throw CLI::ValidationError("--simd", s.message());
          },
          "run the SIMD kernels on this target instead of the best one (benchmarks; the numbers "
-         "are the same on every target)")
-      ->envname("MF_SIMD");
+         "are the same on every target); the environment variable MF_SIMD does the same")
+      ->trigger_on_parse();
   mf::cli::add_all_commands(app);
   try {
     app.parse(argc, argv);
