@@ -5,6 +5,8 @@
 #include <cstring>
 #include <string>
 
+#include "operators/nn/optim_kernels.h"
+
 namespace mf::nn {
 
 namespace {
@@ -37,30 +39,24 @@ void Adam<T>::step(T grad_scale) {
   ++t_;
   const double bc1 = 1.0 - std::pow(cfg_.beta1, static_cast<double>(t_));
   const double bc2 = 1.0 - std::pow(cfg_.beta2, static_cast<double>(t_));
-  const T step_size = static_cast<T>(cfg_.lr / bc1);
-  const T inv_sqrt_bc2 = static_cast<T>(1.0 / std::sqrt(bc2));
-  const T b1 = static_cast<T>(cfg_.beta1), b2 = static_cast<T>(cfg_.beta2);
-  const T one_b1 = static_cast<T>(1.0 - cfg_.beta1), one_b2 = static_cast<T>(1.0 - cfg_.beta2);
-  const T eps = static_cast<T>(cfg_.eps);
-  const T wd = static_cast<T>(cfg_.weight_decay);
-  const T decay = static_cast<T>(1.0 - cfg_.lr * cfg_.weight_decay);
+  kernels::AdamTerms<T> a;
+  a.grad_scale = grad_scale;
+  a.step_size = static_cast<T>(cfg_.lr / bc1);
+  a.inv_sqrt_bc2 = static_cast<T>(1.0 / std::sqrt(bc2));
+  a.b1 = static_cast<T>(cfg_.beta1);
+  a.b2 = static_cast<T>(cfg_.beta2);
+  a.one_b1 = static_cast<T>(1.0 - cfg_.beta1);
+  a.one_b2 = static_cast<T>(1.0 - cfg_.beta2);
+  a.eps = static_cast<T>(cfg_.eps);
+  a.wd = static_cast<T>(cfg_.weight_decay);
+  a.decay = static_cast<T>(1.0 - cfg_.lr * cfg_.weight_decay);
+  a.l2 = cfg_.weight_decay != 0.0 && !cfg_.decoupled_weight_decay;
+  a.decoupled = cfg_.weight_decay != 0.0 && cfg_.decoupled_weight_decay;
   const size_t n = store_->size();
-  T* __restrict p = store_->values();
-  T* __restrict g = store_->grads();
-  T* __restrict m = m_.data();
-  T* __restrict v = v_.data();
-  const bool l2 = cfg_.weight_decay != 0.0 && !cfg_.decoupled_weight_decay;
-  const bool decoupled = cfg_.weight_decay != 0.0 && cfg_.decoupled_weight_decay;
-  for (size_t i = 0; i < n; ++i) {
-    T gi = g[i] * grad_scale;
-    if (l2) gi += wd * p[i];
-    T pi = decoupled ? p[i] * decay : p[i];
-    T mi = b1 * m[i] + one_b1 * gi;
-    T vi = b2 * v[i] + one_b2 * gi * gi;
-    m[i] = mi;
-    v[i] = vi;
-    p[i] = pi - step_size * mi / (std::sqrt(vi) * inv_sqrt_bc2 + eps);
-  }
+  T* g = store_->grads();
+  // p = decoupled ? p * decay : p;  g' = g * scale (+ wd * p for L2);
+  // m = b1 m + (1 - b1) g';  v = b2 v + (1 - b2) g' g';  p -= step m / (sqrt(v) / sqrt(bc2) + eps)
+  kernels::adam_update(a, n, store_->values(), g, m_.data(), v_.data());
   if (cfg_.zero_grad) std::memset(g, 0, n * sizeof(T));
 }
 

@@ -3,6 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "operators/nn/simd.h"
 
 namespace mf::nn {
 namespace {
@@ -91,6 +96,49 @@ TEST(Adam, AdamAndAdamWFollowTheirRulesOverManySteps) {
           check(s, w, opt);
         }
       }
+    }
+  }
+}
+
+// The dispatched update loop (optim_kernels.cc) gives the same bytes on every SIMD target the
+// machine has: float and double, L2 and decoupled decay and none, a size with a vector tail,
+// many steps (so m and v differ from their first values).
+TEST(Adam, EverySimdTargetGivesTheSameBytes) {
+  const std::vector<std::string> targets = simd::available();
+  ASSERT_FALSE(targets.empty());
+  struct BestTargetAfterwards {
+    ~BestTargetAfterwards() { (void)simd::use("best"); }
+  } restore;
+  auto run = [](auto zero, int decay_mode) {
+    using T = decltype(zero);
+    ParamStore<T> s;
+    Param<T> w = s.add("w", 37, 29);  // 1,073 parameters: no vector width divides it
+    for (int i = 0; i < 37 * 29; ++i) w.value().data()[i] = static_cast<T>(std::sin(0.37 * i));
+    AdamConfig cfg;
+    cfg.lr = 3e-3;
+    cfg.weight_decay = decay_mode == 0 ? 0.0 : 0.05;
+    cfg.decoupled_weight_decay = decay_mode == 2;
+    Adam<T> opt(s, cfg);
+    for (int t = 0; t < 25; ++t) {
+      for (int i = 0; i < 37 * 29; ++i)
+        w.grad().data()[i] = static_cast<T>(std::cos(0.11 * i + t) * (1 + i % 7));
+      opt.step(static_cast<T>(0.5));
+    }
+    std::vector<T> out(w.value().data(), w.value().data() + 37 * 29);
+    return out;
+  };
+  for (int decay_mode : {0, 1, 2}) {
+    ASSERT_TRUE(simd::use(targets.front()).ok());
+    const std::vector<float> f_best = run(0.0f, decay_mode);
+    const std::vector<double> d_best = run(0.0, decay_mode);
+    for (const std::string& t : targets) {
+      ASSERT_TRUE(simd::use(t).ok()) << t;
+      const std::vector<float> f = run(0.0f, decay_mode);
+      const std::vector<double> d = run(0.0, decay_mode);
+      EXPECT_EQ(std::memcmp(f.data(), f_best.data(), 4 * f.size()), 0)
+          << t << " float, decay mode " << decay_mode;
+      EXPECT_EQ(std::memcmp(d.data(), d_best.data(), 8 * d.size()), 0)
+          << t << " double, decay mode " << decay_mode;
     }
   }
 }
