@@ -91,32 +91,22 @@ template <class T>
 void Rmsprop<T>::step(T grad_scale) {
   MF_NN_CHECK(v_.size() == store_->size(), "Rmsprop: parameters were added after construction");
   ++t_;
-  const T a = static_cast<T>(cfg_.alpha), one_a = static_cast<T>(1.0 - cfg_.alpha);
-  const T eps = static_cast<T>(cfg_.eps), lr = static_cast<T>(cfg_.lr);
-  const T wd = static_cast<T>(cfg_.weight_decay), mu = static_cast<T>(cfg_.momentum);
+  kernels::RmspropTerms<T> r;
+  r.grad_scale = grad_scale;
+  r.a = static_cast<T>(cfg_.alpha);
+  r.one_a = static_cast<T>(1.0 - cfg_.alpha);
+  r.eps = static_cast<T>(cfg_.eps);
+  r.lr = static_cast<T>(cfg_.lr);
+  r.wd = static_cast<T>(cfg_.weight_decay);
+  r.mu = static_cast<T>(cfg_.momentum);
+  r.centered = cfg_.centered;
+  r.momentum = cfg_.momentum > 0;
   const size_t n = store_->size();
-  T* p = store_->values();
   T* g = store_->grads();
-  for (size_t i = 0; i < n; ++i) {
-    T gi = g[i] * grad_scale + wd * p[i];
-    T vi = a * v_[i] + one_a * gi * gi;
-    v_[i] = vi;
-    T avg;
-    if (cfg_.centered) {
-      T gai = a * ga_[i] + one_a * gi;
-      ga_[i] = gai;
-      avg = std::sqrt(vi - gai * gai) + eps;
-    } else {
-      avg = std::sqrt(vi) + eps;
-    }
-    if (cfg_.momentum > 0) {
-      T b = mu * buf_[i] + gi / avg;
-      buf_[i] = b;
-      p[i] -= lr * b;
-    } else {
-      p[i] -= lr * gi / avg;
-    }
-  }
+  // g' = g * scale + wd * p;  v = a v + (1 - a) g'^2;  avg = sqrt(v [- ga^2]) + eps;
+  // p -= lr * (momentum ? (buf = mu buf + g' / avg) : g' / avg)
+  kernels::rmsprop_update(r, n, store_->values(), g, v_.data(), r.centered ? ga_.data() : nullptr,
+                          r.momentum ? buf_.data() : nullptr);
   if (cfg_.zero_grad) std::memset(g, 0, n * sizeof(T));
 }
 

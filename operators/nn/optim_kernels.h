@@ -18,4 +18,17 @@ void adam_update(const AdamTerms<float>& a, size_t n, float* p, const float* g, 
 void adam_update(const AdamTerms<double>& a, size_t n, double* p, const double* g, double* m,
                  double* v);
 
+// One Rmsprop step's scalars; ga is read only when centered, buf only when momentum.
+template <class T>
+struct RmspropTerms {
+  T grad_scale, a, one_a, eps, lr, wd, mu;
+  bool centered, momentum;
+};
+
+// p, v (and ga, buf where used; else they may be null) updated in place from g.
+void rmsprop_update(const RmspropTerms<float>& r, size_t n, float* p, const float* g, float* v,
+                    float* ga, float* buf);
+void rmsprop_update(const RmspropTerms<double>& r, size_t n, double* p, const double* g, double* v,
+                    double* ga, double* buf);
+
 }  // namespace mf::nn::kernels

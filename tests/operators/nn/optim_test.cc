@@ -196,6 +196,49 @@ TEST(Rmsprop, PlainMomentumAndCenteredFollowTheRule) {
   EXPECT_NEAR(w.value()(0, 0), 1.0 - 0.01 * 2.0 / (std::sqrt(0.1) * 2.0 + 1e-8), 1e-12);
 }
 
+// The same for Rmsprop's loop: plain, centered, with momentum, and both.
+TEST(Rmsprop, EverySimdTargetGivesTheSameBytes) {
+  const std::vector<std::string> targets = simd::available();
+  ASSERT_FALSE(targets.empty());
+  struct BestTargetAfterwards {
+    ~BestTargetAfterwards() { (void)simd::use("best"); }
+  } restore;
+  auto run = [](auto zero, bool centered, double momentum) {
+    using T = decltype(zero);
+    ParamStore<T> s;
+    Param<T> w = s.add("w", 37, 29);
+    for (int i = 0; i < 37 * 29; ++i) w.value().data()[i] = static_cast<T>(std::sin(0.37 * i));
+    RmspropConfig cfg;
+    cfg.lr = 1e-3;
+    cfg.weight_decay = 0.01;
+    cfg.centered = centered;
+    cfg.momentum = momentum;
+    Rmsprop<T> opt(s, cfg);
+    for (int t = 0; t < 25; ++t) {
+      for (int i = 0; i < 37 * 29; ++i)
+        w.grad().data()[i] = static_cast<T>(std::cos(0.11 * i + t) * (1 + i % 7));
+      opt.step(static_cast<T>(0.5));
+    }
+    return std::vector<T>(w.value().data(), w.value().data() + 37 * 29);
+  };
+  for (bool centered : {false, true}) {
+    for (double momentum : {0.0, 0.9}) {
+      ASSERT_TRUE(simd::use(targets.front()).ok());
+      const std::vector<float> f_best = run(0.0f, centered, momentum);
+      const std::vector<double> d_best = run(0.0, centered, momentum);
+      for (const std::string& t : targets) {
+        ASSERT_TRUE(simd::use(t).ok()) << t;
+        const std::vector<float> f = run(0.0f, centered, momentum);
+        const std::vector<double> d = run(0.0, centered, momentum);
+        EXPECT_EQ(std::memcmp(f.data(), f_best.data(), 4 * f.size()), 0)
+            << t << " float, centered " << centered << " momentum " << momentum;
+        EXPECT_EQ(std::memcmp(d.data(), d_best.data(), 8 * d.size()), 0)
+            << t << " double, centered " << centered << " momentum " << momentum;
+      }
+    }
+  }
+}
+
 TEST(GradClip, ScalesToTheMaxNormOverSeveralStoresAndLeavesSmallGradients) {
   ParamStore<float> a, b;
   Param<float> pa = a.add("x", 1, 2), pb = b.add("y", 2, 1);
