@@ -1,7 +1,7 @@
 # mf_base: the ground floor under graph/ and operators/ — Status/Result, Tensor/Shape, StateDict
 # and the counter-based random streams. SHARED, like mf_graph: the host, mf_graph and every plugin
 # (through mf_nn and friends) then use one copy of each symbol at run time.
-add_library(mf_base SHARED tensor.cc state_dict.cc schedule.cc json_read.cc)
+add_library(mf_base SHARED tensor.cc state_dict.cc schedule.cc json_read.cc portable_math.cc)
 target_include_directories(mf_base PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
 target_link_libraries(mf_base PUBLIC nlohmann_json::nlohmann_json)
