@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "base/portable_math.h"
+
 namespace mf {
 
 namespace {
@@ -83,10 +85,9 @@ double Schedule::value_at(double position) const {
       // This exact expression is the one every earlier schedule used (bitwise-equal results).
       return start + (end - start) * std::min(1.0, x / span);
     case ScheduleKind::kExponential:
-      return end + (start - end) * std::exp(-x / span);
+      return end + (start - end) * pmath::exp(-x / span);
     case ScheduleKind::kCosine:
-      return end +
-             (start - end) * 0.5 * (1.0 + std::cos(std::numbers::pi * std::min(1.0, x / span)));
+      return end + (start - end) * 0.5 * (1.0 + pmath::cos_2pi(0.5 * std::min(1.0, x / span)));
     case ScheduleKind::kPiecewise: {
       if (points.empty()) return 0.0;
       if (x <= points.front().first) return points.front().second;

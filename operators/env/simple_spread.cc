@@ -7,6 +7,7 @@
 #include <type_traits>
 
 #include "base/counter_rng.h"
+#include "base/portable_math.h"
 #include "operators/env/pettingzoo_rng.h"
 
 namespace mf::env {
@@ -20,8 +21,8 @@ std::string env_agent(int e, int i) {
 
 double contact_penetration(double v) {
   if (v < kPenUnderflow) return kContactMargin * 0.0;
-  if (v < kLog1pIdentity) return kContactMargin * (0.0 + std::exp(v));
-  return kContactMargin * (std::max(v, 0.0) + std::log1p(std::exp(-std::abs(v))));
+  if (v < kLog1pIdentity) return kContactMargin * (0.0 + pmath::exp(v));
+  return kContactMargin * (std::max(v, 0.0) + pmath::log1p(pmath::exp(-std::abs(v))));
 }
 
 SimpleSpread::SimpleSpread(const SpreadConfig& config)

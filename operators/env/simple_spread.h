@@ -55,14 +55,15 @@ inline constexpr double kSensitivity = 5.0;
 inline constexpr int kActions = 5;
 
 // pen = k * softplus(v) with softplus(v) = max(v, 0) + log1p(exp(-|v|)), exactly as the spec,
-// but without transcendental calls where the result is known: k * exp(v) rounds to exactly 0
-// for v < kPenUnderflow, and glibc's log1p(x) returns x for tiny x (v < kLog1pIdentity); both
-// are tested.
+// with the portable exp and log1p of base/portable_math.h (the same bits on every CPU; glibc's
+// differ between its FMA and non-FMA variants), but without calls where the result is known:
+// k * exp(v) rounds to exactly 0 for v < kPenUnderflow, and log1p(x) returns x for tiny x
+// (v < kLog1pIdentity); both are tested.
 double contact_penetration(double v);
 // k * exp(v) == +0.0 exactly for every v below this: exp(-739) < 500 * 2^-1074, and
 // 0.001 * x rounds to +0 for every x <= 500 * 2^-1074 (exp(v) itself is +0 below -745.2).
 inline constexpr double kPenUnderflow = -739.0;
-// glibc log1p(x) == x for exp(v) with v below this (x < 2^-57).
+// log1p(x) == x for exp(v) with v below this (x < 2^-57).
 inline constexpr double kLog1pIdentity = -40.0;
 
 class SimpleSpread {

@@ -8,8 +8,8 @@
 // The same bits on every target: the loops are plain C++ over doubles (+, -, *, /, sqrt, compares
 // and selects, all correctly rounded IEEE operations, never contracted into FMA because the
 // project compiles with -ffp-contract=off), each lane independent of the others, and no sum is
-// reassociated (no -ffast-math). The transcendentals (contact_penetration) are scalar glibc calls
-// made by the same code on every target.
+// reassociated (no -ffast-math). The transcendentals (contact_penetration) are scalar calls of
+// base/portable_math.h, made by the same code on every target and CPU.
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -314,7 +314,7 @@ void step_kernel(const StepArrays& w, int begin, int end, const void* actions) {
       }
     }
     // Transcendentals only where the penetration neither underflows nor is absorbed
-    // (compacted, scalar glibc calls).
+    // (compacted, scalar portable_math calls).
     {
       int32_t* __restrict idx = s.idx.data();
       const double* __restrict vv = s.vv;

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "base/portable_math.h"
+
 namespace mf::gacrl {
 
 namespace {
@@ -104,14 +106,14 @@ void pick_actions(nn::ConstRef<float> logits, int first_row, int agents, rng::St
       }
     if (!greedy) {
       double z = 0.0;
-      for (int a = 0; a < A; ++a) z += std::exp(static_cast<double>(logits(k, a) - mx));
+      for (int a = 0; a < A; ++a) z += pmath::exp(static_cast<double>(logits(k, a) - mx));
       const int r = first_row + k;
       const double u =
           key.uniform(static_cast<uint64_t>(r / agents), static_cast<uint64_t>(r % agents), 0) * z;
       double cum = 0.0;
       pick = A - 1;  // the last action absorbs rounding
       for (int a = 0; a < A; ++a) {
-        cum += std::exp(static_cast<double>(logits(k, a) - mx));
+        cum += pmath::exp(static_cast<double>(logits(k, a) - mx));
         if (u < cum) {
           pick = a;
           break;

@@ -5,6 +5,7 @@ add_library(mf_metrics
   results_table.cc)
 target_include_directories(mf_metrics PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include/marlflow>)
+target_link_libraries(mf_metrics PUBLIC mf_base)
 add_library(marlflow::metrics ALIAS mf_metrics)
 
 # Graph wrappers (metrics.episode_log, metrics.accumulate) and the reporter summary table.

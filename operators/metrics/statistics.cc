@@ -1,10 +1,11 @@
 #include "operators/metrics/statistics.h"
 
-#include "base/counter_rng.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+
+#include "base/counter_rng.h"
+#include "base/portable_math.h"
 
 namespace mf::metrics {
 namespace {
@@ -49,9 +50,9 @@ double beta_fraction(double a, double b, double x) {
 double incomplete_beta(double a, double b, double x) {
   if (x <= 0.0) return 0.0;
   if (x >= 1.0) return 1.0;
-  const double log_front =
-      std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) + b * std::log1p(-x);
-  const double front = std::exp(log_front);
+  const double log_front = std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) +
+                           a * pmath::log(x) + b * pmath::log1p(-x);
+  const double front = pmath::exp(log_front);
   if (x < (a + 1.0) / (a + b + 2.0)) return front * beta_fraction(a, b, x) / a;
   return 1.0 - front * beta_fraction(b, a, 1.0 - x) / b;
 }

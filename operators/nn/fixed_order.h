@@ -15,12 +15,15 @@
 // the packet path when i < P floor(n / P) and the scalar path otherwise, P being the build's
 // packet size (16 floats with AVX-512, 8 with AVX2): fixed for one build, not across builds.
 //
-// exp_fixed: float e^x through the dispatched kernel of vector_math.h, one formula for every
-// element on every target and in every build.
+// exp_fixed, log_fixed, tanh_fixed, exp_scalar, log_scalar: float e^x, ln x, tanh x through the
+// dispatched kernels of vector_math.h, one formula for every element on every target and in every
+// build (Eigen's and glibc's forms differ between FMA and non-FMA code); double (the gradient
+// checks) through Eigen and the standard library.
 #pragma once
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -93,6 +96,34 @@ inline void exp_fixed(const T* x, T* y, size_t n) {
     kernels::exp_f32(x, y, n);
   } else {
     eigen_unary_fixed(x, y, n, [](const auto& a) { return a.exp(); });
+  }
+}
+
+template <class T>
+inline void log_fixed(const T* x, T* y, size_t n) {
+  if constexpr (std::is_same_v<T, float>) {
+    kernels::log_f32(x, y, n);
+  } else {
+    eigen_unary_fixed(x, y, n, [](const auto& a) { return a.log(); });
+  }
+}
+
+template <class T>
+inline void tanh_fixed(const T* x, T* y, size_t n) {
+  if constexpr (std::is_same_v<T, float>) {
+    kernels::tanh_f32(x, y, n);
+  } else {
+    eigen_unary_fixed(x, y, n, [](const auto& a) { return a.tanh(); });
+  }
+}
+
+// One value (a log-sum per row, not a loop over elements).
+template <class T>
+inline T log_scalar(T x) {
+  if constexpr (std::is_same_v<T, float>) {
+    return kernels::log_one(x);
+  } else {
+    return std::log(x);
   }
 }
 

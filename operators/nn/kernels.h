@@ -1,6 +1,6 @@
 // Small fused kernels shared by the tape and the forward-only module paths (internal). The
-// transcendental activations run through exp_fixed and eigen_unary_fixed, so their bits do not
-// depend on the address of y (see fixed_order.h).
+// transcendental activations run through exp_fixed and tanh_fixed, so their bits depend neither
+// on the address of y nor on the SIMD target (see fixed_order.h).
 #pragma once
 
 #include <algorithm>
@@ -24,7 +24,7 @@ inline void apply_act(T* y, size_t n, Act act, T alpha) {
       for (size_t i = 0; i < n; ++i) y[i] = std::max(y[i], T(0));
       break;
     case Act::kTanh:
-      eigen_unary_fixed(y, y, n, [](const auto& a) { return a.tanh(); });
+      tanh_fixed(y, y, n);
       break;
     case Act::kSigmoid:  // 1 / (1 + e^-y)
       for (size_t i = 0; i < n; ++i) y[i] = -y[i];

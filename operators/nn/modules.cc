@@ -177,7 +177,8 @@ CMatMap<T> Conv1dEncoder<T>::infer(ConstRef<T> x, Workspace<T>& ws) const {
       }
     }
     T* out = ws.get(i & 1, static_cast<size_t>(n) * lo * s.out_channels);
-    MatMap<T>(out, n * lo, s.out_channels).noalias() = CMatMap<T>(cols, n * lo, kc) * w_[i].value();
+    gemm<T>(static_cast<int>(n * lo), s.out_channels, kc, cols, kc, 1, w_[i].value().data(),
+            s.out_channels, out, s.out_channels, false);
     kernels::bias_act(out, static_cast<int>(n * lo), s.out_channels, b_[i].value().data(), cfg_.act,
                       T(1));
     cur = out;
@@ -242,21 +243,36 @@ void GruCell<T>::infer(ConstRef<T> x, ConstRef<T> h, MatMap<T> h_out, Workspace<
   MF_NN_CHECK(
       x.cols() == in_ && h.rows() == n && h.cols() == H && h_out.rows() == n && h_out.cols() == H,
       "GruCell::infer: shape mismatch");
-  MatMap<T> gx(ws.get(0, static_cast<size_t>(n) * 3 * H), n, 3 * H);
-  MatMap<T> gh(ws.get(1, static_cast<size_t>(n) * 3 * H), n, 3 * H);
-  gx.noalias() = x * wx.value();
-  gh.noalias() = h * wh.value();
-  const T* bxv = bx.value().data();
-  const T* bhv = bh.value().data();
-  for (Eigen::Index r = 0; r < n; ++r) {
+  // The operations of forward(), in its order: the same bits as the tape.
+  const int rows = static_cast<int>(n);
+  T* gx = ws.get(0, static_cast<size_t>(n) * 3 * H);
+  T* gh = ws.get(1, static_cast<size_t>(n) * 3 * H);
+  T* rz = ws.get(2, static_cast<size_t>(n) * 2 * H);
+  T* ng = ws.get(3, static_cast<size_t>(n) * H);
+  GemmEpilogue ex, eh;
+  ex.bias = bx.value().data();
+  eh.bias = bh.value().data();
+  gemm<T>(rows, 3 * H, in_, x.data(), x.outerStride(), 1, wx.value().data(), 3 * H, gx, 3 * H,
+          false, ex);
+  gemm<T>(rows, 3 * H, H, h.data(), h.outerStride(), 1, wh.value().data(), 3 * H, gh, 3 * H, false,
+          eh);
+  for (int r = 0; r < rows; ++r)
+    for (int j = 0; j < 2 * H; ++j)
+      rz[static_cast<size_t>(r) * 2 * H + j] =
+          gx[static_cast<size_t>(r) * 3 * H + j] + gh[static_cast<size_t>(r) * 3 * H + j];
+  kernels::apply_act(rz, static_cast<size_t>(n) * 2 * H, Act::kSigmoid, T(1));
+  for (int r = 0; r < rows; ++r)
     for (int j = 0; j < H; ++j) {
-      T rg = T(1) / (T(1) + std::exp(-(gx(r, j) + bxv[j] + gh(r, j) + bhv[j])));
-      T zg = T(1) / (T(1) + std::exp(-(gx(r, H + j) + bxv[H + j] + gh(r, H + j) + bhv[H + j])));
-      T ng =
-          std::tanh(gx(r, 2 * H + j) + bxv[2 * H + j] + rg * (gh(r, 2 * H + j) + bhv[2 * H + j]));
-      h_out(r, j) = ng + zg * (h(r, j) - ng);
+      const size_t o3 = static_cast<size_t>(r) * 3 * H + 2 * H + j;
+      ng[static_cast<size_t>(r) * H + j] = gx[o3] + rz[static_cast<size_t>(r) * 2 * H + j] * gh[o3];
     }
-  }
+  tanh_fixed(ng, ng, static_cast<size_t>(n) * H);
+  for (int r = 0; r < rows; ++r)
+    for (int j = 0; j < H; ++j) {
+      const T nv = ng[static_cast<size_t>(r) * H + j];
+      const T zg = rz[static_cast<size_t>(r) * 2 * H + H + j];
+      h_out(r, j) = nv + zg * (h(r, j) - nv);
+    }
 }
 
 template class Linear<float>;

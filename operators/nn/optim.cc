@@ -5,6 +5,7 @@
 #include <cstring>
 #include <string>
 
+#include "base/portable_math.h"
 #include "operators/nn/optim_kernels.h"
 
 namespace mf::nn {
@@ -37,8 +38,8 @@ template <class T>
 void Adam<T>::step(T grad_scale) {
   MF_NN_CHECK(m_.size() == store_->size(), "Adam: parameters were added after construction");
   ++t_;
-  const double bc1 = 1.0 - std::pow(cfg_.beta1, static_cast<double>(t_));
-  const double bc2 = 1.0 - std::pow(cfg_.beta2, static_cast<double>(t_));
+  const double bc1 = 1.0 - pmath::pow_int(cfg_.beta1, static_cast<uint64_t>(t_));
+  const double bc2 = 1.0 - pmath::pow_int(cfg_.beta2, static_cast<uint64_t>(t_));
   kernels::AdamTerms<T> a;
   a.grad_scale = grad_scale;
   a.step_size = static_cast<T>(cfg_.lr / bc1);

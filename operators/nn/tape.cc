@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 
+#include "base/portable_math.h"
 #include "operators/nn/fixed_order.h"
 #include "operators/nn/gemm.h"
 #include "operators/nn/kernels.h"
@@ -89,28 +90,51 @@ void col_sums(const T* g, int rows, int cols, T* gb, bool accumulate) {
   }
 }
 
-// Masked row softmax: p (0 where forbidden) and logp (-inf where forbidden). m may be null.
+// Masked softmax of a rows x cols block (row-major): p (0 where forbidden) and logp (-inf where
+// forbidden; may be null). m may be null; a row whose mask forbids everything is unmasked. The
+// exps and the logs of the row sums run as whole passes over chunks of rows (one dispatched
+// call each, not one per row); every value is the same as a row at a time would give.
 template <class T>
-void masked_softmax_row(const T* x, const T* m, int cols, T* p, T* logp) {
-  bool any = false;
-  if (m)
-    for (int c = 0; c < cols; ++c) any |= m[c] != T(0);
-  if (!any) m = nullptr;
-  T mx = -std::numeric_limits<T>::infinity();
-  for (int c = 0; c < cols; ++c)
-    if (!m || m[c] != T(0)) mx = std::max(mx, x[c]);
-  T s = 0;
-  for (int c = 0; c < cols; ++c) {
-    T e = (!m || m[c] != T(0)) ? std::exp(x[c] - mx) : T(0);
-    p[c] = e;
-    s += e;
-  }
-  T ls = std::log(s);
-  T inv = T(1) / s;
-  for (int c = 0; c < cols; ++c) {
-    bool ok = !m || m[c] != T(0);
-    p[c] *= inv;
-    if (logp) logp[c] = ok ? x[c] - mx - ls : -std::numeric_limits<T>::infinity();
+void masked_softmax_rows(const T* x, const T* m, int rows, int cols, T* p, T* logp) {
+  constexpr int kRows = 64;
+  const T* mrow[kRows];
+  T mx[kRows], sum[kRows], ls[kRows];
+  for (int r0 = 0; r0 < rows; r0 += kRows) {
+    const int nr = std::min(kRows, rows - r0);
+    for (int k = 0; k < nr; ++k) {
+      const size_t o = static_cast<size_t>(r0 + k) * cols;
+      const T* mr = m ? m + o : nullptr;
+      bool any = false;
+      if (mr)
+        for (int c = 0; c < cols; ++c) any |= mr[c] != T(0);
+      mrow[k] = any ? mr : nullptr;
+      T v = -std::numeric_limits<T>::infinity();
+      for (int c = 0; c < cols; ++c)
+        if (!mrow[k] || mrow[k][c] != T(0)) v = std::max(v, x[o + c]);
+      mx[k] = v;
+      for (int c = 0; c < cols; ++c) p[o + c] = x[o + c] - v;
+    }
+    const size_t o0 = static_cast<size_t>(r0) * cols;
+    exp_fixed(p + o0, p + o0, static_cast<size_t>(nr) * cols);
+    for (int k = 0; k < nr; ++k) {
+      T* pr = p + o0 + static_cast<size_t>(k) * cols;
+      T s = 0;
+      for (int c = 0; c < cols; ++c) {
+        if (mrow[k] && mrow[k][c] == T(0)) pr[c] = T(0);
+        s += pr[c];
+      }
+      sum[k] = s;
+    }
+    if (logp) log_fixed(sum, ls, static_cast<size_t>(nr));
+    for (int k = 0; k < nr; ++k) {
+      const size_t o = o0 + static_cast<size_t>(k) * cols;
+      const T inv = T(1) / sum[k];
+      for (int c = 0; c < cols; ++c) {
+        const bool ok = !mrow[k] || mrow[k][c] != T(0);
+        p[o + c] *= inv;
+        if (logp) logp[o + c] = ok ? x[o + c] - mx[k] - ls[k] : -std::numeric_limits<T>::infinity();
+      }
+    }
   }
 }
 
@@ -138,7 +162,6 @@ void softmax_rows(const T* x, int N, int C, T* p, T* lse) {
     T mx = -std::numeric_limits<T>::infinity();
     for (int c = 0; c < C; ++c) mx = std::max(mx, xr[c]);
     for (int c = 0; c < C; ++c) pr[c] = xr[c] - mx;
-    lse[r] = mx;
   }
   exp_fixed(p, p, static_cast<size_t>(N) * C);
   for (int r = 0; r < N; ++r) {
@@ -147,7 +170,14 @@ void softmax_rows(const T* x, int N, int C, T* p, T* lse) {
     for (int c = 0; c < C; ++c) sum += pr[c];
     const T inv = T(1) / sum;
     for (int c = 0; c < C; ++c) pr[c] *= inv;
-    lse[r] += std::log(sum);
+    lse[r] = sum;
+  }
+  log_fixed(lse, lse, static_cast<size_t>(N));  // one pass over the rows' sums
+  for (int r = 0; r < N; ++r) {
+    const T* xr = x + static_cast<size_t>(r) * C;
+    T mx = -std::numeric_limits<T>::infinity();
+    for (int c = 0; c < C; ++c) mx = std::max(mx, xr[c]);
+    lse[r] = mx + lse[r];
   }
 }
 
@@ -407,10 +437,7 @@ Var Tape<T>::softmax(Var x, Var mask) {
     MF_NN_CHECK(node(mask).rows == X.rows && node(mask).cols == X.cols, "softmax: mask shape");
   Node& n = push(Op::kSoftmax, X.rows, X.cols, {x, mask});
   const T* m = mask.valid() ? node(mask).val : nullptr;
-  for (int r = 0; r < n.rows; ++r) {
-    size_t o = static_cast<size_t>(r) * n.cols;
-    masked_softmax_row<T>(node(x).val + o, m ? m + o : nullptr, n.cols, n.val + o, nullptr);
-  }
+  masked_softmax_rows<T>(node(x).val, m, n.rows, n.cols, n.val, nullptr);
   return var_of(n);
 }
 
@@ -422,10 +449,7 @@ Var Tape<T>::log_softmax(Var x, Var mask) {
   Node& n = push(Op::kLogSoftmax, X.rows, X.cols, {x, mask});
   T* p = n.aux.ensure(n.size());
   const T* m = mask.valid() ? node(mask).val : nullptr;
-  for (int r = 0; r < n.rows; ++r) {
-    size_t o = static_cast<size_t>(r) * n.cols;
-    masked_softmax_row<T>(node(x).val + o, m ? m + o : nullptr, n.cols, p + o, n.val + o);
-  }
+  masked_softmax_rows<T>(node(x).val, m, n.rows, n.cols, p, n.val);
   return var_of(n);
 }
 
@@ -564,10 +588,13 @@ Var Tape<T>::segment_softmax(Var x, std::span<const int32_t> segment, int segmen
     size_t so = static_cast<size_t>(n.idx[e]) * C;
     const T* xr = xv + static_cast<size_t>(e) * C;
     T* yr = n.val + static_cast<size_t>(e) * C;
-    for (int c = 0; c < C; ++c) {
-      yr[c] = std::exp(xr[c] - mx[so + c]);
-      sm[so + c] += yr[c];
-    }
+    for (int c = 0; c < C; ++c) yr[c] = xr[c] - mx[so + c];
+  }
+  exp_fixed(n.val, n.val, n.size());
+  for (int e = 0; e < n.rows; ++e) {
+    size_t so = static_cast<size_t>(n.idx[e]) * C;
+    const T* yr = n.val + static_cast<size_t>(e) * C;
+    for (int c = 0; c < C; ++c) sm[so + c] += yr[c];
   }
   for (int e = 0; e < n.rows; ++e) {
     size_t so = static_cast<size_t>(n.idx[e]) * C;
@@ -683,7 +710,7 @@ template <class T>
 Var Tape<T>::log(Var x) {
   Var v = unary(Op::kLog, x);
   Node& n = node(v);
-  eigen_unary_fixed(node(x).val, n.val, n.size(), [](const auto& a) { return a.log(); });
+  log_fixed(node(x).val, n.val, n.size());
   return v;
 }
 
@@ -803,12 +830,9 @@ Var Tape<T>::categorical_log_prob(Var logits, std::span<const int32_t> actions, 
     for (int r = 0; r < n.rows; ++r) n.val[r] = xv[static_cast<size_t>(r) * C + n.idx[r]] - lse[r];
     return var_of(n);
   }
-  T* lp = n.aux2.ensure(static_cast<size_t>(C));
-  for (int r = 0; r < n.rows; ++r) {
-    size_t o = static_cast<size_t>(r) * C;
-    masked_softmax_row<T>(node(logits).val + o, m ? m + o : nullptr, C, p + o, lp);
-    n.val[r] = lp[n.idx[r]];
-  }
+  T* lp = n.aux2.ensure(static_cast<size_t>(n.rows) * C);
+  masked_softmax_rows<T>(node(logits).val, m, n.rows, C, p, lp);
+  for (int r = 0; r < n.rows; ++r) n.val[r] = lp[static_cast<size_t>(r) * C + n.idx[r]];
   return var_of(n);
 }
 
@@ -824,9 +848,9 @@ Var Tape<T>::categorical_entropy(Var logits, Var mask) {
   T* p = n.aux.ensure(sz);
   T* lp = n.aux2.ensure(sz);
   const T* m = mask.valid() ? node(mask).val : nullptr;
+  masked_softmax_rows<T>(node(logits).val, m, n.rows, C, p, lp);
   for (int r = 0; r < n.rows; ++r) {
     size_t o = static_cast<size_t>(r) * C;
-    masked_softmax_row<T>(node(logits).val + o, m ? m + o : nullptr, C, p + o, lp + o);
     T h = 0;
     for (int c = 0; c < C; ++c) {
       if (p[o + c] > T(0)) {
@@ -871,10 +895,10 @@ Var Tape<T>::gumbel_rows(Var logits, T tau, bool hard, rng::StreamKey key, uint6
     size_t o = static_cast<size_t>(r) * C;
     for (int c = 0; c < C; ++c) {
       double u = std::max(key.uniform(row_id(r), static_cast<uint64_t>(c), draw), 1e-300);
-      T g = static_cast<T>(-std::log(-std::log(u)));
+      T g = static_cast<T>(-pmath::log(-pmath::log(u)));
       n.val[o + c] = (xv[o + c] + g) / tau;  // perturbed logits, replaced below
     }
-    masked_softmax_row<T>(n.val + o, nullptr, C, y + o, nullptr);
+    masked_softmax_rows<T>(n.val + o, nullptr, 1, C, y + o, nullptr);
     if (hard) {
       int best = 0;
       for (int c = 1; c < C; ++c)
@@ -897,17 +921,17 @@ Var Tape<T>::gaussian_sample(Var mu, Var logvar, rng::StreamKey key, uint64_t dr
   T* sd = n.aux2.ensure(n.size());
   const T* m = node(mu).val;
   const T* lv = node(logvar).val;
-  constexpr double kTwoPi = 6.283185307179586476925;
   for (int r = 0; r < n.rows; ++r)
     for (int c = 0; c < n.cols; ++c) {
       size_t o = static_cast<size_t>(r) * n.cols + c;
       uint64_t row = row_offset + static_cast<uint64_t>(r);
       double u1 = key.uniform(row, static_cast<uint64_t>(c), 2 * draw);
       double u2 = key.uniform(row, static_cast<uint64_t>(c), 2 * draw + 1);
-      eps[o] = static_cast<T>(std::sqrt(-2.0 * std::log(1.0 - u1)) * std::cos(kTwoPi * u2));
-      sd[o] = std::exp(T(0.5) * lv[o]);
-      n.val[o] = m[o] + sd[o] * eps[o];
+      eps[o] = static_cast<T>(std::sqrt(-2.0 * pmath::log(1.0 - u1)) * pmath::cos_2pi(u2));
+      sd[o] = T(0.5) * lv[o];
     }
+  exp_fixed(sd, sd, n.size());
+  for (size_t o = 0; o < n.size(); ++o) n.val[o] = m[o] + sd[o] * eps[o];
   return var_of(n);
 }
 
@@ -919,11 +943,13 @@ Var Tape<T>::gaussian_kl_std(Var mu, Var logvar) {
   const int C = cols(mu);
   const T* m = node(mu).val;
   const T* lv = node(logvar).val;
+  T* e = n.aux.ensure(static_cast<size_t>(n.rows) * C);  // e^logvar, kept for the backward pass
+  exp_fixed(lv, e, static_cast<size_t>(n.rows) * C);
   for (int r = 0; r < n.rows; ++r) {
     T s = 0;
     for (int c = 0; c < C; ++c) {
       size_t o = static_cast<size_t>(r) * C + c;
-      s += std::exp(lv[o]) + m[o] * m[o] - T(1) - lv[o];
+      s += e[o] + m[o] * m[o] - T(1) - lv[o];
     }
     n.val[r] = T(0.5) * s;
   }
@@ -1386,7 +1412,7 @@ void Tape<T>::backward_node(Node& n) {
         for (int j = 0; j < C; ++j) {
           size_t o = static_cast<size_t>(r) * C + j;
           if (dm) dm[o] += n.grad[r] * a->val[o];
-          if (dl) dl[o] += n.grad[r] * T(0.5) * (std::exp(b->val[o]) - T(1));
+          if (dl) dl[o] += n.grad[r] * T(0.5) * (n.aux.data()[o] - T(1));
         }
       break;
     }
@@ -1410,7 +1436,7 @@ void categorical_sample(ConstRef<T> logits, const ConstRef<T>* mask, rng::Stream
       x[c] = logits(r, c);
       if (mask) m[c] = (*mask)(r, c);
     }
-    masked_softmax_row<T>(x, mask ? m : nullptr, C, p, nullptr);
+    masked_softmax_rows<T>(x, mask ? m : nullptr, 1, C, p, nullptr);
     double u = key.uniform(static_cast<uint64_t>(r), 0, draw);
     double cum = 0;
     int pick = -1;

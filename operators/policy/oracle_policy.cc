@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "base/portable_math.h"
 #include "operators/env/simple_spread.h"
 #include "operators/policy/assignment.h"
 
@@ -70,7 +71,7 @@ double AssignmentOracle::contact_cost_and_force(int env, int agent, int k, doubl
     if (options_.contact_forces && d2 < kContactReach * kContactReach && d2 > 0.0) {
       const double dist = std::sqrt(d2);
       const double v = -(dist - kDistMin) / kMargin;
-      const double pen = kMargin * (std::max(v, 0.0) + std::log1p(std::exp(-std::abs(v))));
+      const double pen = kMargin * (std::max(v, 0.0) + pmath::log1p(pmath::exp(-std::abs(v))));
       sx += kContact * dx / dist * pen;
       sy += kContact * dy / dist * pen;
     }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 
+#include "base/portable_math.h"
 #include "operators/rl/minibatch.h"
 #include "operators/rl/norm_state.h"
 
@@ -110,8 +111,8 @@ void PpoActor::act_rows(int begin, int end, const float* input, rng::StreamKey k
     float mx = l[0];
     for (int a = 1; a < a_n; ++a) mx = std::max(mx, l[a]);
     double z = 0.0;
-    for (int a = 0; a < a_n; ++a) z += std::exp(static_cast<double>(l[a] - mx));
-    const double log_z = std::log(z);
+    for (int a = 0; a < a_n; ++a) z += pmath::exp(static_cast<double>(l[a] - mx));
+    const double log_z = pmath::log(z);
     for (int a = 0; a < a_n; ++a) lp[a] = static_cast<double>(l[a] - mx) - log_z;
     int pick = 0;
     if (greedy) {
@@ -124,7 +125,7 @@ void PpoActor::act_rows(int begin, int end, const float* input, rng::StreamKey k
       double cum = 0.0;
       pick = a_n - 1;  // the last action absorbs rounding
       for (int a = 0; a < a_n; ++a) {
-        cum += std::exp(lp[a]);
+        cum += pmath::exp(lp[a]);
         if (u < cum) {
           pick = a;
           break;

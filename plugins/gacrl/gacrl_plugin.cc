@@ -332,7 +332,10 @@ class ExplorationResource : public Resource {
         for (int i = 0; i < N; ++i) {
           const float* o =
               obs + static_cast<int64_t>(e * N + i) * obs_width_ + landmark_offset_ + 2 * l;
-          d = std::min(d, std::hypot(static_cast<double>(o[0]), static_cast<double>(o[1])));
+          // sqrt of a sum of two exact squares (floats squared in double): one IEEE rounding each,
+          // the same bits everywhere (glibc's hypot is not guaranteed to be).
+          const double dx = o[0], dy = o[1];
+          d = std::min(d, std::sqrt(dx * dx + dy * dy));
         }
         sum += covered_ ? (d < tau_ ? 1.0 : 0.0) : -d;
       }

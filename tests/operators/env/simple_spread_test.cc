@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "base/counter_rng.h"
+#include "base/portable_math.h"
 #include "operators/env/pettingzoo_rng.h"
 #include "operators/nn/simd.h"
 
@@ -69,7 +70,7 @@ struct RefWorld {
         const double d[2] = {p[2 * a] - p[2 * b], p[2 * a + 1] - p[2 * b + 1]};
         const double dist = std::sqrt(d[0] * d[0] + d[1] * d[1]);
         const double x = -(dist - (0.15 + 0.15)) / 0.001;
-        const double sp = std::max(x, 0.0) + std::log1p(std::exp(-std::abs(x)));
+        const double sp = std::max(x, 0.0) + pmath::log1p(pmath::exp(-std::abs(x)));
         const double pen = sp * 0.001;
         for (int c = 0; c < 2; ++c) {
           const double force = ((100.0 * d[c]) / dist) * pen;
@@ -176,10 +177,19 @@ TEST(SimpleSpread, Dimensions) {
   }
 }
 
+// The spec's formula with the portable exp and log1p (base/portable_math.h: the same bits on
+// every CPU), exactly, shortcuts included; and glibc's value within 2 ulp.
 TEST(SimpleSpread, ContactPenetrationMatchesSpecFormula) {
   auto spec = [](double v) {
+    return 0.001 * (std::max(v, 0.0) + pmath::log1p(pmath::exp(-std::abs(v))));
+  };
+  auto glibc = [](double v) {
     return 0.001 * (std::max(v, 0.0) + std::log1p(std::exp(-std::abs(v))));
   };
+  for (int i = 0; i < 100000; ++i) {
+    const double v = -700.0 + 760.0 * (i / 100000.0);
+    EXPECT_NEAR(contact_penetration(v), glibc(v), 4.5e-16 * glibc(v)) << v;
+  }
   const rng::StreamKey key = rng::StreamKey::make(1, rng::stream_id("test.pen"), 0, 0);
   for (int i = 0; i < 400000; ++i) {
     const double v = -800.0 + 860.0 * key.uniform(i, 0, 0);

@@ -71,13 +71,14 @@ TEST(Modules, ForwardOnlyPathsMatchTheTape) {
     Var g = gru.forward(t, t.input(hx), t.input(h));
     Var l = ln.forward(t, t.input(lx));
     Workspace<float> ws;
-    EXPECT_TRUE(Mf(mlp.infer(x, ws)).isApprox(Mf(t.value(y)), 1e-5) || n == 0);
-    EXPECT_TRUE(Mf(enc.infer(x, ws)).isApprox(Mf(t.value(e)), 1e-5) || n == 0);
+    // The forward-only paths run the tape's operations in the tape's order: the same bits.
+    EXPECT_EQ(Mf(mlp.infer(x, ws)), Mf(t.value(y)));
+    EXPECT_EQ(Mf(enc.infer(x, ws)), Mf(t.value(e)));
     Mf hout(n, 6), lout(n, 9);
     gru.infer(hx, h, MatMap<float>(hout.data(), n, 6), ws);
-    EXPECT_TRUE(hout.isApprox(Mf(t.value(g)), 1e-5) || n == 0);
+    EXPECT_EQ(hout, Mf(t.value(g)));
     ln.infer(lx, MatMap<float>(lout.data(), n, 9));
-    EXPECT_TRUE(lout.isApprox(Mf(t.value(l)), 1e-5) || n == 0);
+    EXPECT_EQ(lout, Mf(t.value(l)));
     EXPECT_EQ(t.cols(e), 12);
   }
 }
