@@ -1,7 +1,7 @@
 # Neural networks on Eigen: tape, modules, optimisers; parameters and optimiser moments save
 # into the one mf::StateDict. Depends on Eigen and base/ only (never on graph/).
 set(mf_nn_sources params.cc gemm.cc gemm_kernels.cc vector_math.cc simd.cc tape.cc init.cc modules.cc optim.cc
-    optim_kernels.cc)
+    optim_kernels.cc elementwise_kernels.cc)
 
 add_library(mf_nn ${mf_nn_sources})
 target_include_directories(mf_nn PUBLIC
@@ -24,4 +24,5 @@ set_source_files_properties(optim.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_source_files_properties(gemm_kernels.cc vector_math.cc simd.cc PROPERTIES COMPILE_OPTIONS -march=x86-64-v2)
   set_source_files_properties(optim_kernels.cc PROPERTIES COMPILE_OPTIONS "-march=x86-64-v2;-fno-math-errno")
+  set_source_files_properties(elementwise_kernels.cc PROPERTIES COMPILE_OPTIONS -march=x86-64-v2)
 endif()

@@ -1,12 +1,14 @@
 // Small fused kernels shared by the tape and the forward-only module paths (internal). The
 // transcendental activations run through exp_fixed and tanh_fixed, so their bits depend neither
-// on the address of y nor on the SIMD target (see fixed_order.h).
+// on the address of y nor on the SIMD target (see fixed_order.h); the other elementwise loops are
+// dispatched like them (elementwise_kernels.h).
 #pragma once
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 
+#include "operators/nn/elementwise_kernels.h"
 #include "operators/nn/fixed_order.h"
 #include "operators/nn/tape.h"
 
@@ -21,7 +23,7 @@ inline void apply_act(T* y, size_t n, Act act, T alpha) {
     case Act::kNone:
       break;
     case Act::kRelu:
-      for (size_t i = 0; i < n; ++i) y[i] = std::max(y[i], T(0));
+      relu(y, n);
       break;
     case Act::kTanh:
       tanh_fixed(y, y, n);
@@ -48,22 +50,20 @@ inline void apply_act(T* y, size_t n, Act act, T alpha) {
 // g *= act'(x), written through the output y.
 template <class T>
 inline void act_backward(T* g, const T* y, size_t n, Act act, T alpha) {
-  Arr<T> ga(g, static_cast<Eigen::Index>(n));
-  Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>> ya(y, static_cast<Eigen::Index>(n));
   switch (act) {
     case Act::kNone:
       break;
     case Act::kRelu:
-      for (size_t i = 0; i < n; ++i) g[i] = y[i] > T(0) ? g[i] : T(0);
+      relu_backward(g, y, n);
       break;
     case Act::kTanh:
-      ga = ga * (T(1) - ya * ya);
+      tanh_backward(g, y, n);
       break;
     case Act::kSigmoid:
-      ga = ga * ya * (T(1) - ya);
+      sigmoid_backward(g, y, n);
       break;
     case Act::kElu:
-      ga = (ya > T(0)).select(ga, ga * (ya + alpha));
+      elu_backward(g, y, n, alpha);
       break;
   }
 }
@@ -72,18 +72,10 @@ inline void act_backward(T* g, const T* y, size_t n, Act act, T alpha) {
 template <class T>
 inline void bias_act(T* y, int rows, int cols, const T* b, Act act, T alpha) {
   if (b && act == Act::kRelu) {
-    for (int r = 0; r < rows; ++r) {
-      T* yr = y + static_cast<size_t>(r) * cols;
-      for (int c = 0; c < cols; ++c) yr[c] = std::max(yr[c] + b[c], T(0));
-    }
+    bias_relu(y, rows, cols, b);
     return;
   }
-  if (b) {
-    for (int r = 0; r < rows; ++r) {
-      T* yr = y + static_cast<size_t>(r) * cols;
-      for (int c = 0; c < cols; ++c) yr[c] += b[c];
-    }
-  }
+  if (b) add_bias(y, rows, cols, b);
   apply_act(y, static_cast<size_t>(rows) * cols, act, alpha);
 }
 

@@ -53,6 +53,7 @@ namespace {
 using kernels::act_backward;
 using kernels::apply_act;
 using kernels::bias_act;
+using kernels::col_sums;
 
 template <class T>
 using Arr = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
@@ -69,6 +70,19 @@ void acc(N& n, const E& e) {
   }
 }
 
+// The same for a whole gradient passed on unchanged (add, bias, residual paths): a copy or one
+// dispatched add, not an Eigen loop of the build's vector width.
+template <class N, class T>
+void acc(N& n, const MatMap<T>& e) {
+  eigen_assert(static_cast<size_t>(e.size()) == n.size());
+  if (n.grad_set) {
+    kernels::add_into(n.grad, e.data(), n.size());
+  } else {
+    std::memcpy(n.grad, e.data(), n.size() * sizeof(T));
+    n.grad_set = true;
+  }
+}
+
 // Gradient map of n, zeroed if this is its first contribution (for scattered updates).
 template <class N>
 auto zeroed(N& n) {
@@ -78,16 +92,6 @@ auto zeroed(N& n) {
     n.grad_set = true;
   }
   return g;
-}
-
-// gb (+)= column sums of g.
-template <class T>
-void col_sums(const T* g, int rows, int cols, T* gb, bool accumulate) {
-  if (!accumulate) std::fill(gb, gb + cols, T(0));
-  for (int r = 0; r < rows; ++r) {
-    const T* gr = g + static_cast<size_t>(r) * cols;
-    for (int c = 0; c < cols; ++c) gb[c] += gr[c];
-  }
 }
 
 // Masked softmax of a rows x cols block (row-major): p (0 where forbidden) and logp (-inf where
@@ -512,12 +516,7 @@ Var Tape<T>::scatter_add_rows(Var x, std::span<const int32_t> rows, int out_rows
   Node& n = push(Op::kScatterAdd, out_rows, X.cols, {x});
   n.idx.assign(rows.begin(), rows.end());
   n.v().setZero();
-  const T* xv = node(x).val;
-  for (int e = 0; e < X.rows; ++e) {
-    T* d = n.val + static_cast<size_t>(n.idx[e]) * n.cols;
-    const T* s = xv + static_cast<size_t>(e) * n.cols;
-    for (int c = 0; c < n.cols; ++c) d[c] += s[c];
-  }
+  kernels::scatter_add_rows(n.val, node(x).val, n.idx.data(), X.rows, n.cols);
   return var_of(n);
 }
 
@@ -549,17 +548,11 @@ Var Tape<T>::segment_mean(Var x, std::span<const int32_t> segment, int segments)
   T* cnt = n.aux.ensure(static_cast<size_t>(segments));
   std::fill(cnt, cnt + segments, T(0));
   n.v().setZero();
-  const T* xv = node(x).val;
-  for (int e = 0; e < X.rows; ++e) {
-    cnt[n.idx[e]] += T(1);
-    T* d = n.val + static_cast<size_t>(n.idx[e]) * n.cols;
-    const T* s = xv + static_cast<size_t>(e) * n.cols;
-    for (int c = 0; c < n.cols; ++c) d[c] += s[c];
-  }
-  for (int s = 0; s < segments; ++s) {
+  for (int e = 0; e < X.rows; ++e) cnt[n.idx[e]] += T(1);
+  kernels::scatter_add_rows(n.val, node(x).val, n.idx.data(), X.rows, n.cols);
+  for (int s = 0; s < segments; ++s)
     cnt[s] = cnt[s] > T(0) ? T(1) / cnt[s] : T(0);  // store the inverse count
-    n.v().row(s) *= cnt[s];
-  }
+  kernels::scale_rows(n.val, cnt, segments, n.cols);
   return var_of(n);
 }
 
@@ -1038,15 +1031,7 @@ void Tape<T>::backward_node(Node& n) {
     case Op::kLinear: {
       const int fin = a->cols, fout = n.cols;
       if (n.act == Act::kRelu && wants(c)) {  // one pass: ReLU mask in place + bias gradient
-        T* gb = zeroed(*c).data();
-        for (int r = 0; r < n.rows; ++r) {
-          T* gr = n.grad + static_cast<size_t>(r) * fout;
-          const T* yr = n.val + static_cast<size_t>(r) * fout;
-          for (int j = 0; j < fout; ++j) {
-            gr[j] = yr[j] > T(0) ? gr[j] : T(0);
-            gb[j] += gr[j];
-          }
-        }
+        kernels::relu_backward_bias(n.grad, n.val, n.rows, fout, zeroed(*c).data());
       } else {
         act_backward(n.grad, n.val, sz, n.act, T(1));
         if (wants(c)) {
@@ -1176,25 +1161,34 @@ void Tape<T>::backward_node(Node& n) {
       int off = 0;
       for (int32_t id : n.inputs) {
         Node& p = *nodes_[static_cast<size_t>(id)];
-        if (p.needs_grad) acc(p, G.middleCols(off, p.cols));
+        if (p.needs_grad) {
+          const size_t w = static_cast<size_t>(p.cols), ld = static_cast<size_t>(n.cols);
+          if (p.grad_set) {
+            kernels::add_block(p.grad, w, n.grad + off, ld, n.rows, p.cols);
+          } else {  // copied, not added to zeros: -0 stays -0
+            for (int r = 0; r < n.rows; ++r)
+              std::memcpy(p.grad + r * w, n.grad + r * ld + off, w * sizeof(T));
+            p.grad_set = true;
+          }
+        }
         off += p.cols;
       }
       break;
     }
     case Op::kSlice: {
-      if (wants(a)) zeroed(*a).middleCols(n.i0, n.cols) += G;
+      if (wants(a))
+        kernels::add_block(zeroed(*a).data() + n.i0, static_cast<size_t>(a->cols), n.grad,
+                           static_cast<size_t>(n.cols), n.rows, n.cols);
       break;
     }
     case Op::kGather: {
       if (!wants(a)) break;
-      auto dx = zeroed(*a);
-      for (int i = 0; i < n.rows; ++i) dx.row(n.idx[i]) += G.row(i);
+      kernels::scatter_add_rows(zeroed(*a).data(), n.grad, n.idx.data(), n.rows, n.cols);
       break;
     }
     case Op::kScatterAdd: {
       if (!wants(a)) break;
-      auto dx = zeroed(*a);
-      for (int e = 0; e < a->rows; ++e) dx.row(e) += G.row(n.idx[e]);
+      kernels::gather_add_rows(zeroed(*a).data(), n.grad, n.idx.data(), nullptr, a->rows, n.cols);
       break;
     }
     case Op::kSelectCols: {
@@ -1205,9 +1199,8 @@ void Tape<T>::backward_node(Node& n) {
     }
     case Op::kSegMean: {
       if (!wants(a)) break;
-      auto dx = zeroed(*a);
-      const T* inv = n.aux.data();
-      for (int e = 0; e < a->rows; ++e) dx.row(e) += G.row(n.idx[e]) * inv[n.idx[e]];
+      kernels::gather_add_rows(zeroed(*a).data(), n.grad, n.idx.data(), n.aux.data(), a->rows,
+                               n.cols);
       break;
     }
     case Op::kSegSoftmax: {
@@ -1274,7 +1267,13 @@ void Tape<T>::backward_node(Node& n) {
       break;
     }
     case Op::kScale: {
-      if (wants(a)) acc(*a, G * n.s0);
+      if (!wants(a)) break;
+      if (a->grad_set) {
+        kernels::add_scaled(a->grad, n.grad, n.s0, sz);
+      } else {
+        kernels::assign_scaled(a->grad, n.grad, n.s0, sz);
+        a->grad_set = true;
+      }
       break;
     }
     case Op::kAddScalar: {

@@ -1,7 +1,7 @@
 # Tests of operators/nn (mf_nn): gradient checks, GEMM kernel, optimisers, saved state, modules and
 # small learning problems; the allocation counter has its own binary because it replaces the
 # global allocation functions.
-foreach(t tape gemm vector_math modules optim state)
+foreach(t tape gemm vector_math elementwise modules optim state)
   mf_add_test(mf_nn_${t}_test SOURCES ${t}_test.cc LIBS mf_nn)
 endforeach()
 mf_add_test(mf_nn_alloc_test SOURCES alloc_test.cc LIBS mf_nn)
