@@ -48,7 +48,7 @@ class Adam {
  private:
   ParamStore<T>* store_;
   AdamConfig cfg_;
-  std::vector<T, Eigen::aligned_allocator<T>> m_, v_;
+  AlignedVector<T> m_, v_;
   int64_t t_ = 0;
 };
 
@@ -98,7 +98,7 @@ class Rmsprop {
  private:
   ParamStore<T>* store_;
   RmspropConfig cfg_;
-  std::vector<T, Eigen::aligned_allocator<T>> v_, ga_, buf_;
+  AlignedVector<T> v_, ga_, buf_;
   int64_t t_ = 0;
 };
 

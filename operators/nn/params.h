@@ -42,7 +42,7 @@ class GradBuffer {
   void zero();
 
  private:
-  std::vector<T, Eigen::aligned_allocator<T>> data_;
+  AlignedVector<T> data_;
 };
 
 // The floats a ParamStore will hold for a set of tensors, counted before anything is built (the
@@ -124,8 +124,8 @@ class ParamStore {
 
  private:
   std::vector<Entry> entries_;
-  std::vector<T, Eigen::aligned_allocator<T>> values_;
-  std::vector<T, Eigen::aligned_allocator<T>> grads_;
+  AlignedVector<T> values_;
+  AlignedVector<T> grads_;
 };
 
 template <class T>

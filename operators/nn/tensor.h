@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <new>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -20,6 +21,35 @@ using CMatMap = Eigen::Map<const Mat<T>>;
 // Accepts a Mat, a Map or a row block of either without copying.
 template <class T>
 using ConstRef = Eigen::Ref<const Mat<T>>;
+
+// Allocates on 64-byte boundaries (a cache line, one AVX-512 vector) whatever the build's -march.
+// Eigen::aligned_allocator aligns to EIGEN_MAX_ALIGN_BYTES instead: 16 in an x86-64-v2 build,
+// where three buffers in four start off a line and every AVX-512 load of the dispatched kernels
+// then spans two cache lines (the ReLU-mask and row-scatter loops of a GACRL run took 1.5x and
+// 1.7x their time in the native build's).
+template <class T>
+struct CacheAlignedAllocator {
+  using value_type = T;
+  static constexpr std::align_val_t kAlign{64};
+
+  CacheAlignedAllocator() = default;
+  template <class U>
+  CacheAlignedAllocator(const CacheAlignedAllocator<U>&) noexcept {}
+
+  T* allocate(size_t n) {
+    if (n > static_cast<size_t>(-1) / sizeof(T)) throw std::bad_array_new_length();
+    return static_cast<T*>(::operator new(n * sizeof(T), kAlign));
+  }
+  void deallocate(T* p, size_t) noexcept { ::operator delete(p, kAlign); }
+  template <class U>
+  bool operator==(const CacheAlignedAllocator<U>&) const noexcept {
+    return true;
+  }
+};
+
+// A std::vector on 64-byte boundaries.
+template <class T>
+using AlignedVector = std::vector<T, CacheAlignedAllocator<T>>;
 
 // Contiguous storage that only grows. ensure(n) returns at least n elements; it allocates only
 // when n exceeds every earlier request. Contents are unspecified after growth.
@@ -37,7 +67,7 @@ class Buffer {
   size_t capacity() const { return data_.size(); }
 
  private:
-  std::vector<T, Eigen::aligned_allocator<T>> data_;
+  AlignedVector<T> data_;
 };
 
 // Shape or index errors in the numeric code are programming errors: they throw.
