@@ -19,7 +19,7 @@ option(MF_TSAN "Build with ThreadSanitizer (not together with MF_SANITIZE)" OFF)
 option(MF_FUZZ "Build the libFuzzer targets of tests/fuzz; every library gets coverage instrumentation (Clang only)" OFF)
 set(MF_MPI "AUTO" CACHE STRING "MPI for runs spread over processes and machines (tools/dist): AUTO (when found), ON, OFF")
 set_property(CACHE MF_MPI PROPERTY STRINGS AUTO ON OFF)
-set(MF_ARCH "native" CACHE STRING "Value for -march (native, or x86-64-v2: one binary for any x86-64-v2 CPU, the same bytes)")
+set(MF_ARCH "x86-64-v2" CACHE STRING "Value for -march: x86-64-v2 (default: one binary for any x86-64-v2 CPU, the SIMD kernels chosen at run time), or native (the same bytes, no faster where measured: docs/performance.md)")
 
 # Bit-exact environment parity needs IEEE arithmetic without contracted multiply-adds;
 # Eigen's kernels still use FMA instructions explicitly. Never -ffast-math.
