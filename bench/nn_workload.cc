@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <ctime>
 
+#include "operators/nn/gemm_kernels.h"
 #include "operators/nn/simd.h"
 
 namespace mf::bench {
@@ -61,6 +62,32 @@ double median_us(F&& f, int iters, int repeats) {
 }
 }  // namespace
 
+int64_t mlp_step_macs(int rows) {
+  const int64_t in = 18, h1 = 64, h2 = 64, out = 5;
+  const int64_t forward = in * h1 + h1 * h2 + h2 * out;
+  const int64_t input_grads = h1 * h2 + h2 * out;  // none for the first layer's input
+  return rows * (2 * forward + input_grads);
+}
+
+namespace {
+// Peak multiply-adds per second / 1e9 of the current target: the best of `repeats` timed runs
+// of the probe (~1.5e9 multiply-adds each with a hardware FMA, 1e8 without).
+double fma_peak_gmac_s(int repeats) {
+  const int64_t per_iter = nn::kernels::fma_probe_macs_per_iter();
+  const double macs = per_iter > 12 ? 1.5e9 : 1e8;
+  const int64_t iters = static_cast<int64_t>(macs / static_cast<double>(per_iter));
+  volatile float sink = 0;
+  double best_us = 0;
+  for (int r = 0; r <= repeats; ++r) {  // the first run warms up
+    const double t0 = thread_cpu_us();
+    sink = sink + nn::kernels::fma_probe(iters, 0.999f, 1e-3f);
+    const double us = thread_cpu_us() - t0;
+    if (r > 0 && (best_us == 0 || us < best_us)) best_us = us;
+  }
+  return static_cast<double>(iters * per_iter) / best_us * 1e-3;
+}
+}  // namespace
+
 NnBenchResult run_nn_bench(int repeats) {
   NnBenchResult r;
   MlpBenchProblem b192(192), b1200(1200), b96(96);
@@ -68,16 +95,22 @@ NnBenchResult run_nn_bench(int repeats) {
   r.mlp_step_us_b192 = median_us([&] { b192.step(); }, 1000, repeats);
   r.mlp_step_us_b1200 = median_us([&] { b1200.step(); }, 200, repeats);
   r.mlp_forward_us_b96 = median_us([&] { sink = sink + b96.forward_only()[0]; }, 5000, repeats);
+  r.fma_peak_gmac_s = fma_peak_gmac_s(repeats);
+  r.mlp_step_floor_us_b192 = static_cast<double>(mlp_step_macs(192)) / r.fma_peak_gmac_s * 1e-3;
+  r.mlp_step_floor_us_b1200 = static_cast<double>(mlp_step_macs(1200)) / r.fma_peak_gmac_s * 1e-3;
   return r;
 }
 
 std::string nn_bench_json(const NnBenchResult& r) {
-  char b[320];
+  char b[512];
   std::snprintf(b, sizeof b,
                 "{\"bench\": \"nn\", \"simd_target\": \"%s\", \"mlp_step_us_b192\": %.3f, "
-                "\"mlp_step_us_b1200\": %.3f, \"mlp_forward_us_b96\": %.3f}",
+                "\"mlp_step_us_b1200\": %.3f, \"mlp_forward_us_b96\": %.3f, "
+                "\"fma_peak_gmac_s\": %.3f, \"mlp_step_floor_us_b192\": %.3f, "
+                "\"mlp_step_floor_us_b1200\": %.3f}",
                 nn::simd::target().c_str(), r.mlp_step_us_b192, r.mlp_step_us_b1200,
-                r.mlp_forward_us_b96);
+                r.mlp_forward_us_b96, r.fma_peak_gmac_s, r.mlp_step_floor_us_b192,
+                r.mlp_step_floor_us_b1200);
   return b;
 }
 

@@ -17,7 +17,18 @@ struct NnBenchResult {
   double mlp_step_us_b192 = 0;    // forward + backward + Adam, 192 rows
   double mlp_step_us_b1200 = 0;   // same, 1,200 rows
   double mlp_forward_us_b96 = 0;  // forward-only path, 96 rows
+  // What the step's GEMMs alone cost at the CPU's peak: the FMA throughput of the current SIMD
+  // target (best of the repeats of nn::kernels::fma_probe, multiply-adds per second / 1e9) and
+  // the step's time if its multiply-adds ran at that rate and nothing else took any time.
+  double fma_peak_gmac_s = 0;
+  double mlp_step_floor_us_b192 = 0;
+  double mlp_step_floor_us_b1200 = 0;
 };
+
+// The multiply-adds of one MLP 18-64-64-5 training step of `rows` rows: the forward products,
+// the weight gradients, and the input gradients of every layer but the first (the data needs
+// none).
+int64_t mlp_step_macs(int rows);
 
 // One training problem of the benchmark: fixed random inputs and labels for `batch` rows.
 class MlpBenchProblem {
@@ -41,7 +52,9 @@ class MlpBenchProblem {
 // Median over `repeats` timed runs (after a warm-up) of the per-call thread CPU time in
 // microseconds (wall time on an idle machine; robust when other work shares the cores).
 NnBenchResult run_nn_bench(int repeats = 5);
-// {"bench": "nn", "mlp_step_us_b192": ..., "mlp_step_us_b1200": ..., "mlp_forward_us_b96": ...}
+// {"bench": "nn", "simd_target": ..., "mlp_step_us_b192": ..., "mlp_step_us_b1200": ...,
+//  "mlp_forward_us_b96": ..., "fma_peak_gmac_s": ..., "mlp_step_floor_us_b192": ...,
+//  "mlp_step_floor_us_b1200": ...}
 std::string nn_bench_json(const NnBenchResult& r);
 
 }  // namespace mf::bench

@@ -266,6 +266,53 @@ int64_t KernelTarget() {
   return HWY_TARGET;
 }
 
+// The FMA throughput probe of `marlflow bench nn`: the GEMM's inner operation (a fused
+// multiply-add of full vectors, or on targets without one the scalar std::fma of tile_scalar)
+// in 12 independent chains, enough to hide the latency on two FMA pipes. It returns a sum of
+// the chains so that they are not optimised away.
+float FmaProbeF32(int64_t iters, float xs, float ys) {
+  if constexpr (!kFusedMulAdd) {
+    float c[12] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};  // distinct, as below
+    for (int64_t k = 0; k < iters; ++k)
+      for (float& ci : c) ci = std::fma(xs, ci, ys);
+    float sum = 0.0f;
+    for (float ci : c) sum += ci;
+    return sum;
+  } else {
+    const D d;
+    const V x = hn::Set(d, xs), y = hn::Set(d, ys);
+    // Named variables, not an array (which GCC spills, see MF_TILE_ROW); distinct starting values,
+    // since identical chains would be computed once.
+    V c0 = hn::Set(d, 0.0f), c1 = hn::Set(d, 1.0f), c2 = hn::Set(d, 2.0f), c3 = hn::Set(d, 3.0f),
+      c4 = hn::Set(d, 4.0f), c5 = hn::Set(d, 5.0f), c6 = hn::Set(d, 6.0f), c7 = hn::Set(d, 7.0f),
+      c8 = hn::Set(d, 8.0f), c9 = hn::Set(d, 9.0f), c10 = hn::Set(d, 10.0f),
+      c11 = hn::Set(d, 11.0f);
+    for (int64_t k = 0; k < iters; ++k) {
+      c0 = hn::MulAdd(x, c0, y);
+      c1 = hn::MulAdd(x, c1, y);
+      c2 = hn::MulAdd(x, c2, y);
+      c3 = hn::MulAdd(x, c3, y);
+      c4 = hn::MulAdd(x, c4, y);
+      c5 = hn::MulAdd(x, c5, y);
+      c6 = hn::MulAdd(x, c6, y);
+      c7 = hn::MulAdd(x, c7, y);
+      c8 = hn::MulAdd(x, c8, y);
+      c9 = hn::MulAdd(x, c9, y);
+      c10 = hn::MulAdd(x, c10, y);
+      c11 = hn::MulAdd(x, c11, y);
+    }
+    const V s = hn::Add(hn::Add(hn::Add(hn::Add(c0, c1), hn::Add(c2, c3)),
+                                hn::Add(hn::Add(c4, c5), hn::Add(c6, c7))),
+                        hn::Add(hn::Add(c8, c9), hn::Add(c10, c11)));
+    return hn::GetLane(hn::SumOfLanes(d, s));
+  }
+}
+
+// Multiply-adds per iteration of FmaProbeF32.
+int64_t FmaProbeMacsPerIter() {
+  return kFusedMulAdd ? 12 * static_cast<int64_t>(hn::Lanes(D())) : 12;
+}
+
 }  // namespace mf::nn::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -274,6 +321,8 @@ namespace mf::nn::kernels {
 
 HWY_EXPORT(GemmF32);
 HWY_EXPORT(KernelTarget);
+HWY_EXPORT(FmaProbeF32);
+HWY_EXPORT(FmaProbeMacsPerIter);
 
 void gemm_f32(int M, int N, int K, const float* A, std::ptrdiff_t sai, std::ptrdiff_t sap,
               const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc, bool accumulate,
@@ -287,6 +336,14 @@ int64_t chosen_target() {
 
 int64_t compiled_targets() {
   return HWY_TARGETS;
+}
+
+float fma_probe(int64_t iters, float x, float y) {
+  return HWY_DYNAMIC_DISPATCH(FmaProbeF32)(iters, x, y);
+}
+
+int64_t fma_probe_macs_per_iter() {
+  return HWY_DYNAMIC_DISPATCH(FmaProbeMacsPerIter)();
 }
 
 }  // namespace mf::nn::kernels

@@ -17,4 +17,11 @@ int64_t chosen_target();
 // Every target compiled into the kernels (a HWY_TARGETS bit set).
 int64_t compiled_targets();
 
+// The FMA throughput probe (`marlflow bench nn`): `iters` iterations of the GEMM's inner
+// operation on the current target (a fused multiply-add of full vectors; on targets without one,
+// scalar std::fma) in independent chains, fma_probe_macs_per_iter() multiply-adds each. Returns
+// a sum of the chains, to be consumed so that the work is not optimised away.
+float fma_probe(int64_t iters, float x, float y);
+int64_t fma_probe_macs_per_iter();
+
 }  // namespace mf::nn::kernels

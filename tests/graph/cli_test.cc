@@ -144,7 +144,20 @@ TEST(Cli, BenchEnvAndNnEndWithTheirJsonLines) {
   ASSERT_EQ(nn.code, 0) << nn.text;
   EXPECT_EQ(last_line_keys(nn.text),
             (std::vector<std::string>{"bench", "simd_target", "mlp_step_us_b192",
-                                      "mlp_step_us_b1200", "mlp_forward_us_b96"}));
+                                      "mlp_step_us_b1200", "mlp_forward_us_b96", "fma_peak_gmac_s",
+                                      "mlp_step_floor_us_b192", "mlp_step_floor_us_b1200"}));
+  // The floors are the step's multiply-adds (15,552 per row) at the probed peak, within 1 % (the
+  // printed rounding of a slow target's peak).
+  const std::string line = nn.text.substr(nn.text.rfind('{'));
+  const auto j = nlohmann::json::parse(line);
+  const double peak = j["fma_peak_gmac_s"].get<double>();
+  ASSERT_GT(peak, 0.0) << line;
+  for (const int rows : {192, 1200}) {
+    const double floor_us = rows * 15552 / peak * 1e-3;
+    EXPECT_NEAR(j["mlp_step_floor_us_b" + std::to_string(rows)].get<double>(), floor_us,
+                0.01 * floor_us)
+        << line;
+  }
 }
 
 // The SIMD targets `marlflow --version` lists ("SIMD kernels: BEST (available: A, B, ...)").

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "bench/nn_workload.h"
+#include "operators/nn/simd.h"
 #include "tools/marlflow/commands.h"
 
 namespace mf::cli {
@@ -19,7 +20,10 @@ void add_bench_nn_command(CLI::App& app) {
     const bench::NnBenchResult r = bench::run_nn_bench(*repeats);
     std::cout << "nn MLP 18-64-64-5 float32, 1 thread: step " << r.mlp_step_us_b192
               << " us at 192 rows, " << r.mlp_step_us_b1200 << " us at 1200 rows; forward "
-              << r.mlp_forward_us_b96 << " us at 96 rows (medians of " << *repeats << ")\n";
+              << r.mlp_forward_us_b96 << " us at 96 rows (medians of " << *repeats << ")\n"
+              << "FMA peak " << r.fma_peak_gmac_s << " GMAC/s on " << nn::simd::target()
+              << ": the step's multiply-adds alone take " << r.mlp_step_floor_us_b192
+              << " us at 192 rows, " << r.mlp_step_floor_us_b1200 << " us at 1200 rows\n";
     if (*json) std::cout << bench::nn_bench_json(r) << "\n";
   });
 }
