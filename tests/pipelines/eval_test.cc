@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
@@ -363,6 +364,47 @@ TEST(BenchTrainCommand, JsonSmokeRunEndsWithOneParseableLine) {
   }
   EXPECT_EQ(j["runs"][0]["final_return"], j["runs"][1]["final_return"]);  // thread-independent
   EXPECT_TRUE(j.contains("scaling"));
+}
+
+// --repeat R: R interleaved rounds of the thread list, each thread count summarised by the median
+// and the best of its rounds, and the scaling from each.
+TEST(BenchTrainCommand, RepeatRunsInterleavedRoundsAndSummarisesEachThreadCount) {
+  int status = 0;
+  const std::string out =
+      run_marlflow("bench train " MF_SOURCE_DIR
+                   "/pipelines/mappo_smoke.json --threads-list 1,2 --repeat 3 --check-every 0 "
+                   "--eval-episodes 4 --json",
+                   &status);
+  ASSERT_EQ(status, 0) << out;
+  const auto j = nlohmann::json::parse(last_line(out));
+  EXPECT_EQ(j["repeat"], 3);
+  ASSERT_EQ(j["runs"].size(), 6u);
+  std::map<int, std::vector<double>> rates;
+  for (size_t i = 0; i < 6; ++i) {
+    const auto& run = j["runs"][i];
+    EXPECT_EQ(run["threads"], i % 2 == 0 ? 1 : 2) << i;  // 1, 2, 1, 2, 1, 2
+    EXPECT_EQ(run["round"], static_cast<int>(i / 2) + 1) << i;
+    EXPECT_EQ(run["final_return"], j["runs"][0]["final_return"]) << i;  // every run the same bits
+    rates[run["threads"].get<int>()].push_back(run["env_steps_per_s"].get<double>());
+  }
+  ASSERT_EQ(j["by_threads"].size(), 2u);
+  for (const auto& b : j["by_threads"]) {
+    std::vector<double> v = rates[b["threads"].get<int>()];
+    std::sort(v.begin(), v.end());
+    EXPECT_EQ(b["rounds"], 3);
+    EXPECT_DOUBLE_EQ(b["median_env_steps_per_s"].get<double>(), v[1]);
+    EXPECT_DOUBLE_EQ(b["best_env_steps_per_s"].get<double>(), v[2]);
+  }
+  EXPECT_DOUBLE_EQ(j["scaling"].get<double>(),
+                   j["by_threads"][1]["median_env_steps_per_s"].get<double>() /
+                       j["by_threads"][0]["median_env_steps_per_s"].get<double>());
+  EXPECT_DOUBLE_EQ(j["scaling_best"].get<double>(),
+                   j["by_threads"][1]["best_env_steps_per_s"].get<double>() /
+                       j["by_threads"][0]["best_env_steps_per_s"].get<double>());
+  // Out of range: refused before any child runs.
+  (void)run_marlflow(
+      "bench train " MF_SOURCE_DIR "/pipelines/mappo_smoke.json --repeat 0 2>/dev/null", &status);
+  EXPECT_NE(status, 0);
 }
 
 }  // namespace

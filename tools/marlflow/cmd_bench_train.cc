@@ -2,17 +2,21 @@
 // forked child process per thread count (so peak RSS is per run); each child trains, evaluates
 // every K schedule episodes with the evaluation protocol (tools/train/evaluator.h) and reports one
 // JSON object back through shared memory. Evaluation time is excluded from every training rate and
-// time.
+// time. --repeat R runs the thread list R times in interleaved rounds (1, 2, 1, 2, ...), so that a
+// noisy machine disturbs every thread count alike, and summarises each thread count by its median
+// and best rate.
 #include <sys/mman.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
@@ -34,6 +38,7 @@ struct BenchTrainArgs {
   std::optional<double> target;
   int64_t check_every = 10;
   std::string threads_list = "1,2";
+  int repeat = 1;
   std::optional<int64_t> episodes;
   int eval_episodes = 0;
   bool json = false;
@@ -118,7 +123,8 @@ ojson bench_child(const BenchTrainArgs& a, int threads) {
 // image (heap layout included), so runs differ only in what they are asked to do.
 constexpr size_t kReportBytes = size_t{8} << 20;  // per child: u64 length + JSON text
 
-// Runs one child per thread count, one after another; returns their reports.
+// Runs one child per entry of `threads` (a count may repeat), one after another; returns their
+// reports in that order.
 std::vector<ojson> run_children(const BenchTrainArgs& a, const std::vector<int>& threads) {
   const size_t n = threads.size();
   void* map =
@@ -185,6 +191,12 @@ std::vector<int> parse_threads_list(const std::string& s) {
   return out;
 }
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n == 0 ? NAN : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
 }  // namespace
 
 void add_bench_train_command(CLI::App& app) {
@@ -208,6 +220,10 @@ void add_bench_train_command(CLI::App& app) {
   cmd->add_option("--eval-episodes", a->eval_episodes,
                   "evaluation episodes (default: the pipeline's evaluation.episodes)")
       ->check(CLI::Range(0, 10000000));
+  cmd->add_option("--repeat", a->repeat,
+                  "run the thread list this many times in interleaved rounds; the summary gives "
+                  "each thread count's median and best rate")
+      ->check(CLI::Range(1, 50));
   cmd->add_flag("--json", a->json, "end with a JSON summary line");
   cmd->callback([a] {
     const std::vector<int> threads = parse_threads_list(a->threads_list);
@@ -224,21 +240,24 @@ void add_bench_train_command(CLI::App& app) {
         throw Exit{1};
       }
     }
+    // Rounds of the whole list, one child after another: 1, 2, 1, 2, ... for --repeat 2.
+    std::vector<int> order;
+    for (int r = 0; r < a->repeat; ++r) order.insert(order.end(), threads.begin(), threads.end());
     ojson runs = ojson::array();
     bool failed = false;
-    double rate1 = NAN, rate2 = NAN;
-    const std::vector<ojson> reports = run_children(*a, threads);
-    for (size_t i = 0; i < threads.size(); ++i) {
-      const int t = threads[i];
+    std::map<int, std::vector<double>> rates;  // thread count -> its rounds' rates, in order
+    const std::vector<ojson> reports = run_children(*a, order);
+    for (size_t i = 0; i < order.size(); ++i) {
+      const int t = order[i];
       ojson run = reports[i];
+      if (a->repeat > 1) run["round"] = static_cast<int>(i / threads.size()) + 1;
       if (run.contains("error")) {
         std::cerr << "error (threads " << t << "): " << run["error"].get<std::string>() << "\n";
         failed = true;
       } else {
         const double rate =
             run["env_steps_per_s"].is_number() ? run["env_steps_per_s"].get<double>() : NAN;
-        if (t == 1) rate1 = rate;
-        if (t == 2) rate2 = rate;
+        if (std::isfinite(rate)) rates[t].push_back(rate);
         std::cout << "threads " << t << ": " << std::fixed << std::setprecision(0) << rate
                   << " env-steps/s over " << run["schedule_episodes"] << " schedule episodes ("
                   << std::setprecision(2) << run["train_s"].get<double>() << " s training, "
@@ -253,8 +272,34 @@ void add_bench_train_command(CLI::App& app) {
       }
       runs.push_back(run);
     }
-    const bool scaled = std::isfinite(rate1) && std::isfinite(rate2) && rate1 > 0;
-    if (scaled) std::cout << "scaling (2 threads / 1 thread): " << rate2 / rate1 << "\n";
+    // Per thread count: the median and the best (least disturbed) of its rounds. "scaling" is
+    // the ratio of the medians (with one round, of the two runs); "scaling_best" of the bests.
+    ojson by_threads = ojson::array();
+    for (int t : threads) {
+      if (rates.count(t) == 0 || std::any_of(by_threads.begin(), by_threads.end(),
+                                             [t](const ojson& b) { return b["threads"] == t; }))
+        continue;
+      const std::vector<double>& v = rates[t];
+      by_threads.push_back({{"threads", t},
+                            {"rounds", v.size()},
+                            {"median_env_steps_per_s", median(v)},
+                            {"best_env_steps_per_s", *std::max_element(v.begin(), v.end())}});
+    }
+    auto ratio = [&](bool best) -> double {
+      if (rates.count(1) == 0 || rates.count(2) == 0) return NAN;
+      const std::vector<double>&v1 = rates[1], &v2 = rates[2];
+      return best
+                 ? *std::max_element(v2.begin(), v2.end()) / *std::max_element(v1.begin(), v1.end())
+                 : median(v2) / median(v1);
+    };
+    const double scaling = ratio(false), scaling_best = ratio(true);
+    const bool scaled = std::isfinite(scaling);
+    if (scaled) {
+      std::cout << std::setprecision(3) << "scaling (2 threads / 1 thread";
+      if (a->repeat > 1) std::cout << ", medians of " << a->repeat << " rounds";
+      std::cout << "): " << scaling << "\n";
+      if (a->repeat > 1) std::cout << "scaling of the best rounds: " << scaling_best << "\n";
+    }
     if (a->json) {
       ojson j;
       j["bench"] = "train";
@@ -264,8 +309,11 @@ void add_bench_train_command(CLI::App& app) {
       j["eval_episodes"] = runs.empty() || !runs[0].contains("eval_episodes")
                                ? ojson(a->eval_episodes)
                                : runs[0]["eval_episodes"];
+      j["repeat"] = a->repeat;
       j["runs"] = runs;
-      j["scaling"] = scaled ? ojson(rate2 / rate1) : ojson(nullptr);
+      j["by_threads"] = by_threads;
+      j["scaling"] = scaled ? ojson(scaling) : ojson(nullptr);
+      j["scaling_best"] = scaled ? ojson(scaling_best) : ojson(nullptr);
       std::cout << j.dump() << "\n";
     }
     if (failed) throw Exit{1};
