@@ -88,6 +88,7 @@ Result<ppo::PpoConfig> actor_config(const ResourceContext& ctx, const EnvShape& 
   c.lr_actor = ctx.param_double("lr");
   c.clip = ctx.param_double("clip");
   c.entropy_coef = ctx.param_double("entropy_coef");
+  c.actor_agent_id = ctx.param_bool("agent_id");
   if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
   return c;
 }
@@ -336,7 +337,10 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
           "seed_offset).",
       "actor",
       ppo_params(float_param("clip", 0.2, "surrogate ratio clip").range(0.0, 10.0),
-                 float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0)));
+                 float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0),
+                 bool_param("agent_id", false,
+                            "append a one-hot agent id to the actor's observation (EPyMARL's "
+                            "obs_agent_id), so the shared policy can differ per agent")));
   actor_contract.memory = kit::network_memory(
       [kind](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
         auto c = actor_config(ctx, env, kind);

@@ -241,6 +241,36 @@ TEST(PpoSmoke, UpdateBlocksThatDoNotDivideTheEnvsAreRefused) {
   EXPECT_TRUE(named) << diagnostics_text(r);
 }
 
+// The actor's `agent_id` (EPyMARL's obs_agent_id): a one-hot agent id appended to the actor's
+// observation widens its first layer by N inputs (3 x 64 weights here); with both networks'
+// ids on (IPPO) the run is still the same bits with 1 and 2 threads.
+int64_t actor_scalars(const std::vector<std::string>& sets) {
+  LoadResult r = load_shipped("mappo_smoke.json", sets);
+  EXPECT_TRUE(r.ok()) << diagnostics_text(r);
+  if (!r.ok()) return -1;
+  auto rt = Runtime::create(r.pipeline);
+  EXPECT_TRUE(rt.ok()) << rt.status().message();
+  if (!rt.ok()) return -1;
+  StateDict state;
+  EXPECT_TRUE(rt.value()->resource("actor")->save_state(state).ok());
+  int64_t n = 0;
+  for (const auto& [key, t] : state.tensors)
+    if (key.rfind("params/", 0) == 0) n += t.numel();
+  return n;
+}
+
+TEST(PpoSmoke, ActorAgentIdWidensTheActorInputByTheAgentCount) {
+  const int64_t plain = actor_scalars({});
+  EXPECT_EQ(actor_scalars({"resources.actor.params.agent_id=true"}), plain + 3 * 64);
+  const std::vector<std::string> ids = {"resources.actor.params.agent_id=true",
+                                        "resources.critic.params.agent_id=true"};
+  expect_thread_independent("ippo_smoke.json", 8 * 4, ids);
+  RunOutput with = run("ippo_smoke.json", 1, ids), without = run("ippo_smoke.json", 1);
+  ASSERT_EQ(with.rows.size(), without.rows.size());
+  EXPECT_NE(std::memcmp(with.rows.data(), without.rows.data(), with.rows.size() * sizeof(double)),
+            0);  // the ids reach the networks
+}
+
 TEST(PpoSmoke, TrainingChangesTheActor) {
   LoadResult r = load_shipped("mappo_smoke.json");
   ASSERT_TRUE(r.ok()) << diagnostics_text(r);
