@@ -142,14 +142,14 @@ PpoActor::RowTerms PpoActor::row_terms(nn::Tape<float>& t, const float* input, i
                                        const float* advantages, float* norm_scratch) const {
   const auto clip = static_cast<float>(config_.clip);
   const float* xin = normalized(input, rows, norm_scratch);
-  nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
+  nn::Var x = t.view(xin, rows, in_dim_);  // the minibatch buffers outlive the backward pass
   if (in_ln_) x = in_ln_->forward(t, x);
   nn::Var logits = net_.forward(t, x);
   std::span<const int32_t> acts(actions, static_cast<size_t>(rows));
   RowTerms r;
   r.logp = t.categorical_log_prob(logits, acts);
-  nn::Var old = t.input(nn::CMatMap<float>(old_log_probs, rows, 1));
-  nn::Var adv = t.input(nn::CMatMap<float>(advantages, rows, 1));
+  nn::Var old = t.view(old_log_probs, rows, 1);
+  nn::Var adv = t.view(advantages, rows, 1);
   r.ratio = t.exp(t.sub(r.logp, old));
   nn::Var s1 = t.mul(r.ratio, adv);
   nn::Var s2 = t.mul(t.clamp(r.ratio, 1.0f - clip, 1.0f + clip), adv);

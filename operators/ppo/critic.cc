@@ -113,16 +113,16 @@ PpoCritic::RowTerms PpoCritic::row_terms(nn::Tape<float>& t, const float* input,
     std::copy(returns, returns + rows, targets);
   const auto d = static_cast<float>(config_.huber_delta);
   const float* xin = normalized(input, rows, norm_scratch);
-  nn::Var x = t.input(nn::CMatMap<float>(xin, rows, in_dim_));
+  nn::Var x = t.view(xin, rows, in_dim_);  // the minibatch buffers outlive the backward pass
   if (in_ln_) x = in_ln_->forward(t, x);
   nn::Var v = net_.forward(t, x);
-  nn::Var target = t.input(nn::CMatMap<float>(targets, rows, 1));
+  nn::Var target = t.view(targets, rows, 1);
   RowTerms r;
   r.loss = huber_elementwise(t, t.sub(target, v), d);
   r.unclipped = r.loss;
   if (config_.use_value_clip) {
     const auto c = static_cast<float>(config_.value_clip);
-    nn::Var old = t.input(nn::CMatMap<float>(old_values, rows, 1));
+    nn::Var old = t.view(old_values, rows, 1);
     nn::Var vc = t.add(old, t.clamp(t.sub(v, old), -c, c));
     r.clipped = huber_elementwise(t, t.sub(target, vc), d);
     r.loss = t.maximum(r.loss, r.clipped);
