@@ -275,16 +275,11 @@ void add_bench_train_command(CLI::App& app) {
     // Per thread count: the median and the best (least disturbed) of its rounds. "scaling" is
     // the ratio of the medians (with one round, of the two runs); "scaling_best" of the bests.
     ojson by_threads = ojson::array();
-    for (int t : threads) {
-      if (rates.count(t) == 0 || std::any_of(by_threads.begin(), by_threads.end(),
-                                             [t](const ojson& b) { return b["threads"] == t; }))
-        continue;
-      const std::vector<double>& v = rates[t];
+    for (const auto& [t, v] : rates)  // in increasing thread count
       by_threads.push_back({{"threads", t},
                             {"rounds", v.size()},
                             {"median_env_steps_per_s", median(v)},
                             {"best_env_steps_per_s", *std::max_element(v.begin(), v.end())}});
-    }
     auto ratio = [&](bool best) -> double {
       if (rates.count(1) == 0 || rates.count(2) == 0) return NAN;
       const std::vector<double>&v1 = rates[1], &v2 = rates[2];
