@@ -10,7 +10,7 @@
 #include <thread>
 #include <vector>
 
-#include "base/counter_rng.h"
+#include "bench/ppo_workload.h"
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
 #include "operators/rl/minibatch.h"
@@ -19,38 +19,6 @@ namespace mf::ppo {
 namespace {
 
 constexpr int kSteps = 5, kEnvs = 8;
-
-// A rollout of random inputs, actions sampled by the actor, random rewards and values; the
-// advantages computed and normalised as the plugins do.
-void fill(rl::RolloutBuffer& b, const PpoActor& actor, uint64_t salt) {
-  const rl::RolloutConfig& c = b.config();
-  const int rows = c.rows();
-  const rng::StreamKey k = rng::StreamKey::make(salt, rng::stream_id("test.blocks"), 0, 0);
-  nn::Workspace<float> ws;
-  b.clear();
-  for (int t = 0; t < c.steps; ++t) {
-    const auto st = static_cast<uint64_t>(t);
-    for (int r = 0; r < rows * c.obs_dim; ++r)
-      b.obs(t)[r] = 2.0f * k.uniform_f(st, static_cast<uint64_t>(r), 0) - 1.0f;
-    for (int r = 0; r < rows * c.critic_dim; ++r)
-      b.critic_input(t)[r] = 2.0f * k.uniform_f(st, static_cast<uint64_t>(r), 1) - 1.0f;
-    actor.act_rows(0, rows, b.obs(t), rng::StreamKey::make(salt, 7, st, 0), false, b.actions(t),
-                   b.log_probs(t), ws);
-    for (int r = 0; r < rows; ++r) {
-      b.rewards(t)[r] = k.uniform_f(st, static_cast<uint64_t>(r), 2) - 0.5f;
-      b.values(t)[r] = k.uniform_f(st, static_cast<uint64_t>(r), 3) - 0.5f;
-      b.truncation_values(t)[r] = 0.0f;
-    }
-    for (int e = 0; e < c.envs; ++e) {
-      b.terminated(t)[e] = 0;
-      b.truncated(t)[e] = 0;
-    }
-    b.commit_step();
-  }
-  std::fill(b.last_values(), b.last_values() + rows, 0.25f);
-  b.compute_advantages(0.99f, 0.95f, nullptr);
-  b.normalize_advantages();
-}
 
 PpoConfig config(int blocks) {
   PpoConfig c;
@@ -77,7 +45,7 @@ Trained train(int blocks, const BlockRunner& run) {
       rl::RolloutConfig{kSteps, kEnvs, shape.agents, actor.input_dim(), 0, critic.input_dim()});
   Trained out;
   for (uint64_t update = 0; update < 2; ++update) {
-    fill(b, actor, update);
+    bench::fill_random_rollout(b, actor, update);
     out.a = actor.train(b, 11, update, run);
     out.c = critic.train(b, 11, update, run);
   }
