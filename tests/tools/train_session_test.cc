@@ -366,6 +366,41 @@ TEST(Checkpoint, RefusesNonFiniteTensorsNamingTheFileAndTheTensor) {
   EXPECT_EQ(train::describe_non_finite(Tensor(DType::kI32, Shape{4})), "");
 }
 
+// The block-wise scan finds the first non-finite value wherever it lies: in any block, at a
+// block's edges, in a short tail, and before a later one; extreme finite values pass.
+TEST(TrainSession, NonFiniteScanFindsTheFirstOffendingElementAnywhere) {
+  const float kinds[] = {std::numeric_limits<float>::quiet_NaN(),
+                         std::numeric_limits<float>::infinity(),
+                         -std::numeric_limits<float>::infinity()};
+  for (size_t n : {size_t{0}, size_t{1}, size_t{255}, size_t{256}, size_t{257}, size_t{700}}) {
+    std::vector<float> x(n);
+    for (size_t i = 0; i < n; ++i) {
+      // finite extremes: the largest, the smallest normal, a denormal, signed zeros
+      const float finite[] = {std::numeric_limits<float>::max(),
+                              -std::numeric_limits<float>::max(),
+                              std::numeric_limits<float>::min(),
+                              std::numeric_limits<float>::denorm_min(),
+                              -0.0f,
+                              0.0f,
+                              1.5f};
+      x[i] = finite[i % 7];
+    }
+    EXPECT_EQ(train::first_non_finite(x.data(), n), n) << "n " << n;
+    for (size_t at = 0; at < n; ++at) {
+      for (float bad : kinds) {
+        std::vector<float> y = x;
+        y[at] = bad;
+        if (at + 3 < n) y[at + 3] = kinds[0];  // a later one does not hide the first
+        ASSERT_EQ(train::first_non_finite(y.data(), n), at) << "n " << n << " at " << at;
+      }
+    }
+  }
+  Tensor t(DType::kF32, Shape{600});
+  for (size_t i = 0; i < 600; ++i) t.f32()[i] = 0.25f * static_cast<float>(i);
+  t.f32()[513] = -std::numeric_limits<float>::infinity();
+  EXPECT_EQ(train::describe_non_finite(t), "-inf at element 513");
+}
+
 // Rewrites the JSON header of checkpoint `path`, replacing `from` by `to`, with a valid
 // length and checksum: what a crafted file looks like to the reader.
 void rewrite_header(const std::string& path, const std::string& from, const std::string& to) {

@@ -5,8 +5,10 @@
 #include <unistd.h>
 #include <xxhash.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -52,18 +54,38 @@ Status sys_error(const std::string& what, const std::string& path) {
 
 }  // namespace
 
+size_t first_non_finite(const float* x, size_t n) {
+  // The training driver scans every node output after every tick, alone on one thread, so the
+  // all-finite case must be fast: each block is tested without a branch (an exponent of all
+  // ones is an infinity or a NaN), which the compiler vectorises; only a block that holds a
+  // non-finite value is searched element by element.
+  constexpr size_t kBlock = 256;
+  for (size_t b = 0; b < n; b += kBlock) {
+    const size_t e = std::min(n, b + kBlock);
+    uint32_t any = 0;
+    for (size_t i = b; i < e; ++i) {
+      uint32_t bits;
+      std::memcpy(&bits, x + i, sizeof bits);
+      any |= static_cast<uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
+    }
+    if (any == 0) continue;
+    for (size_t i = b; i < e; ++i) {
+      if (!std::isfinite(x[i])) return i;
+    }
+  }
+  return n;
+}
+
 std::string describe_non_finite(const Tensor& t) {
   if (t.dtype() != DType::kF32) return "";
   const float* x = t.data<float>();
   const size_t n = t.bytes() / sizeof(float);
-  for (size_t i = 0; i < n; ++i) {
-    if (std::isfinite(x[i])) continue;
-    return std::string(std::isnan(x[i]) ? "nan"
-                       : x[i] > 0       ? "inf"
-                                        : "-inf") +
-           " at element " + std::to_string(i);
-  }
-  return "";
+  const size_t i = first_non_finite(x, n);
+  if (i == n) return "";
+  return std::string(std::isnan(x[i]) ? "nan"
+                     : x[i] > 0       ? "inf"
+                                      : "-inf") +
+         " at element " + std::to_string(i);
 }
 
 Status write_file_atomic(const std::string& path, const std::string& bytes) {

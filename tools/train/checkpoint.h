@@ -35,6 +35,8 @@ Result<StateDict> parse_checkpoint(const std::string& bytes, const std::string& 
 // "" when every element of `t` (f32; other dtypes always pass) is finite, else the first
 // offending value and its flat index, e.g. "nan at element 17".
 std::string describe_non_finite(const Tensor& t);
+// The index of the first NaN or infinity among x[0..n), or n when there is none.
+size_t first_non_finite(const float* x, size_t n);
 // Writes `bytes` to `path` atomically (temp + fsync + rename + directory fsync).
 Status write_file_atomic(const std::string& path, const std::string& bytes);
 // The same for the concatenation of `pieces`, written one after the other.
