@@ -68,8 +68,10 @@ void EntityEncoder<T>::count(nn::ParamCount<T>& n, const EncoderConfig& c) {
     nn::Linear<T>::count(n, in, c.hidden);
     in = c.hidden;
   }
-  nn::Linear<T>::count(n, c.hidden, c.latent);
-  nn::Linear<T>::count(n, c.hidden, c.latent);
+  for (int h = 0; h < c.pool_heads; ++h) nn::Linear<T>::count(n, c.hidden, 1);
+  const int64_t pooled = static_cast<int64_t>(1 + c.pool_heads) * c.hidden;
+  nn::Linear<T>::count(n, pooled, c.latent);
+  nn::Linear<T>::count(n, pooled, c.latent);
   nn::Mlp<T>::count(n, decoder_config(c));
 }
 
@@ -83,8 +85,14 @@ EntityEncoder<T>::EntityEncoder(nn::ParamStore<T>& store, const std::string& nam
     per_entity_.emplace_back(store, name + ".conv" + std::to_string(l), in, c.hidden, relu, key);
     in = c.hidden;
   }
-  mu_ = nn::Linear<T>(store, name + ".mu", c.hidden, c.latent, nn::Init{}, key);
-  logvar_ = nn::Linear<T>(store, name + ".logvar", c.hidden, c.latent,
+  // Small scores at first: every head starts close to the mean.
+  for (int h = 0; h < c.pool_heads; ++h) {
+    pool_score_.emplace_back(store, name + ".pool" + std::to_string(h), c.hidden, 1,
+                             nn::Init{nn::InitKind::kOrthogonal, 0.01}, key);
+  }
+  const int pooled = (1 + c.pool_heads) * c.hidden;
+  mu_ = nn::Linear<T>(store, name + ".mu", pooled, c.latent, nn::Init{}, key);
+  logvar_ = nn::Linear<T>(store, name + ".logvar", pooled, c.latent,
                           nn::Init{nn::InitKind::kOrthogonal, 0.01}, key);
   decoder_ = nn::Mlp<T>(store, name + ".decoder", decoder_config(c), key);
 }
@@ -95,7 +103,15 @@ typename EntityEncoder<T>::Encoded EntityEncoder<T>::encode(nn::Tape<T>& tape, n
                                                             int rows) const {
   nn::Var h = entities;
   for (const nn::Linear<T>& l : per_entity_) h = l.forward(tape, h, nn::Act::kRelu);
-  const nn::Var pooled = tape.segment_mean(h, entity_row, rows);  // mean over each agent's M
+  nn::Var pooled = tape.segment_mean(h, entity_row, rows);  // mean over each agent's M
+  if (!pool_score_.empty()) {
+    std::vector<nn::Var> parts{pooled};
+    for (const nn::Linear<T>& score : pool_score_) {
+      const nn::Var w = tape.segment_softmax(score.forward(tape, h), entity_row, rows);
+      parts.push_back(tape.segment_sum(tape.mul_col(h, w), entity_row, rows));
+    }
+    pooled = tape.concat_cols(parts);
+  }
   return Encoded{mu_.forward(tape, pooled), logvar_.forward(tape, pooled)};
 }
 

@@ -2,7 +2,8 @@
 // position, each landmark's offset, each other agent's offset; the communication slots dropped),
 // each tagged with a one-hot of its type. A 1-D convolution with kernel 1 over the entity axis
 // (one shared per-entity layer stack; entities are laid out as rows, [rows * M, 2 + types]),
-// mean pooling over the entities of each agent, then mu and log sigma^2 of the latent. Nothing
+// mean pooling over the entities of each agent (optionally beside attention pooling,
+// `pool_heads`), then mu and log sigma^2 of the latent. Nothing
 // depends on the number of entities M, hence on N: the same weights encode any team size.
 // The decoder (training loss only) reconstructs each entity's two values from the latent and the
 // entity's type; the VAE loss is reconstruction MSE + beta * KL(q(z) || N(0, 1)).
@@ -45,6 +46,10 @@ struct EncoderConfig {
   int layers = 2;   // per-entity layers (kernel-1 convolutions), ReLU
   int latent = 16;
   int decoder_hidden = 64;
+  // Attention heads pooled beside the mean: each head's softmax over an agent's entities of a
+  // learned score weights their features, so a head can single out one entity (the nearest
+  // landmark, say), which a mean cannot. 0: the mean alone. Independent of M, like the mean.
+  int pool_heads = 0;
 };
 
 template <class T>
@@ -70,6 +75,7 @@ class EntityEncoder {
  private:
   EncoderConfig c_;
   std::vector<nn::Linear<T>> per_entity_;
+  std::vector<nn::Linear<T>> pool_score_;  // one score per attention head
   nn::Linear<T> mu_, logvar_;
   nn::Mlp<T> decoder_;
 };

@@ -62,6 +62,7 @@ gacrl::EncoderConfig encoder_of(const ResourceContext& ctx) {
   e.hidden = static_cast<int>(ctx.param_int("hidden"));
   e.layers = static_cast<int>(ctx.param_int("layers"));
   e.latent = static_cast<int>(ctx.param_int("latent"));
+  e.pool_heads = static_cast<int>(ctx.param_int("pool_heads"));
   e.decoder_hidden = e.hidden;
   return e;
 }
@@ -74,15 +75,20 @@ class ActorResource : public kit::NetworkResource {
     ResourceContract rc = NetworkResource::contract(
         kActorType,
         "GACRL actor: entity encoder (kernel-1 convolutions over the observation's 2-D entities, "
-        "mean pooling, mu / log sigma^2 of the latent; decoder for the VAE loss), a discrete "
-        "message per agent (straight-through Gumbel-Softmax over `symbols`), `rounds` rounds of "
-        "aggregation of the neighbours' message embeddings and offsets over the radius graph, "
-        "softmax policy from [mu, aggregate]; Adam. hidden / layers size the per-entity stack and "
-        "the policy head. Init from (seed + seed_offset).",
+        "mean pooling, optionally beside attention pooling, mu / log sigma^2 of the latent; "
+        "decoder for the VAE loss), a discrete message per agent (straight-through "
+        "Gumbel-Softmax over `symbols`), `rounds` rounds of aggregation of the neighbours' "
+        "message embeddings and offsets over the radius graph, softmax policy from [mu, "
+        "aggregate]; Adam. hidden / layers size the per-entity stack and the policy head. Init "
+        "from (seed + seed_offset).",
         "actor",
         params_of(
             int_param("latent", 16, "latent width (the VAE's z, the policy reads mu)")
                 .range(1, 1024),
+            int_param("pool_heads", 0,
+                      "attention-pooling heads beside the encoder's mean over entities (0: the "
+                      "mean alone)")
+                .range(0, 8),
             int_param("symbols", 8, "message alphabet K").range(2, 256),
             int_param("message_dim", 16, "embedding width of a message (and aggregate state)")
                 .range(1, 1024),
@@ -192,6 +198,10 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
         "critic",
         params_of(
             int_param("latent", 16, "latent width of the critic's encoder").range(1, 1024),
+            int_param("pool_heads", 0,
+                      "attention-pooling heads beside the critic's encoder's mean over entities "
+                      "(0: the mean alone)")
+                .range(0, 8),
             int_param("embed", 64, "per-agent embedding pooled over the team").range(1, 4096),
             float_param("huber_delta", 10.0, "Huber delta (0 = MSE)").range(0.0, 1e9),
             bool_param("value_norm", false,

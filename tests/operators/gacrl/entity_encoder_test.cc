@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "tests/operators/nn/param_gradcheck.h"
@@ -27,12 +28,15 @@ std::vector<float> observations(int rows, int width, uint64_t seed) {
 }
 
 struct Encoder {
-  Encoder() : enc(store, "enc", config(), rng::StreamKey::make(3, 4, 0, 0)) {}
-  static EncoderConfig config() {
+  // pool_heads: attention-pooling heads beside the mean (0: the mean alone).
+  explicit Encoder(int pool_heads = 0)
+      : enc(store, "enc", config(pool_heads), rng::StreamKey::make(3, 4, 0, 0)) {}
+  static EncoderConfig config(int pool_heads) {
     EncoderConfig c;
     c.hidden = 8;
     c.latent = 4;
     c.decoder_hidden = 6;
+    c.pool_heads = pool_heads;
     return c;
   }
   nn::ParamStore<double> store;
@@ -70,20 +74,32 @@ TEST(EntityEncoder, LayoutTagsEachEntityWithItsType) {
 }
 
 // The same weights encode teams of 3 and 6 agents; the latent width does not change.
+void expect_order_invariant(int heads);
+void expect_gradients_match(int heads, int min_checked);
+
 TEST(EntityEncoder, TheSameWeightsEncodeAnyTeamSize) {
-  Encoder e;
-  for (int N : {3, 6, 12}) {
-    const EntityLayout l = spread_layout(N);
-    const auto mu = encode(e, observations(5, l.obs_width, 2), 5, l);
-    EXPECT_EQ(mu.rows(), 5);
-    EXPECT_EQ(mu.cols(), 4);
-    EXPECT_TRUE(mu.allFinite());
+  for (int heads : {0, 2}) {
+    Encoder e(heads);
+    for (int N : {3, 6, 12}) {
+      const EntityLayout l = spread_layout(N);
+      const auto mu = encode(e, observations(5, l.obs_width, 2), 5, l);
+      EXPECT_EQ(mu.rows(), 5);
+      EXPECT_EQ(mu.cols(), 4);
+      EXPECT_TRUE(mu.allFinite());
+    }
   }
 }
 
 // Entities of one type form a set: reordering the landmarks leaves the latent unchanged.
 TEST(EntityEncoder, IsInvariantToTheOrderOfEntitiesOfAType) {
-  Encoder e;
+  for (int heads : {0, 2}) {
+    SCOPED_TRACE("pool_heads " + std::to_string(heads));
+    expect_order_invariant(heads);
+  }
+}
+
+void expect_order_invariant(int heads) {
+  Encoder e(heads);
   const EntityLayout l = spread_layout(3);
   auto obs = observations(4, l.obs_width, 3);
   const auto mu = encode(e, obs, 4, l);
@@ -98,9 +114,16 @@ TEST(EntityEncoder, IsInvariantToTheOrderOfEntitiesOfAType) {
   EXPECT_FALSE(encode(e, obs, 4, l).isApprox(mu));
 }
 
-// Analytic gradients of the encoder and decoder parameters against central differences.
+// Analytic gradients of the encoder and decoder parameters against central differences, with
+// the mean alone and with two attention heads beside it (their score layers included).
 TEST(EntityEncoder, GradientsMatchFiniteDifferences) {
-  Encoder e;
+  expect_gradients_match(0, 40);
+  expect_gradients_match(2, 40);
+}
+
+void expect_gradients_match(int heads, int min_checked) {
+  SCOPED_TRACE("pool_heads " + std::to_string(heads));
+  Encoder e(heads);
   const EntityLayout l = spread_layout(3);
   const int rows = 3, M = l.entities();
   const auto obs = observations(rows, l.obs_width, 4);
@@ -122,7 +145,7 @@ TEST(EntityEncoder, GradientsMatchFiniteDifferences) {
     if (backward) tape.backward(total);
     return tape.scalar(total);
   };
-  EXPECT_GT(test::expect_param_gradients_match(e.store, loss, 5), 40);
+  EXPECT_GT(test::expect_param_gradients_match(e.store, loss, 5), min_checked);
 }
 
 }  // namespace
