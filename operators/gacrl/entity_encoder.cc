@@ -1,12 +1,14 @@
 #include "operators/gacrl/entity_encoder.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 namespace mf::gacrl {
 
 int EntityLayout::entities() const {
   int m = 0;
-  for (const EntitySegment& s : segments) m += s.count;
+  for (const EntitySegment& s : segments) m += s.kept();
   return m;
 }
 
@@ -18,6 +20,10 @@ std::string EntityLayout::check() const {
       return "an entity segment (offset " + std::to_string(s.offset) + ", " +
              std::to_string(s.count) + " entities of 2) does not fit an observation of " +
              std::to_string(obs_width);
+    if (s.nearest < 0 || (s.kept() < s.count && s.count > EntitySegment::kMaxNearestOf))
+      return "an entity segment keeps its nearest " + std::to_string(s.nearest) + " of " +
+             std::to_string(s.count) + " entities; expected 0 (all) or a positive number, and " +
+             "at most " + std::to_string(EntitySegment::kMaxNearestOf) + " to choose from";
     if (s.type < 0 || s.type >= types)
       return "entity type " + std::to_string(s.type) +
              " is not below types = " + std::to_string(types);
@@ -31,11 +37,28 @@ void build_entities(const float* obs, int rows, const EntityLayout& layout, T* o
   for (int r = 0; r < rows; ++r) {
     const float* o = obs + static_cast<int64_t>(r) * layout.obs_width;
     for (const EntitySegment& s : layout.segments) {
-      for (int k = 0; k < s.count; ++k, out += C) {
+      const bool all = s.kept() == s.count;
+      // Squared offset norms; entity k is kept when fewer than `nearest` entities are nearer
+      // (a tie goes to the lower index), so exactly kept() survive, in segment order. A NaN
+      // offset counts as infinitely far: the order stays total and the count exact.
+      float d2[EntitySegment::kMaxNearestOf];
+      if (!all)
+        for (int k = 0; k < s.count; ++k) {
+          const float x = o[s.offset + 2 * k], y = o[s.offset + 2 * k + 1];
+          const float d = x * x + y * y;
+          d2[k] = std::isnan(d) ? std::numeric_limits<float>::infinity() : d;
+        }
+      for (int k = 0; k < s.count; ++k) {
+        if (!all) {
+          int nearer = 0;
+          for (int j = 0; j < s.count; ++j) nearer += d2[j] < d2[k] || (d2[j] == d2[k] && j < k);
+          if (nearer >= s.nearest) continue;
+        }
         out[0] = static_cast<T>(o[s.offset + 2 * k]);
         out[1] = static_cast<T>(o[s.offset + 2 * k + 1]);
         std::fill(out + 2, out + C, T(0));
         out[2 + s.type] = T(1);
+        out += C;
       }
     }
   }

@@ -23,18 +23,26 @@ struct EntitySegment {
   int offset = 0;
   int count = 1;
   int type = 0;
+  // Read only the `nearest` entities of the segment closest to the agent (the smallest norms of
+  // their offsets, ties to the lower index), kept in segment order; 0 or >= count: all of them.
+  // A fixed-size local view: with it the encoder of a larger team sees what it saw at a smaller
+  // one (the nearest 3 landmarks and 2 agents, say), whatever N is.
+  int nearest = 0;
+  int kept() const { return nearest > 0 && nearest < count ? nearest : count; }
+  static constexpr int kMaxNearestOf = 256;  // the most entities a `nearest` segment chooses from
 };
 
 struct EntityLayout {
   int obs_width = 0;
   int types = 4;
   std::vector<EntitySegment> segments;  // the ones to read (communication slots left out)
-  int entities() const;                 // M
+  int entities() const;                 // M: the kept entities of all segments
   int channels() const { return 2 + types; }
   std::string check() const;  // "" when every segment fits the row and every type is < types
 };
 
-// out[(r * M + m) * channels + c]: the entity's two values, then the one-hot of its type.
+// out[(r * M + m) * channels + c]: the entity's two values, then the one-hot of its type (of the
+// kept entities only, in segment order).
 template <class T>
 void build_entities(const float* obs, int rows, const EntityLayout& layout, T* out);
 // entity_row[r * M + m] = r (the pooling segments), for rows agent rows.

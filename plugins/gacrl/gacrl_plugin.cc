@@ -38,9 +38,23 @@ constexpr const char* kCriticType = "gacrl.central_critic";
 constexpr const char* kRolloutType = "gacrl.rollout";
 constexpr const char* kExplorationType = "gacrl.exploration";
 
+// The encoder's local view, a parameter of the actor and of the critic: how many of the nearest
+// landmarks / other agents an agent's encoder reads (EntitySegment::nearest; 0: all of them).
+constexpr Param<int64_t> kNearestLandmarks =
+    int_param("nearest_landmarks", 0,
+              "the encoder reads only this many landmarks, the nearest (0: all); with 3 and "
+              "nearest_agents 2 a team of 6 or 12 looks locally like the 3 it was trained with")
+        .range(0, gacrl::EntitySegment::kMaxNearestOf);
+constexpr Param<int64_t> kNearestAgents =
+    int_param("nearest_agents", 0,
+              "the encoder reads only this many other agents, the nearest (0: all)")
+        .range(0, gacrl::EntitySegment::kMaxNearestOf);
+
 // The env's observation row as entities: own velocity (type 0), own position (1), landmark
-// offsets (2), other agents' offsets (3); communication slots are left out.
-Result<EntityLayout> layout_of(const std::string& who, const EnvShape& env) {
+// offsets (2), other agents' offsets (3); communication slots are left out. The landmark and
+// other-agent segments keep only their nearest entities when ctx's local view asks for it.
+Result<EntityLayout> layout_of(const ResourceContext& ctx, const EnvShape& env) {
+  const std::string& who = ctx.name;
   EntityLayout l;
   l.obs_width = env.obs_width;
   l.types = 4;
@@ -51,7 +65,12 @@ Result<EntityLayout> layout_of(const std::string& who, const EnvShape& env) {
                            std::string(obs_segment_kind_name(s.kind)) + "' entries are " +
                            std::to_string(s.width) + " wide");
     if (s.count == 0) continue;
-    l.segments.push_back({s.offset, s.count, static_cast<int>(s.kind)});
+    const int64_t nearest = s.kind == ObsSegmentKind::kLandmarkOffset
+                                ? ctx.param_int(std::string(kNearestLandmarks.name))
+                            : s.kind == ObsSegmentKind::kOtherAgentOffset
+                                ? ctx.param_int(std::string(kNearestAgents.name))
+                                : 0;
+    l.segments.push_back({s.offset, s.count, static_cast<int>(s.kind), static_cast<int>(nearest)});
   }
   if (std::string e = l.check(); !e.empty()) return Status::error(who + ": " + e);
   return l;
@@ -89,6 +108,7 @@ class ActorResource : public kit::NetworkResource {
                       "attention-pooling heads beside the encoder's mean over entities (0: the "
                       "mean alone)")
                 .range(0, 8),
+            kNearestLandmarks, kNearestAgents,
             int_param("symbols", 8, "message alphabet K").range(2, 256),
             int_param("message_dim", 16, "embedding width of a message (and aggregate state)")
                 .range(1, 1024),
@@ -137,7 +157,7 @@ class ActorResource : public kit::NetworkResource {
   // The learner's config from its resolved parameters (open_network and the memory estimate).
   static Result<gacrl::ActorConfig> config(const ResourceContext& ctx, const EnvShape& env) {
     MF_RETURN_IF_ERROR(kit::require_discrete_actions(ctx, env));
-    auto layout = layout_of(ctx.name, env);
+    auto layout = layout_of(ctx, env);
     if (!layout.ok()) return layout.status();
     const ObsSegment* pos = env.find_segment(ObsSegmentKind::kOwnPosition);
     if (pos == nullptr)
@@ -202,6 +222,7 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
                       "attention-pooling heads beside the critic's encoder's mean over entities "
                       "(0: the mean alone)")
                 .range(0, 8),
+            kNearestLandmarks, kNearestAgents,
             int_param("embed", 64, "per-agent embedding pooled over the team").range(1, 4096),
             float_param("huber_delta", 10.0, "Huber delta (0 = MSE)").range(0.0, 1e9),
             bool_param("value_norm", false,
@@ -235,7 +256,7 @@ class CriticResource : public kit::NetworkResource, public kit::ValueNormSource 
 
   static Result<gacrl::CriticLearnerConfig> config(const ResourceContext& ctx,
                                                    const EnvShape& env) {
-    auto layout = layout_of(ctx.name, env);
+    auto layout = layout_of(ctx, env);
     if (!layout.ok()) return layout.status();
     gacrl::CriticLearnerConfig c;
     c.layout = layout.value();

@@ -73,6 +73,91 @@ TEST(EntityEncoder, LayoutTagsEachEntityWithItsType) {
   EXPECT_NE(bad.check().find("does not fit"), std::string::npos);
 }
 
+// A local view keeps a segment's `nearest` entities (the smallest offset norms, ties to the
+// lower index) in segment order; nearest >= count reads all of them, as 0 does.
+TEST(EntityEncoder, ALocalViewKeepsTheNearestEntitiesInSegmentOrder) {
+  EntityLayout l = spread_layout(6);
+  l.segments[2].nearest = 3;  // landmarks
+  EXPECT_EQ(l.check(), "");
+  EXPECT_EQ(l.entities(), 2 + 3 + 5);
+  std::vector<float> obs(static_cast<size_t>(l.obs_width), 0.0f);
+  // Landmark offsets with norms 5, 1, 4, 2, 2, 3: the nearest three are 1, 3 and 4 (3 and 4
+  // tie with 2, which is not needed), read in that order.
+  const float lm[6][2] = {{3, 4}, {1, 0}, {0, -4}, {0, 2}, {-2, 0}, {0, 3}};
+  for (int k = 0; k < 6; ++k) {
+    obs[4 + 2 * k] = lm[k][0];
+    obs[4 + 2 * k + 1] = lm[k][1];
+  }
+  const int C = l.channels();
+  std::vector<float> ent(static_cast<size_t>(l.entities()) * C);
+  build_entities(obs.data(), 1, l, ent.data());
+  const int kept[3] = {1, 3, 4};
+  for (int j = 0; j < 3; ++j) {
+    SCOPED_TRACE("kept landmark " + std::to_string(j));
+    EXPECT_EQ(ent[(2 + j) * C + 0], lm[kept[j]][0]);
+    EXPECT_EQ(ent[(2 + j) * C + 1], lm[kept[j]][1]);
+    EXPECT_EQ(ent[(2 + j) * C + 2 + 2], 1.0f);
+  }
+  EXPECT_EQ(ent[5 * C + 2 + 3], 1.0f);  // then the other agents, all five
+  // A tie at the cut goes to the lower index: with norms 1, 2, 2 and nearest 2, landmark 3 (not
+  // 4) is kept.
+  l.segments[2].nearest = 2;
+  build_entities(obs.data(), 1, l, ent.data());
+  EXPECT_EQ(ent[3 * C + 1], lm[3][1]);
+  // nearest >= count is the whole segment, byte for byte.
+  EntityLayout all = spread_layout(6), wide = all;
+  wide.segments[2].nearest = 6;
+  wide.segments[3].nearest = 99;
+  EXPECT_EQ(wide.entities(), all.entities());
+  const auto many = observations(3, all.obs_width, 9);
+  std::vector<float> a(static_cast<size_t>(3) * all.entities() * C), b(a.size());
+  build_entities(many.data(), 3, all, a.data());
+  build_entities(many.data(), 3, wide, b.data());
+  EXPECT_EQ(a, b);
+  // A NaN offset is the farthest, so exactly `nearest` entities are still written.
+  l.segments[2].nearest = 3;
+  obs[4 + 2 * 3] = std::nanf("");
+  std::vector<float> exact(static_cast<size_t>(l.entities()) * C);
+  build_entities(obs.data(), 1, l, exact.data());
+  EXPECT_EQ(exact[2 * C + 1], lm[1][1]);
+  EXPECT_EQ(exact[3 * C + 0], lm[4][0]);  // landmark 3 left out, then 4 and 5 (norm 3)
+  EXPECT_EQ(exact[4 * C + 1], lm[5][1]);
+  EntityLayout bad = all;
+  bad.segments[2].nearest = -1;
+  EXPECT_NE(bad.check().find("nearest -1"), std::string::npos);
+}
+
+// With a local view of 3 landmarks and 2 agents, an agent of a team of 6 whose nearest
+// entities are those of a team of 3 gets exactly the latent of that team of 3: what it was
+// trained on is what it sees. Without the view the far entities change the latent.
+TEST(EntityEncoder, ALocalViewEncodesALargerTeamAsTheSmallerOne) {
+  for (int heads : {0, 2}) {
+    SCOPED_TRACE("pool_heads " + std::to_string(heads));
+    Encoder e(heads);
+    const EntityLayout small = spread_layout(3);
+    EntityLayout large = spread_layout(6);
+    const int rows = 4;
+    const auto obs3 = observations(rows, small.obs_width, 11);  // offsets within [-1, 1]
+    std::vector<float> obs6(static_cast<size_t>(rows) * large.obs_width);
+    for (int r = 0; r < rows; ++r) {
+      const float* s = obs3.data() + static_cast<size_t>(r) * small.obs_width;
+      float* o = obs6.data() + static_cast<size_t>(r) * large.obs_width;
+      for (int k = 0; k < 4; ++k) o[k] = s[k];  // velocity, position
+      for (int k = 0; k < 12; ++k)              // 6 landmarks: the 3 near ones at slots 0, 2, 4
+        o[4 + k] = (k / 2) % 2 == 0 ? s[4 + (k / 4) * 2 + k % 2] : 5.0f + static_cast<float>(k);
+      for (int k = 0; k < 10; ++k)  // 5 other agents: the 2 near ones at slots 1, 3
+        o[16 + k] = (k / 2 == 1 || k / 2 == 3) ? s[10 + (k / 4) * 2 + k % 2] : -6.0f - k;
+    }
+    const auto mu3 = encode(e, obs3, rows, small);
+    EXPECT_FALSE(encode(e, obs6, rows, large).isApprox(mu3));
+    large.segments[2].nearest = 3;
+    large.segments[3].nearest = 2;
+    const auto mu6 = encode(e, obs6, rows, large);
+    ASSERT_EQ(mu6.size(), mu3.size());
+    for (int k = 0; k < mu3.size(); ++k) EXPECT_EQ(mu6.data()[k], mu3.data()[k]);
+  }
+}
+
 // The same weights encode teams of 3 and 6 agents; the latent width does not change.
 void expect_order_invariant(int heads);
 void expect_gradients_match(int heads, int min_checked);

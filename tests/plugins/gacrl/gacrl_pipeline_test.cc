@@ -2,8 +2,8 @@
 // (kShort; 600 env steps, 3 actor and 3 critic updates): 1 and 2 threads give the same bits, a
 // checkpoint taken mid-run (adaptive exploration included) resumes to the uninterrupted run's
 // state, a rebuilt GACRL library swaps in a running process keeping the networks, a MAPPO ->
-// GACRL swap is refused, evaluation is greedy (actions and messages) and repeatable, and the
-// ablation switches change what they say.
+// GACRL swap is refused, evaluation is greedy (actions and messages) and repeatable, the
+// ablation switches change what they say, and the encoder's local view reaches both networks.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -231,6 +231,29 @@ TEST(GacrlAblations, EachSwitchChangesTheRun) {
   const StateDict ex = state_of(fixed->runtime(), "exploration");
   EXPECT_EQ(ex.scalars.at("exploration.value"), 0.01);
   EXPECT_EQ(ex.ints.at("exploration.updates"), 0);
+}
+
+// The encoder's local view reaches both networks: one as large as the team (3 landmarks, 2
+// other agents at N = 3) keeps every entity, so training is the same bits; a smaller one (the
+// 2 nearest landmarks) trains other networks.
+TEST(GacrlLocalView, AsLargeAsTheTeamItChangesNothingSmallerItChangesTheRun) {
+  const std::vector<std::string> view = {
+      "schedule.episodes=3", "resources.actor.params.nearest_landmarks=3",
+      "resources.actor.params.nearest_agents=2", "resources.critic.params.nearest_landmarks=3",
+      "resources.critic.params.nearest_agents=2"};
+  auto all = session_of("gacrl_smoke.json", 2), same = session_of("gacrl_smoke.json", 2, view);
+  auto two = session_of("gacrl_smoke.json", 2,
+                        {"schedule.episodes=3", "resources.actor.params.nearest_landmarks=2",
+                         "resources.critic.params.nearest_landmarks=2"});
+  for (auto* s : {all.get(), same.get(), two.get()}) {
+    ASSERT_NE(s, nullptr);
+    run_to_end(*s);
+  }
+  for (const char* r : {"actor", "critic"}) {
+    expect_same(state_of(all->runtime(), r), state_of(same->runtime(), r), r);
+    EXPECT_TRUE(tensors_differ(state_of(all->runtime(), r), state_of(two->runtime(), r))) << r;
+  }
+  expect_same_bytes(log_rows(all->runtime()), log_rows(same->runtime()));
 }
 
 }  // namespace
