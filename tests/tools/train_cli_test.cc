@@ -481,6 +481,19 @@ TEST_F(TrainCli, RefusesBadSwapsForeignDirectoriesAndCorruptedCheckpoints) {
     f << bytes;
   }
   refused({"--resume", run}, ckpt.string());
+
+  // An edited pipeline.json is refused by its hash; when manifest.json names another marlflow
+  // revision the error says so, since that build's defaults enter the hash too.
+  const fs::path pj = fs::path(run) / "pipeline.json";
+  nlohmann::json edited = nlohmann::json::parse(read_all(pj));
+  edited["schedule"]["episodes"] = 5;
+  { std::ofstream(pj, std::ios::trunc) << edited.dump(2); }
+  refused({"--resume", run}, "(edited?)");
+  const fs::path mj = fs::path(run) / "manifest.json";
+  nlohmann::json manifest = nlohmann::json::parse(read_all(mj));
+  manifest["marlflow_revision"] = "0123456789abcdef";
+  { std::ofstream(mj, std::ios::trunc) << manifest.dump(2); }
+  refused({"--resume", run}, "made by marlflow 0123456789abcdef");
 }
 
 }  // namespace

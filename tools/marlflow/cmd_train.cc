@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "git_revision.h"  // generated at build time: MF_GIT_REVISION, MF_GIT_DIRTY
 #include "graph/plugin_loader.h"
 #include "graph/report.h"
 #include "operators/nn/simd.h"
@@ -37,8 +38,6 @@
 #include "tools/train/run_dir.h"
 #include "tools/train/train_session.h"
 #include "tools/train/update_log.h"
-
-#include "git_revision.h"  // generated at build time: MF_GIT_REVISION, MF_GIT_DIRTY
 #ifndef MF_CXX_FLAGS
 #define MF_CXX_FLAGS ""
 #endif
@@ -393,6 +392,15 @@ void join_ranks(const TrainArgs& args, RunStart& rs, const std::string& file,
   rs.collective = c.value();
 }
 
+// The marlflow revision manifest.json records ("" when it is missing or unreadable).
+std::string recorded_revision(const std::string& manifest_file) {
+  std::ifstream in(manifest_file);
+  const ojson m = ojson::parse(in, nullptr, /*allow_exceptions=*/false);
+  return m.is_object() && m.contains("marlflow_revision") && m["marlflow_revision"].is_string()
+             ? m["marlflow_revision"].get<std::string>()
+             : "";
+}
+
 // --resume RUN_DIR: the recorded pipeline, seed, --set and --swap-at, checked against run.json.
 RunStart reopen_run(const TrainArgs& args) {
   RunStart rs;
@@ -414,9 +422,19 @@ RunStart reopen_run(const TrainArgs& args) {
   LoadResult r = load_with(pipeline_file, run.at("seed").get<uint64_t>(), sets);
   if (!r.ok()) fail("cannot reload " + pipeline_file);
   rs.pipeline = r.pipeline;
-  if (train::pipeline_hash(rs.pipeline->canonical) != run.value("pipeline_hash", ""))
-    fail(pipeline_file + " does not match the hash recorded in " + dir.file(RunFile::kRun) +
-         " (edited?)");
+  if (train::pipeline_hash(rs.pipeline->canonical) != run.value("pipeline_hash", "")) {
+    // The hash covers the canonical pipeline, every default filled in, so an unedited file made
+    // by a build whose operators have other parameters or defaults fails it too: say which.
+    const std::string made_by = recorded_revision(dir.file(RunFile::kManifest));
+    const std::string why =
+        made_by.empty() || made_by == MF_GIT_REVISION
+            ? " (edited?)"
+            : ": edited, or the run was made by marlflow " + made_by + " and this is " +
+                  MF_GIT_REVISION +
+                  ", whose operators' parameters or defaults may differ (the hash covers every "
+                  "default); resume it with the build that made it";
+    fail(pipeline_file + " does not match the hash recorded in " + dir.file(RunFile::kRun) + why);
+  }
   if (!rs.threads && run.contains("threads") && run["threads"].is_number_integer())
     rs.threads = run["threads"].get<int>();
   for (const auto& s : run.value("swap_at", ojson::array()))
