@@ -94,6 +94,7 @@ void EntityEncoder<T>::count(nn::ParamCount<T>& n, const EncoderConfig& c) {
   for (int h = 0; h < c.pool_heads; ++h) nn::Linear<T>::count(n, c.hidden, 1);
   const int64_t pooled = static_cast<int64_t>(1 + c.pool_heads) * c.hidden;
   nn::Linear<T>::count(n, pooled, c.latent);
+  if (!c.vae) return;
   nn::Linear<T>::count(n, pooled, c.latent);
   nn::Mlp<T>::count(n, decoder_config(c));
 }
@@ -115,6 +116,7 @@ EntityEncoder<T>::EntityEncoder(nn::ParamStore<T>& store, const std::string& nam
   }
   const int pooled = (1 + c.pool_heads) * c.hidden;
   mu_ = nn::Linear<T>(store, name + ".mu", pooled, c.latent, nn::Init{}, key);
+  if (!c.vae) return;
   logvar_ = nn::Linear<T>(store, name + ".logvar", pooled, c.latent,
                           nn::Init{nn::InitKind::kOrthogonal, 0.01}, key);
   decoder_ = nn::Mlp<T>(store, name + ".decoder", decoder_config(c), key);
@@ -135,7 +137,38 @@ typename EntityEncoder<T>::Encoded EntityEncoder<T>::encode(nn::Tape<T>& tape, n
     }
     pooled = tape.concat_cols(parts);
   }
-  return Encoded{mu_.forward(tape, pooled), logvar_.forward(tape, pooled)};
+  return Encoded{mu_.forward(tape, pooled), c_.vae ? logvar_.forward(tape, pooled) : nn::Var{}};
+}
+
+template <class T>
+void EntityEncoder<T>::infer_mu(const T* entities, int rows, int entities_per_row,
+                                nn::Workspace<T>& ws, size_t slot, T* mu) const {
+  MF_NN_CHECK(c_.pool_heads == 0, "EntityEncoder::infer_mu: mean pooling only");
+  const int M = entities_per_row;
+  const int64_t ent = static_cast<int64_t>(rows) * M;
+  const T* x = entities;
+  int width = 2 + c_.types;
+  for (size_t l = 0; l < per_entity_.size(); ++l) {  // ping-pong between two slots
+    T* y = ws.get(slot + l % 2, static_cast<size_t>(ent) * c_.hidden);
+    per_entity_[l].infer(nn::CMatMap<T>(x, ent, width), nn::MatMap<T>(y, ent, c_.hidden),
+                         nn::Act::kRelu);
+    x = y;
+    width = c_.hidden;
+  }
+  // The tape's segment_mean: each agent's entity rows added in order onto zero, then scaled by
+  // the inverse count, so the bits are encode()'s.
+  T* pooled = ws.get(slot + 2, static_cast<size_t>(rows) * width);
+  std::fill(pooled, pooled + static_cast<size_t>(rows) * width, T(0));
+  const T inv = T(1) / static_cast<T>(M);
+  for (int r = 0; r < rows; ++r) {
+    T* p = pooled + static_cast<size_t>(r) * width;
+    for (int m = 0; m < M; ++m) {
+      const T* h = x + (static_cast<size_t>(r) * M + m) * width;
+      for (int c = 0; c < width; ++c) p[c] += h[c];
+    }
+    for (int c = 0; c < width; ++c) p[c] *= inv;
+  }
+  mu_.infer(nn::CMatMap<T>(pooled, rows, width), nn::MatMap<T>(mu, rows, c_.latent));
 }
 
 template <class T>

@@ -58,6 +58,10 @@ struct EncoderConfig {
   // learned score weights their features, so a head can single out one entity (the nearest
   // landmark, say), which a mean cannot. 0: the mean alone. Independent of M, like the mean.
   int pool_heads = 0;
+  // The VAE's log sigma^2 head and the decoder. Off for an encoder that only feeds a policy or a
+  // value (the PPO actor's entity encoder): then encode() leaves logvar invalid and vae_loss must
+  // not be called.
+  bool vae = true;
 };
 
 template <class T>
@@ -78,6 +82,12 @@ class EntityEncoder {
   nn::Var vae_loss(nn::Tape<T>& tape, const Encoded& e, nn::Var entities,
                    std::span<const int32_t> entity_row, T beta, rng::StreamKey key,
                    uint64_t row_offset = 0) const;
+  // mu of `rows` agent rows without a tape, for acting: the same bits as encode()'s mu. entities:
+  // rows * M x (2 + types), each row's M entities consecutive (build_entities); mu: rows x
+  // latent. Uses ws slots [slot, slot + 3); no allocation once ws has seen the size. Mean pooling
+  // only (pool_heads 0).
+  void infer_mu(const T* entities, int rows, int entities_per_row, nn::Workspace<T>& ws,
+                size_t slot, T* mu) const;
   const EncoderConfig& config() const { return c_; }
 
  private:

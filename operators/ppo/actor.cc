@@ -13,6 +13,12 @@ namespace mf::ppo {
 
 namespace {
 
+// The MLP's input width: the observation (+ id), or the entity encoder's mu (+ id).
+int mlp_input_dim(const PpoConfig& c, const TaskShape& s) {
+  if (!c.actor_entities) return actor_input_dim(c, s);
+  return c.actor_entities->encoder.latent + (c.actor_agent_id ? s.agents : 0);  // mu, id
+}
+
 nn::MlpConfig actor_mlp(const PpoConfig& c, int in, int actions) {
   nn::MlpConfig m;
   m.in = in;
@@ -40,7 +46,7 @@ struct PpoActor::Block {
   explicit Block(const nn::ParamStore<float>& store) : grads(store) {}
   nn::Tape<float> tape;
   nn::GradBuffer<float> grads;
-  nn::Buffer<float> norm, in, logp, adv;
+  nn::Buffer<float> norm, in, logp, adv, ent;
   nn::Buffer<int32_t> act;
   enum Sum { kPolicy, kEntropy, kKl, kClipped };
   std::array<double, 4> sums{};  // over the block's rows, by Sum
@@ -50,7 +56,8 @@ nn::NetworkBytes PpoActor::bytes_for(const PpoConfig& c, const TaskShape& s) {
   nn::ParamCount<float> n;
   const int in = actor_input_dim(c, s);
   if (c.feature_norm) nn::LayerNorm<float>::count(n, in);
-  nn::Mlp<float>::count(n, actor_mlp(c, in, s.actions));
+  if (c.actor_entities) gacrl::EntityInput::count(n, *c.actor_entities);
+  nn::Mlp<float>::count(n, actor_mlp(c, mlp_input_dim(c, s), s.actions));
   // Values, gradients, Adam's m and v (and a gradient buffer per update block); the state holds
   // the values and the moments.
   return {n.bytes(4 + (c.update_blocks > 1 ? c.update_blocks : 0)), n.saved_bytes(3)};
@@ -67,7 +74,14 @@ PpoActor::PpoActor(const PpoConfig& config, const TaskShape& shape, uint64_t see
       in_ln_(config.feature_norm ? std::optional<nn::LayerNorm<float>>(std::in_place, store_,
                                                                        "actor.in_ln", in_dim_)
                                  : std::nullopt),
-      net_(store_, "actor", actor_mlp(config, in_dim_, shape.actions),
+      // The agent id, when there is one, follows the observation and is passed through.
+      entities_(config.actor_entities
+                    ? std::optional<gacrl::EntityInput>(
+                          std::in_place, store_, "actor.encoder", *config.actor_entities, in_dim_,
+                          shape.obs_dim, config.actor_agent_id ? shape.agents : 0,
+                          rng::StreamKey::make(seed, rng::stream_id("ppo.actor.init"), 0, 0))
+                    : std::nullopt),
+      net_(store_, "actor", actor_mlp(config, mlp_input_dim(config, shape), shape.actions),
            rng::StreamKey::make(seed, rng::stream_id("ppo.actor.init"), 0, 0)),
       opt_(store_, adam(config.lr_actor, config.adam_eps)),
       in_norm_(in_dim_, rl::RunningNormOptions::obs_norm()),
@@ -87,6 +101,11 @@ nn::CMatMap<float> PpoActor::logits_rows(int begin, int end, const float* input,
   const float* src = input + static_cast<size_t>(begin) * in_dim_;
   // Slots 0 and 1 of ws are the Mlp's; slot 2 holds the normalised input, slot 4 the
   // LayerNorm output.
+  if (entities_) {  // slots 5-10: the entity input
+    const int rows = end - begin;
+    return net_.infer(
+        nn::CMatMap<float>(entities_->infer(src, rows, ws, 5), rows, entities_->out_dim()), ws);
+  }
   const float* xin = config_.normalize_inputs ? normalized(src, end - begin, ws.get(2, n_in)) : src;
   if (in_ln_) {  // slot 4: the LayerNorm output
     float* y = ws.get(4, n_in);
@@ -139,11 +158,17 @@ void PpoActor::act_rows(int begin, int end, const float* input, rng::StreamKey k
 
 PpoActor::RowTerms PpoActor::row_terms(nn::Tape<float>& t, const float* input, int rows,
                                        const int32_t* actions, const float* old_log_probs,
-                                       const float* advantages, float* norm_scratch) const {
+                                       const float* advantages, float* norm_scratch,
+                                       float* entity_scratch) const {
   const auto clip = static_cast<float>(config_.clip);
-  const float* xin = normalized(input, rows, norm_scratch);
-  nn::Var x = t.view(xin, rows, in_dim_);  // the minibatch buffers outlive the backward pass
-  if (in_ln_) x = in_ln_->forward(t, x);
+  nn::Var x;
+  if (entities_) {
+    x = entities_->forward(t, input, rows, entity_scratch);
+  } else {
+    const float* xin = normalized(input, rows, norm_scratch);
+    x = t.view(xin, rows, in_dim_);  // the minibatch buffers outlive the backward pass
+    if (in_ln_) x = in_ln_->forward(t, x);
+  }
   nn::Var logits = net_.forward(t, x);
   std::span<const int32_t> acts(actions, static_cast<size_t>(rows));
   RowTerms r;
@@ -156,6 +181,10 @@ PpoActor::RowTerms PpoActor::row_terms(nn::Tape<float>& t, const float* input, i
   r.surrogate = t.minimum(s1, s2);
   r.entropy = t.categorical_entropy(logits);
   return r;
+}
+
+size_t PpoActor::entity_floats(int64_t rows) const {
+  return entities_ ? entities_->scratch_floats(rows) : 0;
 }
 
 void PpoActor::add_kl_and_clipped(const nn::Tape<float>& t, const RowTerms& terms, int rows,
@@ -173,9 +202,11 @@ ActorStats PpoActor::compute_gradients(const float* input, int rows, const int32
                                        const float* old_log_probs, const float* advantages) {
   store_.zero_grad();
   tape_.reset();
+  if (entities_) entities_->reserve(rows);
   nn::Tape<float>& t = tape_;
   const RowTerms terms = row_terms(t, input, rows, actions, old_log_probs, advantages,
-                                   mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_));
+                                   mb_norm_.ensure(static_cast<size_t>(rows) * in_dim_),
+                                   mb_ent_.ensure(entity_floats(rows)));
   nn::Var policy_loss = t.scale(t.mean(terms.surrogate), -1.0f);
   nn::Var entropy = t.mean(terms.entropy);
   nn::Var loss = t.sub(policy_loss, t.scale(entropy, static_cast<float>(config_.entropy_coef)));
@@ -223,7 +254,8 @@ void PpoActor::compute_block(int k) {
   rl::gather_rows(buffer.actions(0), 1, idx, act);
   nn::Tape<float>& t = b.tape;
   t.reset();
-  const RowTerms terms = row_terms(t, in, rows, act, logp_old, adv, b.norm.ensure(n * in_dim_));
+  const RowTerms terms = row_terms(t, in, rows, act, logp_old, adv, b.norm.ensure(n * in_dim_),
+                                   b.ent.ensure(entity_floats(rows)));
   const auto inv_m = static_cast<float>(1.0 / static_cast<double>(minibatch_rows));
   nn::Var surrogate = t.sum(terms.surrogate);
   nn::Var entropy = t.sum(terms.entropy);
@@ -273,6 +305,7 @@ ActorStats PpoActor::train(rl::RolloutBuffer& buffer, uint64_t seed, uint64_t up
   if (!sampler_ || sampler_->samples() != samples ||
       sampler_->minibatch_count() != config_.minibatches)
     sampler_.emplace(samples, config_.minibatches);
+  if (entities_) entities_->reserve(sampler_->max_minibatch_size());
   if (config_.update_blocks > 1) {
     total = train_in_blocks(buffer, seed, update, run);
   } else {

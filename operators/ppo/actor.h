@@ -1,5 +1,7 @@
 // Shared-parameter PPO actor: one MLP applied to every agent row (own observation, optionally
 // plus a one-hot agent id), a categorical policy over the actions, and its own Adam optimiser.
+// With config.actor_entities the MLP reads an entity encoder's mu of the observation (plus the
+// id) instead of the observation itself.
 // The actor and the critic are separate objects with separate ParamStores, optimisers, tapes and
 // scratch, so their updates may run concurrently on two threads.
 #pragma once
@@ -103,7 +105,8 @@ class PpoActor {
   TaskShape shape_;
   int in_dim_;
   nn::ParamStore<float> store_;
-  std::optional<nn::LayerNorm<float>> in_ln_;  // config().feature_norm
+  std::optional<nn::LayerNorm<float>> in_ln_;   // config().feature_norm
+  std::optional<gacrl::EntityInput> entities_;  // config().actor_entities
   nn::Mlp<float> net_;
   nn::Adam<float> opt_;
   nn::Tape<float> tape_;
@@ -111,7 +114,7 @@ class PpoActor {
   nn::Buffer<float> mb_norm_;
   const float* normalized(const float* input, int64_t rows, float* scratch) const;
   // Minibatch scratch (grow-only).
-  nn::Buffer<float> mb_input_, mb_logp_, mb_adv_;
+  nn::Buffer<float> mb_input_, mb_logp_, mb_adv_, mb_ent_;
   nn::Buffer<int32_t> mb_actions_;
   std::optional<rl::MinibatchSampler> sampler_;  // sized at the first train()
 
@@ -122,8 +125,9 @@ class PpoActor {
     nn::Var logp, ratio, surrogate, entropy;
   };
   RowTerms row_terms(nn::Tape<float>& t, const float* input, int rows, const int32_t* actions,
-                     const float* old_log_probs, const float* advantages,
-                     float* norm_scratch) const;
+                     const float* old_log_probs, const float* advantages, float* norm_scratch,
+                     float* entity_scratch) const;
+  size_t entity_floats(int64_t rows) const;  // the entity scratch of `rows` rows (0: none)
   // Adds the rows' old_logp - logp to *kl and the count of ratios outside the clip to *clipped.
   void add_kl_and_clipped(const nn::Tape<float>& t, const RowTerms& terms, int rows,
                           const float* old_log_probs, double* kl, double* clipped) const;

@@ -5,6 +5,11 @@ namespace mf::ppo {
 std::string PpoConfig::check() const {
   if (actor_net.hidden < 1 || actor_net.layers < 0) return "actor_net: hidden >= 1, layers >= 0";
   if (critic_net.hidden < 1 || critic_net.layers < 0) return "critic_net: hidden >= 1, layers >= 0";
+  if (actor_entities) {
+    if (std::string e = actor_entities->check(); !e.empty()) return "actor: " + e;
+    if (feature_norm || normalize_inputs)
+      return "actor: feature_norm and normalize_inputs read a flat input, not an entity encoder";
+  }
   if (!(lr_actor >= 0) || !(lr_critic >= 0)) return "lr_actor / lr_critic must be >= 0";
   if (!(adam_eps > 0)) return "adam_eps must be > 0";
   if (!(clip > 0)) return "clip must be > 0";

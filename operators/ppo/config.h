@@ -3,7 +3,10 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
+
+#include "operators/gacrl/entity_input.h"
 
 namespace mf::ppo {
 
@@ -22,7 +25,10 @@ struct PpoConfig {
   CriticKind critic = CriticKind::kCentralised;
   NetConfig actor_net;
   NetConfig critic_net;
-  bool actor_agent_id = false;    // append a one-hot agent id to the actor's observation
+  bool actor_agent_id = false;  // append a one-hot agent id to the actor's observation
+  // Set: the actor's MLP reads the mean-pooled latent of an entity encoder over the observation
+  // (gacrl::EntityInput), plus the id when actor_agent_id is set, instead of the observation.
+  std::optional<gacrl::EntityTrunk> actor_entities;
   bool critic_agent_id = false;   // IPPO only (MAPPO's centralised critic always has it)
   double policy_out_gain = 0.01;  // orthogonal gain of the policy logits layer
   // Input normalisation. Both are off by default: simple_spread's observations are already O(1)

@@ -50,30 +50,10 @@ constexpr Param<int64_t> kNearestAgents =
               "the encoder reads only this many other agents, the nearest (0: all)")
         .range(0, gacrl::EntitySegment::kMaxNearestOf);
 
-// The env's observation row as entities: own velocity (type 0), own position (1), landmark
-// offsets (2), other agents' offsets (3); communication slots are left out. The landmark and
-// other-agent segments keep only their nearest entities when ctx's local view asks for it.
+// The env's observation row as entities (kit::entity_layout), with ctx's local view.
 Result<EntityLayout> layout_of(const ResourceContext& ctx, const EnvShape& env) {
-  const std::string& who = ctx.name;
-  EntityLayout l;
-  l.obs_width = env.obs_width;
-  l.types = 4;
-  for (const ObsSegment& s : env.obs_layout) {
-    if (s.kind == ObsSegmentKind::kCommunication) continue;
-    if (s.width != 2)
-      return Status::error(who + ": GACRL reads 2-D entities, the env's '" +
-                           std::string(obs_segment_kind_name(s.kind)) + "' entries are " +
-                           std::to_string(s.width) + " wide");
-    if (s.count == 0) continue;
-    const int64_t nearest = s.kind == ObsSegmentKind::kLandmarkOffset
-                                ? ctx.param_int(std::string(kNearestLandmarks.name))
-                            : s.kind == ObsSegmentKind::kOtherAgentOffset
-                                ? ctx.param_int(std::string(kNearestAgents.name))
-                                : 0;
-    l.segments.push_back({s.offset, s.count, static_cast<int>(s.kind), static_cast<int>(nearest)});
-  }
-  if (std::string e = l.check(); !e.empty()) return Status::error(who + ": " + e);
-  return l;
+  return kit::entity_layout(ctx.name, env, ctx.param_int(std::string(kNearestLandmarks.name)),
+                            ctx.param_int(std::string(kNearestAgents.name)));
 }
 
 gacrl::EncoderConfig encoder_of(const ResourceContext& ctx) {

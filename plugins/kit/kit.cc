@@ -46,6 +46,41 @@ Status require_discrete_actions(const ResourceContext& ctx, const EnvShape& shap
                        "', whose action space is continuous; this resource needs discrete actions");
 }
 
+Result<gacrl::EntityLayout> entity_layout(const std::string& who, const EnvShape& env,
+                                          int64_t nearest_landmarks, int64_t nearest_agents) {
+  gacrl::EntityLayout l;
+  l.obs_width = env.obs_width;
+  l.types = 4;
+  for (const ObsSegment& s : env.obs_layout) {
+    if (s.kind == ObsSegmentKind::kCommunication) continue;
+    if (s.width != 2)
+      return Status::error(who + ": the entity encoder reads 2-D entities, the env's '" +
+                           std::string(obs_segment_kind_name(s.kind)) + "' entries are " +
+                           std::to_string(s.width) + " wide");
+    if (s.count == 0) continue;
+    const int64_t nearest = s.kind == ObsSegmentKind::kLandmarkOffset     ? nearest_landmarks
+                            : s.kind == ObsSegmentKind::kOtherAgentOffset ? nearest_agents
+                                                                          : 0;
+    l.segments.push_back({s.offset, s.count, static_cast<int>(s.kind), static_cast<int>(nearest)});
+  }
+  if (std::string e = l.check(); !e.empty()) return Status::error(who + ": " + e);
+  return l;
+}
+
+Result<gacrl::EntityTrunk> entity_trunk(const ResourceContext& ctx, const EnvShape& env) {
+  auto layout = entity_layout(ctx.name, env, 0, 0);
+  if (!layout.ok()) return layout.status();
+  gacrl::EntityTrunk t;
+  t.layout = layout.value();
+  t.encoder.types = t.layout.types;
+  t.encoder.hidden = static_cast<int>(ctx.param_int(std::string(kEntityHidden.name)));
+  t.encoder.layers = static_cast<int>(ctx.param_int(std::string(kEntityLayers.name)));
+  t.encoder.latent = static_cast<int>(ctx.param_int(std::string(kEntityLatent.name)));
+  t.encoder.vae = false;
+  if (std::string e = t.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
+  return t;
+}
+
 Status bind_agents(const OpenContext& ctx, const EnvShape& env, const In& obs, int* E, int* N) {
   *E = static_cast<int>(ctx.symbol("E"));
   *N = static_cast<int>(ctx.symbol("N"));

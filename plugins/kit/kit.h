@@ -35,6 +35,7 @@
 #include "graph/registry.h"
 #include "graph/report.h"
 #include "graph/resource.h"
+#include "operators/gacrl/entity_input.h"
 #include "operators/nn/params.h"
 
 namespace mf::kit {
@@ -49,6 +50,23 @@ ResourceDependency env_dependency();
 Result<EnvShape> env_shape(const ResourceContext& ctx);
 // An error naming the resource unless the env's actions are discrete.
 Status require_discrete_actions(const ResourceContext& ctx, const EnvShape& shape);
+// The env's observation row as 2-D entities for gacrl::EntityEncoder: own velocity (type 0), own
+// position (1), landmark offsets (2), other agents' offsets (3); communication slots are left
+// out. The landmark and other-agent segments keep only their nearest `nearest_landmarks` /
+// `nearest_agents` entities (0: all). Errors name `who`.
+Result<gacrl::EntityLayout> entity_layout(const std::string& who, const EnvShape& env,
+                                          int64_t nearest_landmarks, int64_t nearest_agents);
+// The parameters of a network input read through the entity encoder (gacrl::EntityInput: the
+// PPO actor's `encoder: "entity"`, the QMIX `agent: "entity"`), and the trunk they give over the
+// env's whole observation.
+inline constexpr Param<int64_t> kEntityHidden =
+    int_param("entity_hidden", 64, "entity encoder: per-entity width").range(1, 4096);
+inline constexpr Param<int64_t> kEntityLayers =
+    int_param("entity_layers", 2, "entity encoder: per-entity layers").range(1, 16);
+inline constexpr Param<int64_t> kEntityLatent =
+    int_param("latent", 16, "entity encoder: the latent width the network above reads")
+        .range(1, 1024);
+Result<gacrl::EntityTrunk> entity_trunk(const ResourceContext& ctx, const EnvShape& env);
 
 // The resource of `slot`, typed (the slot's type key is registered by the same plugin, so the
 // cast stays inside one library); errors name the node and slot.

@@ -89,6 +89,11 @@ Result<ppo::PpoConfig> actor_config(const ResourceContext& ctx, const EnvShape& 
   c.clip = ctx.param_double("clip");
   c.entropy_coef = ctx.param_double("entropy_coef");
   c.actor_agent_id = ctx.param_bool("agent_id");
+  if (ctx.param_string("encoder") == "entity") {
+    auto trunk = kit::entity_trunk(ctx, env);
+    if (!trunk.ok()) return trunk.status();
+    c.actor_entities = trunk.value();
+  }
   if (std::string e = c.check(); !e.empty()) return Status::error(ctx.name + ": " + e);
   return c;
 }
@@ -112,6 +117,15 @@ Result<ppo::PpoConfig> critic_config(const ResourceContext& ctx, const EnvShape&
 // "hidden 64 x 2 layers" of a network.
 std::string shape_text(const ppo::NetConfig& n) {
   return "hidden " + std::to_string(n.hidden) + " x " + std::to_string(n.layers) + " layers";
+}
+
+// The actor's input network, in its memory line.
+std::string actor_text(const ppo::PpoConfig& c) {
+  std::string t = shape_text(c.actor_net);
+  if (!c.actor_entities) return t;
+  const gacrl::EncoderConfig& e = c.actor_entities->encoder;
+  return t + " on an entity encoder (" + std::to_string(e.hidden) + " x " +
+         std::to_string(e.layers) + " per entity, latent " + std::to_string(e.latent) + ")";
 }
 
 // Data-parallel training: the network computes its rank's share of the update blocks and
@@ -139,6 +153,8 @@ class ActorResource : public kit::NetworkOf<ppo::PpoActor> {
   Status open_network(const ResourceContext& ctx) override {
     auto c = actor_config(ctx, env(), kind_);
     if (!c.ok()) return c.status();
+    // A swap between an MLP actor and an entity-encoder one loads other shapes: rebuilt.
+    set_variant("actor_encoder", c.value().actor_entities ? "entity" : "mlp", "actor");
     make_net(c.value(), task_of(env()), init_seed());
     join_ranks(ctx, net(), channel_);
     return Status();
@@ -340,13 +356,19 @@ Status register_ppo_plugin(Registry& reg, const PluginOwner* owner, const std::s
                  float_param("entropy_coef", 0.01, "entropy bonus weight").range(0.0, 100.0),
                  bool_param("agent_id", false,
                             "append a one-hot agent id to the actor's observation (EPyMARL's "
-                            "obs_agent_id), so the shared policy can differ per agent")));
+                            "obs_agent_id), so the shared policy can differ per agent"),
+                 choice_param("encoder", "mlp", {"mlp", "entity"},
+                              "what the actor's MLP reads: the flat observation (mlp), or the "
+                              "mean-pooled latent of an entity encoder over the observation's "
+                              "landmarks and agents (entity, GACRL's encoder without its VAE "
+                              "head; docs/learning.md section 11)"),
+                 kit::kEntityHidden, kit::kEntityLayers, kit::kEntityLatent));
   actor_contract.memory = kit::network_memory(
       [kind](const ResourceContext& ctx, const EnvShape& env) -> Result<MemoryPart> {
         auto c = actor_config(ctx, env, kind);
         if (!c.ok()) return c.status();
         const nn::NetworkBytes b = ppo::PpoActor::bytes_for(c.value(), task_of(env));
-        return MemoryPart{b.held, "actor network (" + shape_text(c.value().actor_net) + ")",
+        return MemoryPart{b.held, "actor network (" + actor_text(c.value()) + ")",
                           /*on_first_write=*/false, b.saved};
       });
   MF_RETURN_IF_ERROR(

@@ -2,7 +2,8 @@
 // train::TrainSession (the loop `marlflow train` runs) and evaluated greedily by train::Evaluator
 // (the pipeline's evaluation section: 100 episodes of 25 steps from an evaluation seed whose
 // resets no training episode starts from), must beat the uniform random policy's raw return by 5
-// per agent; the same runs with learning rate 0 (`--set`) must not, so the tests can fail.
+// per agent; the same runs with learning rate 0 (`--set`) must not, so the tests can fail. MAPPO
+// is checked with its MLP actor and with the entity-encoder actor.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -54,9 +55,20 @@ TEST(PpoLearning, IppoBeatsRandomByFivePerAgent) {
                                    kBar, kRandomReturn25));
 }
 
+// The actor reading its observation through the entity encoder (docs/learning.md section 11).
+const std::vector<std::string> kEntityActor = {"resources.actor.params.encoder=\"entity\""};
+
+TEST(PpoLearning, MappoWithTheEntityActorBeatsRandomByFivePerAgent) {
+  expect_learns(learn_and_evaluate("mappo_learn.json", kEntityActor, "mappo_learn, entity actor",
+                                   kBar, kRandomReturn25));
+}
+
 TEST(PpoLearning, WithLearningRateZeroTheMarginIsNotCleared) {
   expect_does_not_learn(
       learn_and_evaluate("mappo_learn.json", kFrozen, "mappo_learn lr=0", kBar, kRandomReturn25));
+  expect_does_not_learn(learn_and_evaluate("mappo_learn.json", kEntityActor + kFrozen,
+                                           "mappo_learn, entity actor, lr=0", kBar,
+                                           kRandomReturn25));
   expect_does_not_learn(learn_and_evaluate("ippo_converge.json", kIppoLearn + kFrozen,
                                            "ippo cut to 200k lr=0", kBar, kRandomReturn25));
 }

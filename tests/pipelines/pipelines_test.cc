@@ -186,18 +186,19 @@ TEST(PpoSmoke, IppoLogsIdenticalEpisodesWithOneAndTwoThreads) {
 // gives the same episode logs and state: the kernels compute the same bits on every target.
 // (Code outside the dispatched kernels is compiled once for the build's -march, so this is one
 // binary's guarantee; docs/performance.md says what differs across builds.)
-void expect_simd_target_independent(const std::string& file, int64_t expected_rows) {
+void expect_simd_target_independent(const std::string& file, int64_t expected_rows,
+                                    const std::vector<std::string>& sets = {}) {
   const std::vector<std::string> targets = nn::simd::available();
   ASSERT_GE(targets.size(), 1u);
   struct BestTargetAfterwards {  // also when an assertion ends the test early
     ~BestTargetAfterwards() { (void)nn::simd::use("best"); }
   } restore;
   ASSERT_TRUE(nn::simd::use(targets[0]).ok());
-  const RunOutput best = run(file, 2);
+  const RunOutput best = run(file, 2, sets);
   ASSERT_EQ(best.num_rows, expected_rows) << file;
   for (size_t k = 1; k < targets.size(); ++k) {
     ASSERT_TRUE(nn::simd::use(targets[k]).ok()) << targets[k];
-    expect_same_run(best, run(file, 2), file + ": " + targets[0] + " and " + targets[k]);
+    expect_same_run(best, run(file, 2, sets), file + ": " + targets[0] + " and " + targets[k]);
   }
 }
 
@@ -269,6 +270,29 @@ TEST(PpoSmoke, ActorAgentIdWidensTheActorInputByTheAgentCount) {
   ASSERT_EQ(with.rows.size(), without.rows.size());
   EXPECT_NE(std::memcmp(with.rows.data(), without.rows.data(), with.rows.size() * sizeof(double)),
             0);  // the ids reach the networks
+}
+
+// The actor's entity encoder (`encoder`: "entity", docs/learning.md section 11): the encoder's
+// per-entity layers (6 -> 64 -> 64) and mu (64 -> 16) replace the MLP's flat input, which now
+// reads mu and the agent id (19 instead of 21 inputs). Its runs are the same bits with 1 and 2
+// threads, in one tape and in four update blocks, and on every SIMD target; and it is not the
+// MLP's run.
+const std::vector<std::string> kEntityActor = {"resources.actor.params.encoder=\"entity\""};
+
+TEST(PpoSmoke, EntityActorReplacesTheFlatInputByTheEncoder) {
+  const int64_t encoder = (6 * 64 + 64) + (64 * 64 + 64) + (64 * 16 + 16);
+  EXPECT_EQ(actor_scalars(kEntityActor), actor_scalars({}) - 2 * 64 + encoder);
+  RunOutput entity = run("mappo_smoke.json", 1, kEntityActor), mlp = run("mappo_smoke.json", 1);
+  ASSERT_EQ(entity.rows.size(), mlp.rows.size());
+  EXPECT_NE(std::memcmp(entity.rows.data(), mlp.rows.data(), mlp.rows.size() * sizeof(double)), 0);
+}
+
+TEST(PpoSmoke, EntityActorLogsIdenticalEpisodesWithOneAndTwoThreadsAndOnEverySimdTarget) {
+  expect_thread_independent("mappo_smoke.json", 8 * 4, kEntityActor);
+  std::vector<std::string> blocks = kEntityActor;
+  blocks.insert(blocks.end(), kFourBlocks.begin(), kFourBlocks.end());
+  expect_thread_independent("ippo_smoke.json", 8 * 4, blocks);
+  expect_simd_target_independent("mappo_smoke.json", 8 * 4, kEntityActor);
 }
 
 TEST(PpoSmoke, TrainingChangesTheActor) {

@@ -156,5 +156,41 @@ TEST(PpoPipelineSwap, IppoRuntimeSwapsToMappoInPlaceAtAnEpisodeBoundary) {
   EXPECT_FALSE(same_tensors(actor_before, actor_trained));
 }
 
+// An actor's state carries its encoder ("mlp" or "entity"): loading a trained MLP actor into
+// an entity-encoder one (a checkpoint of the other architecture, or a swap between the two
+// pipelines) keeps the fresh entity actor, whose shapes differ, instead of failing half-way;
+// the same architecture loads bit for bit.
+TEST(PpoPipelineSwap, AnMlpActorLoadedIntoAnEntityActorIsRebuilt) {
+  const std::string entity = "resources.actor.params.encoder=\"entity\"";
+  LoadResult mlp_p = load_shipped("mappo_smoke.json");
+  LoadResult ent_p = load_shipped("mappo_smoke.json", {entity});
+  ASSERT_TRUE(mlp_p.ok() && ent_p.ok()) << diagnostics_text(mlp_p) << diagnostics_text(ent_p);
+  auto mlp = Runtime::create(mlp_p.pipeline);
+  auto ent = Runtime::create(ent_p.pipeline);
+  ASSERT_TRUE(mlp.ok() && ent.ok());
+  ASSERT_TRUE(run_episode(*mlp.value(), 0, 25).ok());
+  ASSERT_TRUE(run_episode(*ent.value(), 0, 25).ok());
+  StateDict trained_mlp, trained_ent, fresh_ent;
+  ASSERT_TRUE(mlp.value()->resource("actor")->save_state(trained_mlp).ok());
+  ASSERT_TRUE(ent.value()->resource("actor")->save_state(trained_ent).ok());
+  EXPECT_EQ(trained_mlp.strings.at("actor_encoder"), "mlp");
+  EXPECT_EQ(trained_ent.strings.at("actor_encoder"), "entity");
+
+  auto other = Runtime::create(ent_p.pipeline);
+  ASSERT_TRUE(other.ok());
+  ASSERT_TRUE(other.value()->resource("actor")->save_state(fresh_ent).ok());
+  ASSERT_TRUE(other.value()->resource("actor")->load_state(trained_mlp).ok());
+  StateDict after;
+  ASSERT_TRUE(other.value()->resource("actor")->save_state(after).ok());
+  EXPECT_EQ(after.strings.at("actor_encoder"), "entity");
+  for (const auto& [key, t] : after.tensors)  // the fresh entity network, not the MLP's values
+    if (key.rfind("params/", 0) == 0) {
+      EXPECT_TRUE(t.bitwise_equal(fresh_ent.tensors.at(key))) << key;
+    }
+  ASSERT_TRUE(other.value()->resource("actor")->load_state(trained_ent).ok());
+  ASSERT_TRUE(other.value()->resource("actor")->save_state(after).ok());
+  EXPECT_TRUE(same_tensors(trained_ent, after));
+}
+
 }  // namespace
 }  // namespace mf::test

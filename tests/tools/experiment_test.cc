@@ -134,7 +134,8 @@ TEST(Experiment, TheShippedReportExperimentIsValid) {
   std::vector<std::string> labels;
   for (const auto& r : ex.runs)
     if (!r.reference) labels.push_back(r.label);
-  EXPECT_EQ(labels, (std::vector<std::string>{"GACRL", "QMIX", "MAPPO", "IPPO"}));
+  EXPECT_EQ(labels, (std::vector<std::string>{"GACRL", "QMIX", "MAPPO", "IPPO", "MAPPO-entity",
+                                              "IPPO-entity"}));
 }
 
 }  // namespace

@@ -175,6 +175,48 @@ TEST(EntityEncoder, TheSameWeightsEncodeAnyTeamSize) {
   }
 }
 
+// The tape-free mu (acting) is encode()'s mu bit for bit, in float and in double, with or
+// without the VAE head (which only adds parameters mu does not read).
+template <class T>
+void expect_infer_mu_matches_encode(bool vae) {
+  EncoderConfig c = Encoder::config(0);
+  c.vae = vae;
+  nn::ParamStore<T> store;
+  const EntityEncoder<T> enc(store, "enc", c, rng::StreamKey::make(3, 4, 0, 0));
+  const EntityLayout l = spread_layout(3);
+  const int rows = 37, M = l.entities();
+  const auto obs = observations(rows, l.obs_width, 5);
+  std::vector<T> ent(static_cast<size_t>(rows) * M * l.channels());
+  build_entities(obs.data(), rows, l, ent.data());
+  std::vector<int32_t> seg;
+  entity_rows(rows, M, seg);
+  nn::Tape<T> tape;
+  const auto out = enc.encode(tape, tape.view(ent.data(), rows * M, l.channels()), seg, rows);
+  EXPECT_EQ(out.logvar.valid(), vae);
+  const auto taped = tape.value(out.mu);
+  nn::Workspace<T> ws;
+  std::vector<T> mu(static_cast<size_t>(rows) * c.latent);
+  enc.infer_mu(ent.data(), rows, M, ws, 0, mu.data());
+  for (int r = 0; r < rows; ++r)
+    for (int j = 0; j < c.latent; ++j)
+      ASSERT_EQ(mu[static_cast<size_t>(r) * c.latent + j], taped(r, j)) << r << ", " << j;
+}
+
+TEST(EntityEncoder, InferMuIsEncodesMuBitForBit) {
+  for (bool vae : {true, false}) {
+    SCOPED_TRACE(vae ? "with the VAE head" : "without the VAE head");
+    expect_infer_mu_matches_encode<float>(vae);
+    expect_infer_mu_matches_encode<double>(vae);
+  }
+  // Without the VAE head the encoder has fewer parameters: no log sigma^2 head, no decoder.
+  EncoderConfig c = Encoder::config(0);
+  nn::ParamCount<double> with, without;
+  EntityEncoder<double>::count(with, c);
+  c.vae = false;
+  EntityEncoder<double>::count(without, c);
+  EXPECT_LT(without.scalars(), with.scalars());
+}
+
 // Entities of one type form a set: reordering the landmarks leaves the latent unchanged.
 TEST(EntityEncoder, IsInvariantToTheOrderOfEntitiesOfAType) {
   for (int heads : {0, 2}) {

@@ -10,33 +10,30 @@
 
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
+#include "tests/operators/ppo/ppo_test_inputs.h"
 
 namespace mf::ppo {
 namespace {
 
-TaskShape shape3() {
-  TaskShape s;
-  s.agents = 3;
-  s.obs_dim = 18;
-  s.state_dim = 54;
-  s.actions = 5;
-  return s;
-}
-
-std::vector<float> make_inputs(int rows, int dim, uint64_t salt) {
-  std::vector<float> x(static_cast<size_t>(rows) * dim);
-  rng::StreamKey k = rng::StreamKey::make(salt, rng::stream_id("test.inputs"), 0, 0);
-  for (int r = 0; r < rows; ++r)
-    for (int d = 0; d < dim; ++d)
-      x[static_cast<size_t>(r) * dim + d] = 2.0f * k.uniform_f(r, d, 0) - 1.0f;
-  return x;
-}
+using test::make_inputs;
+using test::shape3;
 
 struct ActorCase {
   std::vector<float> in, old_lp, adv;
   std::vector<int32_t> act;
   int rows = 0;
 };
+
+// `rows` seeded actor inputs of `a`, the other columns sized (the tests fill them).
+ActorCase sized_case(const PpoActor& a, int rows) {
+  ActorCase k;
+  k.rows = rows;
+  k.in = make_inputs(rows, a.input_dim(), 4);
+  k.act.resize(rows);
+  k.adv.resize(rows);
+  k.old_lp.resize(rows);
+  return k;
+}
 
 // The actor's loss recomputed in double from its logits: -mean(min(rA, clip(r)A)) - c * H.
 double actor_loss(const PpoActor& a, const ActorCase& k) {
@@ -97,12 +94,7 @@ TEST(PpoGradients, ActorSurrogateAndEntropyMatchFiniteDifferences) {
   c.entropy_coef = 0.05;
   c.feature_norm = true;  // through the optional LayerNorm input too
   PpoActor actor(c, shape3(), 11);
-  ActorCase k;
-  k.rows = 96;
-  k.in = make_inputs(k.rows, actor.input_dim(), 4);
-  k.act.resize(k.rows);
-  k.adv.resize(k.rows);
-  k.old_lp.resize(k.rows);
+  ActorCase k = sized_case(actor, 96);
   nn::Workspace<float> ws;
   auto logits = actor.logits_rows(0, k.rows, k.in.data(), ws);
   // Old log-probs offset from the current ones by +-0.05 (ratio inside the clip range) or +-0.5
@@ -121,6 +113,30 @@ TEST(PpoGradients, ActorSurrogateAndEntropyMatchFiniteDifferences) {
   ActorStats st =
       actor.compute_gradients(k.in.data(), k.rows, k.act.data(), k.old_lp.data(), k.adv.data());
   EXPECT_NEAR(st.policy_loss - c.entropy_coef * st.entropy, actor_loss(actor, k), 1e-5);
+  expect_gradients_match(
+      actor.params(), [&] { return actor_loss(actor, k); }, 1e-3, 2e-2);
+}
+
+// The same through the actor's entity encoder (with the agent id passed through beside mu): the
+// gradient reaches the encoder's first layer and matches finite differences.
+TEST(PpoGradients, ActorThroughTheEntityEncoderMatchesFiniteDifferences) {
+  PpoConfig c;
+  c.policy_out_gain = 1.0;
+  c.entropy_coef = 0.05;
+  c.actor_agent_id = true;
+  c.actor_entities = test::entity_trunk3();
+  PpoActor actor(c, shape3(), 11);
+  ActorCase k = sized_case(actor, 48);
+  nn::Workspace<float> ws;
+  actor.act_rows(0, k.rows, k.in.data(), rng::StreamKey::make(3, 4, 0, 0), false, k.act.data(),
+                 k.old_lp.data(), ws);
+  for (int r = 0; r < k.rows; ++r) {
+    k.old_lp[r] += r % 2 == 0 ? 0.05f : -0.05f;  // inside the clip range, away from its kinks
+    k.adv[r] = r % 3 == 0 ? -1.0f : 1.0f + 0.01f * r;
+  }
+  actor.compute_gradients(k.in.data(), k.rows, k.act.data(), k.old_lp.data(), k.adv.data());
+  const float* g = actor.params().grads();  // the encoder's first layer is the first tensor
+  EXPECT_GT(std::count_if(g, g + 6 * 32, [](float v) { return v != 0.0f; }), 6 * 32 / 2);
   expect_gradients_match(
       actor.params(), [&] { return actor_loss(actor, k); }, 1e-3, 2e-2);
 }

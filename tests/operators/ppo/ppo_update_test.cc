@@ -9,26 +9,15 @@
 #include "operators/ppo/actor.h"
 #include "operators/ppo/critic.h"
 #include "operators/ppo/inputs.h"
+#include "tests/operators/ppo/ppo_test_inputs.h"
 
 namespace mf::ppo {
 namespace {
 
-TaskShape small_shape() {
-  TaskShape s;
-  s.agents = 3;
-  s.obs_dim = 18;
-  s.state_dim = 54;
-  s.actions = 5;
-  return s;
-}
+using test::make_inputs;
 
-std::vector<float> make_inputs(int rows, int dim, uint64_t salt) {
-  std::vector<float> x(static_cast<size_t>(rows) * dim);
-  rng::StreamKey k = rng::StreamKey::make(salt, rng::stream_id("test.inputs"), 0, 0);
-  for (int r = 0; r < rows; ++r)
-    for (int d = 0; d < dim; ++d)
-      x[static_cast<size_t>(r) * dim + d] = 2.0f * k.uniform_f(r, d, 0) - 1.0f;
-  return x;
+TaskShape small_shape() {
+  return test::shape3();
 }
 
 double grad_sq_norm(const nn::ParamStore<float>& s) {
