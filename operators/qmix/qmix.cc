@@ -19,6 +19,10 @@ std::string QmixConfig::check() const {
   if (tau == 0 && target_update_every <= 0)
     return "target_update_every must be positive for hard target updates (tau = 0)";
   if (block_rows <= 0) return "block_rows must be positive";
+  if (entities) {
+    if (recurrent) return "an entity encoder needs the MLP agent (recurrent false)";
+    if (std::string e = entities->check(); !e.empty()) return e;
+  }
   return "";
 }
 
@@ -98,6 +102,7 @@ struct Qmix::Block {
   nn::GradBuffer<float> grads;
   ActWorkspace ws_online, ws_target;
   std::vector<float> in, next_in;   // agent inputs [rows*N, input_dim] ((T+1) steps, recurrent)
+  std::vector<float> entities;      // the entity input's scratch (MLP agent with an encoder)
   std::vector<float> q_next;        // [N][rows]: target agent Q at the chosen next action
   std::vector<float> y;             // [rows] TD targets
   std::vector<int32_t> agent_rows;  // [N][rows]: b * N + i (recurrent: rows = episodes)
@@ -125,7 +130,8 @@ namespace {
 
 nn::MlpConfig agent_config(const QmixConfig& c) {
   nn::MlpConfig m;
-  m.in = c.input_dim();
+  // [obs, id], or the entity encoder's mu and the id.
+  m.in = c.entities ? c.entities->encoder.latent + c.agents : c.input_dim();
   m.hidden.assign(static_cast<size_t>(c.layers), c.hidden);
   m.out = c.actions;
   m.act = nn::Act::kRelu;
@@ -140,6 +146,7 @@ nn::MlpConfig agent_config(const QmixConfig& c) {
 }  // namespace
 
 void AgentNet::count(nn::ParamCount<float>& n, const QmixConfig& c) {
+  if (c.entities) gacrl::EntityInput::count(n, *c.entities);
   if (!c.recurrent) return nn::Mlp<float>::count(n, agent_config(c));
   nn::Linear<float>::count(n, c.input_dim(), c.hidden);
   nn::GruCell<float>::count(n, c.hidden, c.hidden);
@@ -147,6 +154,8 @@ void AgentNet::count(nn::ParamCount<float>& n, const QmixConfig& c) {
 }
 
 AgentNet::AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::StreamKey key) : c_(c) {
+  if (c.entities)  // the id follows the observation in the agent's input row
+    entities_.emplace(store, "agent.encoder", *c.entities, c.input_dim(), c.obs_dim, c.agents, key);
   if (!c.recurrent) {
     mlp_ = nn::Mlp<float>(store, "agent", agent_config(c), key);
     return;
@@ -156,8 +165,17 @@ AgentNet::AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::Strea
   fc2_ = nn::Linear<float>(store, "agent.fc2", c.hidden, c.actions, agent_config(c).out_init, key);
 }
 
-nn::Var AgentNet::forward(nn::Tape<float>& tape, nn::Var x) const {
-  return mlp_.forward(tape, x);
+nn::Var AgentNet::forward(nn::Tape<float>& tape, const float* x, int rows, float* scratch) const {
+  if (entities_) return mlp_.forward(tape, entities_->forward(tape, x, rows, scratch));
+  return mlp_.forward(tape, tape.view(x, rows, c_.input_dim()));
+}
+
+size_t AgentNet::scratch_floats(int64_t rows) const {
+  return entities_ ? entities_->scratch_floats(rows) : 0;
+}
+
+void AgentNet::reserve(int64_t rows) {
+  if (entities_) entities_->reserve(rows);
 }
 
 nn::Var AgentNet::step(nn::Tape<float>& tape, nn::Var x, nn::Var* h) const {
@@ -167,6 +185,10 @@ nn::Var AgentNet::step(nn::Tape<float>& tape, nn::Var x, nn::Var* h) const {
 
 nn::CMatMap<float> AgentNet::infer(const float* x, int rows, ActWorkspace& ws, const float* h,
                                    float* h_out) const {
+  if (entities_) {  // slots 5-10: the entity input; 0 and 1 are the MLP's
+    const float* in = entities_->infer(x, rows, ws.net, 5);
+    return mlp_.infer(nn::CMatMap<float>(in, rows, entities_->out_dim()), ws.net);
+  }
   if (!c_.recurrent) return mlp_.infer(nn::CMatMap<float>(x, rows, c_.input_dim()), ws.net);
   const int H = c_.hidden;
   const size_t rh = static_cast<size_t>(rows) * H;
@@ -319,8 +341,10 @@ void Qmix::begin_batch(const BatchView& batch) {
     blk->y.assign(static_cast<size_t>(B), 0.0f);
     blk->agent_rows.assign(agent_rows, 0);
     blk->cols.assign(static_cast<size_t>(N), nn::Var{});
+    blk->entities.assign(std::max<size_t>(agent_.scratch_floats(agent_rows), 1), 0.0f);
     block_.push_back(std::move(blk));
   }
+  agent_.reserve(static_cast<int64_t>(B) * N);  // the entity input's index, before the blocks run
   for (int k = 0; k < blocks_; ++k) {
     Block& b = *block_[static_cast<size_t>(k)];
     b.begin = k * B;
@@ -368,7 +392,7 @@ void Qmix::compute_block(int k) {
   // Online Q_tot of the taken actions and the squared TD error.
   nn::Tape<float>& t = b.tape;
   t.reset();
-  const nn::Var q = agent_.forward(t, t.view(b.in.data(), M * N, config_.input_dim()));
+  const nn::Var q = agent_.forward(t, b.in.data(), M * N, b.entities.data());
   const nn::Var taken =
       t.select_cols(q, std::span<const int32_t>(batch_.actions + off, static_cast<size_t>(M) * N));
   for (int i = 0; i < N; ++i)

@@ -16,6 +16,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -24,6 +25,7 @@
 #include "base/schedule.h"
 #include "base/state_dict.h"
 #include "base/status.h"
+#include "operators/gacrl/entity_input.h"
 #include "operators/nn/modules.h"
 #include "operators/nn/optim.h"
 
@@ -42,6 +44,9 @@ struct QmixConfig {
   int hidden = 64;
   int layers = 2;
   bool recurrent = false;
+  // Set (MLP agent only): the MLP reads the mean-pooled latent of an entity encoder over the
+  // observation, then the one-hot id (gacrl::EntityInput), instead of [obs, id].
+  std::optional<gacrl::EntityTrunk> entities;
   int block_episodes = 4;  // recurrent: episodes per gradient block (fixed: the summation order)
   // Mixer: hypernetworks on the state.
   int embed = 32;            // mixing hidden width
@@ -122,8 +127,11 @@ class AgentNet {
   AgentNet() = default;
   AgentNet(nn::ParamStore<float>& store, const QmixConfig& c, rng::StreamKey key);
   static void count(nn::ParamCount<float>& n, const QmixConfig& c);  // the tensors it adds
-  // MLP: Q of input rows.
-  nn::Var forward(nn::Tape<float>& tape, nn::Var x) const;
+  // MLP: Q of `rows` input rows on the tape (x and scratch, scratch_floats(rows) floats, must
+  // outlive the backward pass). With an entity input, reserve(rows) first.
+  nn::Var forward(nn::Tape<float>& tape, const float* x, int rows, float* scratch) const;
+  size_t scratch_floats(int64_t rows) const;
+  void reserve(int64_t rows);
   // Recurrent: Q of one step; *h advances to the new state.
   nn::Var step(nn::Tape<float>& tape, nn::Var x, nn::Var* h) const;
   // Forward-only (either kind; h / h_out as in Qmix::q_values).
@@ -132,6 +140,7 @@ class AgentNet {
 
  private:
   QmixConfig c_;
+  std::optional<gacrl::EntityInput> entities_;  // c_.entities
   nn::Mlp<float> mlp_;
   nn::Linear<float> fc1_, fc2_;
   nn::GruCell<float> gru_;

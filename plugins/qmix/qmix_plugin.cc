@@ -52,11 +52,15 @@ class LearnerResource : public kit::NetworkResource {
         "all parameters. Init from (seed + seed_offset).",
         "agent and mixer",
         params_of(
-            choice_param("agent", "mlp", {"mlp", "gru"},
+            choice_param("agent", "mlp", {"mlp", "gru", "entity"},
                          "agent network: mlp (layers x hidden ReLU) or gru (PyMARL's RNN agent: "
                          "Linear(hidden) + ReLU, a GRU cell of hidden units carried from step to "
                          "step and zeroed at episode start, Linear(actions); layers unused); gru "
-                         "trains on whole episodes (qmix.update sample = episodes)"),
+                         "trains on whole episodes (qmix.update sample = episodes); entity: the "
+                         "mlp reading an entity encoder's mean-pooled latent of the observation "
+                         "and the id instead of [obs, id] (GACRL's encoder without its VAE "
+                         "head; docs/learning.md section 11)"),
+            kit::kEntityHidden, kit::kEntityLayers, kit::kEntityLatent,
             int_param("block_episodes", 4,
                       "gru: episodes per gradient block (fixes the summation order)")
                 .range(1, 1 << 20),
@@ -91,9 +95,12 @@ class LearnerResource : public kit::NetworkResource {
           const nn::NetworkBytes b = Qmix::bytes_for(q);
           return MemoryPart{b.held,
                             std::string("agent and mixer networks with their target copies (") +
-                                (q.recurrent ? "gru" : "mlp") + " agent, hidden " +
-                                std::to_string(q.hidden) + ", embed " + std::to_string(q.embed) +
-                                ", hypernet_hidden " + std::to_string(q.hypernet_hidden) + ")",
+                                (q.recurrent  ? "gru"
+                                 : q.entities ? "entity"
+                                              : "mlp") +
+                                " agent, hidden " + std::to_string(q.hidden) + ", embed " +
+                                std::to_string(q.embed) + ", hypernet_hidden " +
+                                std::to_string(q.hypernet_hidden) + ")",
                             /*on_first_write=*/false, b.saved};
         });
     return rc;
@@ -109,6 +116,11 @@ class LearnerResource : public kit::NetworkResource {
     c.hidden = static_cast<int>(ctx.param_int("hidden"));
     c.layers = static_cast<int>(ctx.param_int("layers"));
     c.recurrent = ctx.param_string("agent") == "gru";
+    if (ctx.param_string("agent") == "entity") {
+      auto trunk = kit::entity_trunk(ctx, env);
+      if (!trunk.ok()) return trunk.status();
+      c.entities = trunk.value();
+    }
     c.block_episodes = static_cast<int>(ctx.param_int("block_episodes"));
     c.embed = static_cast<int>(ctx.param_int("embed"));
     c.hypernet_hidden = static_cast<int>(ctx.param_int("hypernet_hidden"));

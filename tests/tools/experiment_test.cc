@@ -135,7 +135,7 @@ TEST(Experiment, TheShippedReportExperimentIsValid) {
   for (const auto& r : ex.runs)
     if (!r.reference) labels.push_back(r.label);
   EXPECT_EQ(labels, (std::vector<std::string>{"GACRL", "QMIX", "MAPPO", "IPPO", "MAPPO-entity",
-                                              "IPPO-entity"}));
+                                              "IPPO-entity", "QMIX-entity"}));
 }
 
 }  // namespace

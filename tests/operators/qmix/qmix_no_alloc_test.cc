@@ -1,5 +1,5 @@
 // A QMIX gradient step and epsilon-greedy acting allocate nothing once a batch of the same size
-// has been seen (MLP and GRU agents): a counting global operator new brackets them.
+// has been seen (MLP, entity and GRU agents): a counting global operator new brackets them.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -57,12 +57,19 @@ struct Data {
   BatchView view;
 };
 
-void expect_steps_allocate_nothing(bool recurrent) {
+void expect_steps_allocate_nothing(bool recurrent, bool entity = false) {
   QmixConfig c;
   c.agents = 3;
   c.obs_dim = 18;
   c.actions = 5;
   c.recurrent = recurrent;
+  if (entity) {  // simple_spread's N = 3 row: velocity, position, 3 landmarks, 2 agents
+    gacrl::EntityTrunk t;
+    t.layout.obs_width = 18;
+    t.layout.segments = {{0, 1, 0}, {2, 1, 1}, {4, 3, 2}, {10, 2, 3}};
+    t.encoder.vae = false;
+    c.entities = t;
+  }
   c.target_update_every = 2;  // target copies inside the measured steps
   Qmix q(c, 1);
   Data d(c, 5, 8);
@@ -83,12 +90,16 @@ void expect_steps_allocate_nothing(bool recurrent) {
   step();
   const long before = g_allocations.load();
   for (int s = 0; s < 5; ++s) step();
-  EXPECT_EQ(g_allocations.load() - before, 0) << (recurrent ? "gru" : "mlp");
+  EXPECT_EQ(g_allocations.load() - before, 0) << (recurrent ? "gru" : entity ? "entity" : "mlp");
 }
 
 TEST(QmixNoAllocation, MlpGradientStepsAndActing) {
   expect_steps_allocate_nothing(false);
 }
+TEST(QmixNoAllocation, EntityAgentGradientStepsAndActing) {
+  expect_steps_allocate_nothing(false, true);
+}
+
 TEST(QmixNoAllocation, GruGradientStepsAndActing) {
   expect_steps_allocate_nothing(true);
 }

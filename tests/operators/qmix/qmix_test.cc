@@ -194,9 +194,9 @@ TEST(Qmix, TdTargetIsTheTeamReward) {
 }
 
 // Blocks write only their own gradient buffer: the order (or thread) they run in cannot change
-// a bit; the loss falls when the same batch is fitted repeatedly.
-TEST(Qmix, BlockOrderDoesNotMatterAndTheLossFalls) {
-  QmixConfig c = small_config();
+// a bit; the loss falls when the same batch is fitted repeatedly. Returns the trained learner's
+// parameter count.
+int64_t expect_block_order_free_and_the_loss_falls(QmixConfig c) {
   c.gamma = 0.0;  // a fixed regression target
   Qmix a(c, 4), b(c, 4);
   Batch batch(c, 18, 6);  // 5 blocks of 4 (the last one of 2)
@@ -204,12 +204,17 @@ TEST(Qmix, BlockOrderDoesNotMatterAndTheLossFalls) {
   for (int s = 0; s < 60; ++s) {
     const TrainStats sa = train_step(a, batch.view);
     const TrainStats sb = train_step(b, batch.view, /*reverse=*/true);
-    ASSERT_EQ(sa.loss, sb.loss);
+    EXPECT_EQ(sa.loss, sb.loss);
     if (s == 0) first = sa.loss;
     last = sa.loss;
   }
   EXPECT_TRUE(same_values(a.params(), b.params()));
   EXPECT_LT(last, 0.5 * first);
+  return a.params().num_scalars();
+}
+
+TEST(Qmix, BlockOrderDoesNotMatterAndTheLossFalls) {
+  expect_block_order_free_and_the_loss_falls(small_config());
 }
 
 TEST(Qmix, SaveLoadRoundTripsExactly) {
@@ -425,6 +430,70 @@ TEST(QmixMemory, BytesForIsWhatTheLearnerHolds) {
     EXPECT_EQ(q.allocated_bytes(),
               static_cast<int64_t>(4 * q.params().size() * (variant < 2 ? 6 : 5)));
   }
+}
+
+// ---- the entity agent (QmixConfig::entities) -------------------------------------------------
+
+// small_config's 4-wide observation as two entities (velocity, position) for the entity agent.
+QmixConfig entity_config() {
+  QmixConfig c = small_config();
+  gacrl::EntityTrunk t;
+  t.layout.obs_width = c.obs_dim;
+  t.layout.types = 4;
+  t.layout.segments = {{0, 1, 0}, {2, 1, 1}};
+  t.encoder.types = 4;
+  t.encoder.hidden = 8;
+  t.encoder.layers = 2;
+  t.encoder.latent = 6;
+  t.encoder.vae = false;
+  c.entities = t;
+  return c;
+}
+
+// The entity agent's blocks are as independent as the MLP's and its loss falls on a fixed batch.
+TEST(QmixEntity, BlockOrderDoesNotMatterAndTheLossFalls) {
+  const QmixConfig c = entity_config();
+  const int64_t scalars = expect_block_order_free_and_the_loss_falls(c);
+  // The encoder's parameters (6 -> 8 -> 8 per entity, mu 8 -> 6) join the MLP's, whose first
+  // layer reads mu and the id (6 + 3 inputs) instead of [obs, id] (4 + 3).
+  const int64_t encoder = (6 * 8 + 8) + (8 * 8 + 8) + (8 * 6 + 6);
+  EXPECT_EQ(scalars, Qmix(small_config(), 4).params().num_scalars() + 2 * c.hidden + encoder);
+}
+
+TEST(QmixEntity, SaveLoadRoundTripsAndTheMemoryEstimateHolds) {
+  QmixConfig c = entity_config();
+  Qmix a(c, 5);
+  Batch batch(c, 8, 7);
+  train_step(a, batch.view);
+  StateDict d;
+  a.save_state(d);
+  EXPECT_EQ(Qmix::bytes_for(c).held, a.allocated_bytes());
+  EXPECT_EQ(Qmix::bytes_for(c).saved, d.tensor_bytes());
+  Qmix b(c, 99);
+  ASSERT_TRUE(b.load_state(d).ok());
+  EXPECT_TRUE(same_values(a.params(), b.params()));
+  train_step(a, batch.view);
+  train_step(b, batch.view);
+  EXPECT_TRUE(same_values(a.params(), b.params()));
+  // Q values of acting read the encoder: an entity that moves changes them.
+  std::vector<float> in(static_cast<size_t>(6) * c.input_dim());
+  a.build_inputs(batch.obs.data(), 6, in.data());
+  std::vector<float> moved = in;
+  moved[2] += 0.5f;  // row 0's position
+  ActWorkspace w1, w2;
+  const auto q0 = a.q_values(in.data(), 6, w1);
+  const auto q1 = a.q_values(moved.data(), 6, w2);
+  EXPECT_GT((q0 - q1).cwiseAbs().maxCoeff(), 1e-6f);
+}
+
+TEST(QmixEntity, ConfigRefusesARecurrentAgentAndAnUnfitLayout) {
+  QmixConfig c = entity_config();
+  EXPECT_EQ(c.check(), "");
+  c.recurrent = true;
+  EXPECT_NE(c.check().find("MLP agent"), std::string::npos) << c.check();
+  c = entity_config();
+  c.entities->layout.segments.push_back({4, 1, 2});  // past the 4-wide row
+  EXPECT_NE(c.check().find("does not fit"), std::string::npos) << c.check();
 }
 
 }  // namespace

@@ -40,20 +40,35 @@ TEST(QmixSmoke, OneAndTwoThreadsGiveTheSameBits) {
   expect_same_bytes(log_rows(one->runtime()), log_rows(two->runtime()));
 }
 
+// Trains qmix_smoke with `sets` on 1 and 2 threads: the same learner bits and episode logs;
+// returns the learner's state.
+StateDict expect_thread_independent(const std::vector<std::string>& sets, const std::string& what) {
+  auto one = session_of("qmix_smoke.json", 1, sets), two = session_of("qmix_smoke.json", 2, sets);
+  EXPECT_NE(one, nullptr);
+  EXPECT_NE(two, nullptr);
+  if (one == nullptr || two == nullptr) return {};
+  while (!one->done()) EXPECT_TRUE(one->run_episode().ok());
+  while (!two->done()) EXPECT_TRUE(two->run_episode().ok());
+  EXPECT_GT(one->counters().gradient_steps, 0);
+  StateDict a = state_of(one->runtime(), "learner");
+  expect_same(a, state_of(two->runtime(), "learner"), what);
+  expect_same_bytes(log_rows(one->runtime()), log_rows(two->runtime()));
+  return a;
+}
+
 // The recurrent agent (hidden state carried by qmix.act, episodes unrolled by the update).
 TEST(QmixSmoke, GruAgentGivesTheSameBitsWithOneAndTwoThreads) {
-  const std::vector<std::string> gru = {"schedule.episodes=4",
-                                        "resources.learner.params.agent=gru"};
-  auto one = session_of("qmix_smoke.json", 1, gru), two = session_of("qmix_smoke.json", 2, gru);
-  ASSERT_NE(one, nullptr);
-  ASSERT_NE(two, nullptr);
-  while (!one->done()) ASSERT_TRUE(one->run_episode().ok());
-  while (!two->done()) ASSERT_TRUE(two->run_episode().ok());
-  EXPECT_GT(one->counters().gradient_steps, 0);
-  const StateDict a = state_of(one->runtime(), "learner");
+  const StateDict a = expect_thread_independent(
+      {"schedule.episodes=4", "resources.learner.params.agent=gru"}, "gru learner");
   EXPECT_TRUE(a.tensors.count("params/agent.gru.wx"));
-  expect_same(a, state_of(two->runtime(), "learner"), "gru learner");
-  expect_same_bytes(log_rows(one->runtime()), log_rows(two->runtime()));
+}
+
+// The entity agent (an entity encoder's latent and the id into the MLP); its encoder is in the
+// learner's state.
+TEST(QmixSmoke, EntityAgentGivesTheSameBitsWithOneAndTwoThreads) {
+  const StateDict a = expect_thread_independent(
+      {"schedule.episodes=4", "resources.learner.params.agent=\"entity\""}, "entity learner");
+  EXPECT_TRUE(a.tensors.count("params/agent.encoder.mu.w"));
 }
 
 TEST(QmixSmoke, GruAgentRefusesTransitionSampling) {
