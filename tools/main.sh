@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The README's main job: set up, build, then run the report's comparison (experiments/report.json:
-# GACRL, QMIX, MAPPO and IPPO in the report's setting, 3 seeds each, random and oracle policies as
-# references), print its results table and the path of report.html. Repeating it reuses the
-# finished runs (and resumes an interrupted one); SEEDS=5 bash tools/main.sh for 5 seeds.
+# GACRL, QMIX, MAPPO and IPPO in the report's setting, and MAPPO, IPPO and QMIX with GACRL's entity
+# encoder, 3 seeds each, random and oracle policies as references), print its results table and
+# the path of report.html. Repeating it reuses the finished runs (and resumes an interrupted one);
+# SEEDS=5 bash tools/main.sh for 5 seeds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 preset=${PRESET:-release}
