@@ -2,12 +2,16 @@
 // row 12): runs of one pipeline trained with other --set overrides are not pooled as seeds
 // unless labelled; eval.csv is checked against the evaluation it was written with (summary.json
 // or eval.json), so a file cut at a row boundary, a non-finite cell in any column or a changed
-// cell is refused naming the file (and row).
+// cell is refused naming the file (and row). --by-spacing splits each group's episodes by the
+// distance between their two closest landmarks, read from the replay of every episode.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -190,6 +194,88 @@ TEST_F(ReportCli, ChecksAMarlflowEvalAgainstItsEvalJson) {
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(contains(r.err, "10 evaluation episodes")) << r.err;
   EXPECT_TRUE(contains(r.err, (fs::path(dir) / "eval.json").string() + " says 20")) << r.err;
+}
+
+TEST_F(ReportCli, SplitsEpisodesByLandmarkSpacingFromTheReplayOfEveryEpisode) {
+  const std::string dir = run("spaced");
+  fs::remove_all(dir);
+  fs::copy(run("s1"), dir, fs::copy_options::recursive);
+  Outcome r = marlflow({"eval", dir, "--record", "100", "--tag", "rec"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  // Expected, computed here from the files: each episode's spacing from the replay's landmarks,
+  // then the count and mean collision rate of eval-rec.csv's episodes per bin.
+  const auto replay = nlohmann::json::parse(read_all(fs::path(dir) / "eval-rec-record.json"));
+  const std::vector<std::string> rows = lines(read_all(fs::path(dir) / "eval-rec.csv"));
+  ASSERT_EQ(rows.size(), 101u);
+  ASSERT_EQ(replay["episodes"].size(), 100u);
+  const std::vector<std::string> header = [&] {
+    std::vector<std::string> h;
+    std::stringstream ss(rows[0]);
+    for (std::string c; std::getline(ss, c, ',');) h.push_back(c);
+    return h;
+  }();
+  const size_t col = static_cast<size_t>(std::find(header.begin(), header.end(), "collision_rate") -
+                                         header.begin());
+  ASSERT_LT(col, header.size());
+  int count[3] = {0, 0, 0};
+  double collisions[3] = {0, 0, 0};
+  for (size_t k = 0; k < 100; ++k) {
+    const auto& l = replay["episodes"][k]["landmarks"];
+    double d = 1e9;
+    for (size_t a = 0; a < l.size(); ++a)
+      for (size_t b = a + 1; b < l.size(); ++b)
+        d = std::min(d, std::hypot(l[a][0].get<double>() - l[b][0].get<double>(),
+                                   l[a][1].get<double>() - l[b][1].get<double>()));
+    const int bin = d < 0.3 ? 0 : (d < 0.6 ? 1 : 2);
+    std::stringstream ss(rows[k + 1]);
+    std::string cell;
+    for (size_t c = 0; c <= col; ++c) std::getline(ss, cell, ',');
+    ++count[bin];
+    collisions[bin] += std::stod(cell);
+  }
+  ASSERT_GT(count[0], 0);  // 100 uniform layouts: about 18 % have two landmarks within 0.3
+  ASSERT_GT(count[2], 0);
+  r = marlflow({"report", dir, "--tag", "rec", "--by-spacing", "0.3,0.6"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string names[3] = {"spacing<0.3", "0.3<=spacing<0.6", "spacing>=0.6"};
+  for (int b = 0; b < 3; ++b) {
+    if (count[b] == 0) {
+      EXPECT_FALSE(contains(r.out, "mappo-smoke@rec " + names[b] + " |")) << r.out;
+      continue;
+    }
+    char mean[32];
+    std::snprintf(mean, sizeof mean, "%.3f", collisions[b] / count[b]);
+    const std::string row = "| mappo-smoke@rec " + names[b] + " | collision_rate | " + mean;
+    EXPECT_TRUE(contains(r.out, row)) << row << "\n" << r.out;
+    EXPECT_TRUE(contains(r.out, row + " ± ")) << r.out;
+    const size_t at = r.out.find(row);
+    const std::string line = r.out.substr(at, r.out.find('\n', at) - at);
+    EXPECT_TRUE(contains(line, " | " + std::to_string(count[b]) + " | 1 | ")) << line;
+  }
+  // The unsplit table is still there, over all 100 episodes.
+  EXPECT_TRUE(contains(r.out, "| mappo-smoke@rec | raw_return | ")) << r.out;
+}
+
+TEST_F(ReportCli, BySpacingRefusesARunWithoutTheReplayOfEveryEpisodeOrBadEdges) {
+  const std::string dir = run("few");
+  fs::remove_all(dir);
+  fs::copy(run("s2"), dir, fs::copy_options::recursive);
+  Outcome r = marlflow({"report", dir, "--by-spacing", "0.3"});
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.err, (fs::path(dir) / "eval-record.json").string() + ": not found"))
+      << r.err;
+  EXPECT_TRUE(contains(r.err, "marlflow eval " + dir + " --record 100")) << r.err;
+  r = marlflow({"eval", dir, "--record", "5", "--tag", "five"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = marlflow({"report", dir, "--tag", "five", "--by-spacing", "0.3"});
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.err, "5 recorded episodes, the evaluation has 100")) << r.err;
+  EXPECT_TRUE(contains(r.err, "--record 100 --tag five")) << r.err;
+  for (const std::string& bad : {std::string("0.6,0.3"), std::string("0,0.3"), std::string("-1")}) {
+    r = marlflow({"report", run("s1"), "--by-spacing", bad});
+    EXPECT_EQ(r.code, 1) << bad;
+    EXPECT_TRUE(contains(r.err, "--by-spacing: expected increasing positive distances")) << r.err;
+  }
 }
 
 }  // namespace

@@ -5,8 +5,11 @@
 // confidence interval of the per-seed means (operators/metrics/results_table.h). The runs of one
 // group must share one setting (report::RunRecord::setting: the trained pipeline, overrides
 // included, seed aside): runs of one pipeline trained with other --set values are refused unless
-// --label puts them in groups of their own (or pools them on purpose).
+// --label puts them in groups of their own (or pools them on purpose). --by-spacing adds the
+// table again with each group's episodes split by how close the episode's landmarks are (from
+// the replay of every evaluation episode, report::landmark_spacing).
 #include <algorithm>
+#include <cstdio>
 #include <iostream>
 #include <map>
 #include <set>
@@ -25,6 +28,44 @@ namespace {
   throw Exit{1};
 }
 
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// "spacing<0.3", "0.3<=spacing<0.6", ..., "spacing>=0.6": bin b of the edges.
+std::string spacing_bin_name(const std::vector<double>& edges, size_t b) {
+  if (b == 0) return "spacing<" + number(edges.front());
+  if (b == edges.size()) return "spacing>=" + number(edges.back());
+  return number(edges[b - 1]) + "<=spacing<" + number(edges[b]);
+}
+
+// Each group's episodes split by landmark spacing: one group per (group, bin) with episodes,
+// seeds without an episode in the bin left out of it.
+std::vector<metrics::AlgorithmResult> split_by_spacing(
+    const std::vector<metrics::AlgorithmResult>& results,
+    const std::vector<std::vector<std::vector<double>>>& spacing,
+    const std::vector<double>& edges) {
+  std::vector<metrics::AlgorithmResult> out;
+  for (size_t g = 0; g < results.size(); ++g)
+    for (size_t b = 0; b <= edges.size(); ++b) {
+      metrics::AlgorithmResult r{results[g].name + " " + spacing_bin_name(edges, b), {}};
+      for (size_t s = 0; s < results[g].seeds.size(); ++s) {
+        std::vector<metrics::EpisodeMetrics> in_bin;
+        for (size_t k = 0; k < results[g].seeds[s].size(); ++k) {
+          const double d = spacing[g][s][k];
+          const size_t bin =
+              static_cast<size_t>(std::upper_bound(edges.begin(), edges.end(), d) - edges.begin());
+          if (bin == b) in_bin.push_back(results[g].seeds[s][k]);
+        }
+        if (!in_bin.empty()) r.seeds.push_back(std::move(in_bin));
+      }
+      if (!r.seeds.empty()) out.push_back(std::move(r));
+    }
+  return out;
+}
+
 }  // namespace
 
 void add_report_command(CLI::App& app) {
@@ -33,6 +74,7 @@ void add_report_command(CLI::App& app) {
   auto precision = std::make_shared<int>(3);
   auto tag = std::make_shared<std::string>();
   auto labels = std::make_shared<std::vector<std::string>>();
+  auto edges = std::make_shared<std::vector<double>>();
   CLI::App* cmd = app.add_subcommand(
       "report", "results table (metrics.md protocol) over finished run directories");
   cmd->add_option("run_dirs", *dirs,
@@ -48,7 +90,17 @@ void add_report_command(CLI::App& app) {
                   "LABEL=RUN_DIR: report that run (one of the run directories) in the group "
                   "LABEL instead of its pipeline name's; runs that all carry one --label are "
                   "pooled even when their settings differ (repeatable)");
-  cmd->callback([dirs, out, precision, tag, labels] {
+  cmd->add_option("--by-spacing", *edges,
+                  "EDGE,...: the table again with each group's episodes split at these "
+                  "distances between an episode's two closest landmarks (e.g. 0.3,0.6: two "
+                  "agents on landmarks closer than 0.3 overlap); needs the replay of every "
+                  "evaluation episode (marlflow eval DIR --record 100 [--tag TAG])")
+      ->delimiter(',');
+  cmd->callback([dirs, out, precision, tag, labels, edges] {
+    for (size_t i = 0; i < edges->size(); ++i)
+      if (!((*edges)[i] > 0.0) || (i > 0 && !((*edges)[i] > (*edges)[i - 1])))
+        fail("--by-spacing: expected increasing positive distances, got '" + number((*edges)[i]) +
+             "' at position " + std::to_string(i + 1));
     if (!tag->empty())
       if (std::string e = train::RunDirectory::check_tag(*tag); !e.empty())
         fail("--tag '" + *tag + "': " + e);
@@ -73,6 +125,7 @@ void add_report_command(CLI::App& app) {
       bool labelled = false;
     };
     std::map<std::string, First> first;
+    std::vector<std::vector<std::vector<double>>> spacing;  // [group][seed][episode]
     for (const std::string& d : *dirs) {
       auto read = report::read_run(d, *tag);
       if (!read.ok()) fail(read.status().message());
@@ -104,14 +157,28 @@ void add_report_command(CLI::App& app) {
         fail(d + ": a second run of pipeline '" + run.label + "' with seed " +
              std::to_string(run.seed) + " (each run of a group must be another seed)");
       auto [it, added] = index.emplace(run.label, results.size());
-      if (added) results.push_back(metrics::AlgorithmResult{run.label, {}});
+      if (added) {
+        results.push_back(metrics::AlgorithmResult{run.label, {}});
+        spacing.emplace_back();
+      }
+      if (!edges->empty()) {
+        auto s = report::landmark_spacing(d, *tag, run.eval.size());
+        if (!s.ok()) fail("--by-spacing: " + s.status().message());
+        spacing[it->second].push_back(std::move(s.value()));
+      }
       results[it->second].seeds.push_back(std::move(run.eval));
     }
     metrics::TableOptions options;
     options.precision = *precision;
-    const std::string text =
+    std::string text =
         "## Evaluation results\n\n" + metrics::format_results_table(results, options) +
         "\n## All episodes of all seeds\n\n" + metrics::format_metric_matrix(results, options);
+    if (!edges->empty())
+      text +=
+          "\n## By landmark spacing\n\nspacing: the distance between the episode's two "
+          "closest landmarks; a group's seeds without an episode in a bin are left out of "
+          "that row.\n\n" +
+          metrics::format_results_table(split_by_spacing(results, spacing, *edges), options);
     std::cout << text;
     if (!out->empty()) {
       Status st = train::write_file_atomic(*out, text);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "operators/metrics/statistics.h"
@@ -265,6 +266,44 @@ Result<TrainingLog> read_training_log(const std::string& dir) {
 Result<nlohmann::ordered_json> read_replay(const std::string& dir, const std::string& tag) {
   return read_json_file(dir + "/eval" + (tag.empty() ? std::string() : "-" + tag) + "-record.json",
                         false);
+}
+
+Result<std::vector<double>> landmark_spacing(const std::string& dir, const std::string& tag,
+                                             size_t episodes) {
+  const std::string file =
+      dir + "/eval" + (tag.empty() ? std::string() : "-" + tag) + "-record.json";
+  const std::string record_all = "marlflow eval " + dir + " --record " + std::to_string(episodes) +
+                                 (tag.empty() ? "" : " --tag " + tag);
+  auto replay = read_replay(dir, tag);
+  if (!replay.ok()) return replay.status();
+  if (replay.value().is_null())
+    return Status::error(file + ": not found; the landmark layouts come from the replay of " +
+                         "every evaluation episode (" + record_all + ")");
+  const nlohmann::ordered_json& eps = replay.value().value("episodes", nlohmann::ordered_json());
+  if (!eps.is_array() || eps.size() < episodes)
+    return Status::error(file + ": " + std::to_string(eps.is_array() ? eps.size() : 0) +
+                         " recorded episodes, the evaluation has " + std::to_string(episodes) +
+                         " (" + record_all + ")");
+  std::vector<double> spacing(episodes);
+  for (size_t k = 0; k < episodes; ++k) {
+    const std::string where = file + ": /episodes/" + std::to_string(k) + "/landmarks";
+    const nlohmann::ordered_json& l = eps[k].value("landmarks", nlohmann::ordered_json());
+    if (!l.is_array() || l.size() < 2)
+      return Status::error(where + ": expected at least two [x, y] positions");
+    double best = std::numeric_limits<double>::infinity();
+    try {
+      for (size_t a = 0; a < l.size(); ++a)
+        for (size_t b = a + 1; b < l.size(); ++b) {
+          const double dx = l[a].at(0).get<double>() - l[b].at(0).get<double>();
+          const double dy = l[a].at(1).get<double>() - l[b].at(1).get<double>();
+          best = std::min(best, std::sqrt(dx * dx + dy * dy));
+        }
+    } catch (const std::exception&) {
+      return Status::error(where + ": expected [x, y] number pairs");
+    }
+    spacing[k] = best;
+  }
+  return spacing;
 }
 
 }  // namespace mf::report

@@ -59,6 +59,15 @@ Result<TrainingLog> read_training_log(const std::string& dir);
 // The replay of `dir` (eval-record.json, or eval-TAG-record.json), or null when it has none.
 Result<nlohmann::ordered_json> read_replay(const std::string& dir, const std::string& tag = "");
 
+// How crowded each evaluation episode's layout is: the smallest distance between two of its
+// landmarks, for the first `episodes` episodes of `dir`'s replay (eval[-TAG]-record.json; its
+// episode k is evaluation episode k, eval[-TAG].csv's row k). Two agents (size 0.15) covering
+// two landmarks closer than 0.3 overlap. Errors name the file: no replay, fewer recorded
+// episodes than `episodes` (record them all: marlflow eval DIR --record N [--tag TAG]), an
+// episode without two landmarks.
+Result<std::vector<double>> landmark_spacing(const std::string& dir, const std::string& tag,
+                                             size_t episodes);
+
 // The runs of one label (one row of the results table), seeds in increasing order.
 struct LabelRuns {
   std::string label;
