@@ -1,7 +1,8 @@
 // `marlflow compare` as the real binary on the smoke pipelines: it trains what is missing, a
 // second run trains nothing and writes the same results, an interrupted run is resumed to the
 // numbers of an uninterrupted one, a changed override retrains, and bad experiments are refused
-// before anything is trained; `marlflow sweep` runs a grid as one label per point.
+// before anything is trained, runs start slowest label first after one of each; `marlflow
+// sweep` runs a grid as one label per point.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "tests/tools/cli_process.h"
 
@@ -197,6 +199,38 @@ TEST_F(CompareCli, AGridIsOneLabelPerPointWithItsValuesAndSensitivityFigures) {
 // A build without MPI (the sanitizer presets) started as a rank of an mpirun job would be R
 // copies of a serial compare writing the same folders: it refuses, saying why. (An MPI build is
 // tested under the real mpirun in mpi_compare_test.)
+TEST_F(CompareCli, StartsOneRunOfEveryLabelThenTheSlowestLabelsRunsFirst) {
+  // "fast" (random policy on 8 envs, milliseconds) before "slow" (mappo_smoke, about a second)
+  // in the file. On one job: one run of each label in file order, then the rest of the slow
+  // label's before the rest of the fast one's. The order shows in the progress lines.
+  json j = json::parse(R"({"format": "marlflow-experiment", "version": 1, "name": "order",
+      "seeds": [1, 2, 3],
+      "runs": [{"label": "fast", "pipeline": ")" +
+                       pipeline("random.json") + R"(",
+                "set": ["resources.env.params.envs=8", "evaluation.episodes=8"]},
+               {"label": "slow", "pipeline": ")" +
+                       pipeline("mappo_smoke.json") + R"("}]})");
+  const std::string file = write_experiment(j);
+  const auto r = marlflow({"compare", file, "--out", (tmp_ / "out").string(), "--jobs", "1",
+                           "--no-figures", "--no-html"});
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  std::vector<std::string> order;  // from the progress lines, "  [k/6] LABEL seed S: done in …"
+  std::stringstream lines(r.out);
+  for (std::string line; std::getline(lines, line);) {
+    const size_t open = line.find("  ["), close = line.find("/6] "), colon = line.find(": done");
+    if (open == 0 && close != std::string::npos && colon != std::string::npos)
+      order.push_back(line.substr(close + 4, colon - close - 4));
+  }
+  const std::vector<std::string> expected = {"fast seed 1", "slow seed 1", "slow seed 2",
+                                             "slow seed 3", "fast seed 2", "fast seed 3"};
+  EXPECT_EQ(order, expected) << r.out;
+  // The results are in file order whatever the order of the runs.
+  const json results = json::parse(read_file(tmp_ / "out" / "results.json"));
+  ASSERT_EQ(results["labels"].size(), 2u);
+  EXPECT_EQ(results["labels"][0]["label"], "fast");
+  EXPECT_EQ(results["labels"][1]["label"], "slow");
+}
+
 TEST_F(CompareCli, ABuildWithoutMpiRefusesToRunAsARankOfAnMpirunJob) {
   if (MF_BUILT_WITH_MPI) GTEST_SKIP() << "this build has MPI: mpi_compare_test covers mpirun";
   ::setenv("OMPI_COMM_WORLD_SIZE", "2", 1);  // what OpenMPI's mpirun sets in each rank

@@ -386,7 +386,8 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
     std::chrono::steady_clock::time_point started;
   };
   std::vector<Slot> slots(static_cast<size_t>(jobs));
-  size_t next = 0;
+  // Per run: picked (started, or nothing to do), launched (a command started), finished.
+  std::vector<char> taken(runs.size(), 0), launched(runs.size(), 0), finished(runs.size(), 0);
   int done = 0;
   auto cores_of = [&](size_t slot) {
     std::vector<int> mine_cores;
@@ -407,13 +408,48 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
     slot.pid = spawn(cmd, runs[slot.run].log, cores_of(s), child_env);
     if (slot.pid < 0) fail("fork failed");
   };
+  // What a label's runs have taken so far: the longest finished one, or the time a running one
+  // has been going (a lower bound of its cost).
+  auto label_seconds = [&](const report::ExperimentRun* entry) {
+    double t = 0.0;
+    for (size_t r = 0; r < runs.size(); ++r)
+      if (runs[r].entry == entry && finished[r]) t = std::max(t, runs[r].seconds);
+    const auto now = std::chrono::steady_clock::now();
+    for (const Slot& slot : slots)
+      if (slot.pid > 0 && runs[slot.run].entry == entry)
+        t = std::max(t, std::chrono::duration<double>(now - slot.started).count());
+    return t;
+  };
+  // The run a free slot starts next. First one run of each label that has none launched yet, in
+  // file order, so that every label's cost shows; then a run of the label that has taken longest
+  // so far (file order among equals). Longest first keeps the long runs from starting last and
+  // leaving one slot working alone at the end (the report's 3 seeds on 2 jobs: 178-181 s in file
+  // order, 154-157 s so, the bound of their summed times 153 s). The runs are independent: the
+  // order changes only the wall time, never a number.
+  auto pick = [&]() -> size_t {
+    size_t best = runs.size();
+    double best_seconds = -1.0;
+    for (size_t r = 0; r < runs.size(); ++r) {
+      if (taken[r] || runs[r].rank != world.rank) continue;
+      bool label_started = false;
+      for (size_t q = 0; q < runs.size(); ++q)
+        label_started = label_started || (launched[q] && runs[q].entry == runs[r].entry);
+      if (!label_started) return r;
+      const double t = label_seconds(runs[r].entry);
+      if (t > best_seconds) {
+        best = r;
+        best_seconds = t;
+      }
+    }
+    return best;
+  };
   auto fill = [&]() {
     for (size_t s = 0; s < slots.size(); ++s) {
-      while (slots[s].pid < 0 && next < runs.size()) {
-        const size_t r = next++;
-        if (runs[r].rank != world.rank) continue;
+      for (size_t r; slots[s].pid < 0 && (r = pick()) < runs.size();) {
+        taken[r] = 1;
         auto cmds = commands_of(runs[r], threads, ex.record);
         if (cmds.empty()) continue;
+        launched[r] = 1;
         slots[s].run = r;
         slots[s].pending = std::move(cmds);
         slots[s].started = std::chrono::steady_clock::now();
@@ -446,6 +482,7 @@ void run_experiment(const report::Experiment& ex, const ExperimentOptions& optio
       }
       p.seconds =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - slot.started).count();
+      finished[slot.run] = 1;
       slot.pending.clear();
       if (lead) {
         report_done(p);
